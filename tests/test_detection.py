@@ -1,0 +1,109 @@
+"""Reflector detection: clustering, wrap-around, centre estimators, width gate, covariance."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from synthetic import World, synth_scan
+
+from twin.core.detection import DetectionConfig, detect_reflectors
+from twin.core.geometry import rot2, wrap_angle
+
+CFG = DetectionConfig(diameter_m=0.08, range_sigma_m=0.005)
+
+
+def _errors(method: str, dist_m: float, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Centre errors (range, bearing) and normalised squared errors over n random scans."""
+    rng = np.random.default_rng(seed)
+    cfg = dataclasses.replace(CFG, method=method)
+    errs, nees = [], []
+    for _ in range(n):
+        b = rng.uniform(-np.pi, np.pi)
+        c_world = dist_m * np.array([np.cos(b), np.sin(b)])
+        yaw = rng.uniform(-np.pi, np.pi)
+        scan = synth_scan(World(reflectors_xy=c_world[None]), np.array([0.0, 0.0, yaw]), rng)
+        (det,) = detect_reflectors(scan, cfg)
+        c = rot2(-yaw) @ c_world
+        e = np.array([det.range_m - np.linalg.norm(c),
+                      float(wrap_angle(det.bearing_rad - np.arctan2(c[1], c[0])))])
+        errs.append(e)
+        nees.append(e @ np.linalg.solve(det.cov_rb, e))
+    return np.array(errs), np.array(nees)
+
+
+@pytest.mark.parametrize("dist_m", [2.0, 5.0, 10.0, 15.0])
+def test_circle_fit_beats_range_model(dist_m: float) -> None:
+    """Measured at 1 cm precision over 150 scans per distance (sigma 5 mm, 3600 beams):
+    circle fit RMSE 1.6/2.7/3.9/4.8 mm vs Eq. 19 range model 2.3/3.4/5.1/8.8 mm at 2/5/10/15 m."""
+    e_fit, _ = _errors("circle_fit", dist_m, 150, seed=11)
+    e_rng, _ = _errors("range", dist_m, 150, seed=11)
+    lateral_fit = e_fit[:, 1] * dist_m
+    lateral_rng = e_rng[:, 1] * dist_m
+    rmse_fit = np.sqrt(np.mean(e_fit[:, 0] ** 2 + lateral_fit**2))
+    rmse_rng = np.sqrt(np.mean(e_rng[:, 0] ** 2 + lateral_rng**2))
+    assert rmse_fit < rmse_rng
+    assert rmse_fit < 0.006
+    assert abs(np.mean(e_fit[:, 0])) < 0.0015  # range bias below 1.5 mm
+    assert CFG.method == "circle_fit"  # the default is the more accurate one
+
+
+@pytest.mark.parametrize("dist_m", [2.0, 8.0, 15.0])
+def test_detection_covariance_is_consistent(dist_m: float) -> None:
+    _, nees = _errors("circle_fit", dist_m, 200, seed=3)
+    assert 1.6 < np.mean(nees) < 2.6  # chi2 with 2 dof has mean 2 (measured 2.07-2.17)
+
+
+def test_cluster_across_the_seam_is_one_detection() -> None:
+    rng = np.random.default_rng(0)
+    # scanner yaw 0: beam angles start at -pi, so a reflector straight behind straddles the seam
+    world = World(reflectors_xy=np.array([[-4.0, 0.0]]))
+    scan = synth_scan(world, np.array([0.0, 0.0, 0.0]), rng)
+    flagged = np.flatnonzero(scan.flag)
+    assert flagged[0] == 0 and flagged[-1] == scan.flag.size - 1
+    dets = detect_reflectors(scan, CFG)
+    assert len(dets) == 1
+    np.testing.assert_allclose(dets[0].centre_scanner_m, [-4.0, 0.0], atol=0.01)
+    assert dets[0].n_hits == int(flagged.size)
+
+
+def test_gap_of_one_beam_is_bridged() -> None:
+    rng = np.random.default_rng(1)
+    scan = synth_scan(World(reflectors_xy=np.array([[2.0, 0.5]])), np.zeros(3), rng)
+    idx = np.flatnonzero(scan.flag)
+    flag = scan.flag.copy()
+    flag[idx[len(idx) // 2]] = False
+    dets = detect_reflectors(dataclasses.replace(scan, flag=flag), CFG)
+    assert len(dets) == 1
+
+
+def test_shiny_wall_and_vest_are_rejected() -> None:
+    rng = np.random.default_rng(2)
+    patches = np.array([
+        [[3.0, -1.0], [3.0, 1.0]],  # 2 m of shiny wall facing the scanner
+        [[-2.0, 2.0], [-1.7, 2.2]],  # a 0.36 m safety vest
+    ])
+    world = World(reflectors_xy=np.array([[0.0, -5.0]]), patches=patches)
+    dets = detect_reflectors(synth_scan(world, np.zeros(3), rng), CFG)
+    assert len(dets) == 1
+    np.testing.assert_allclose(dets[0].centre_scanner_m, [0.0, -5.0], atol=0.01)
+
+
+def test_min_hits_and_self_hits() -> None:
+    rng = np.random.default_rng(4)
+    scan = synth_scan(World(reflectors_xy=np.array([[3.0, 0.0]])), np.zeros(3), rng)
+    assert len(detect_reflectors(dataclasses.replace(scan, self_hit=scan.flag.copy()), CFG)) == 0
+    n = int(np.count_nonzero(scan.flag))
+    assert len(detect_reflectors(scan, dataclasses.replace(CFG, min_hits=n + 1))) == 0
+
+
+def test_detection_fields() -> None:
+    rng = np.random.default_rng(5)
+    scan = synth_scan(World(reflectors_xy=np.array([[0.0, 6.0]])), np.zeros(3), rng, name="s1")
+    (det,) = detect_reflectors(scan, CFG)
+    assert det.scanner == "s1"
+    np.testing.assert_allclose(det.bearing_rad, np.pi / 2, atol=np.deg2rad(0.1))
+    np.testing.assert_allclose(det.range_m, 6.0, atol=0.01)
+    np.testing.assert_allclose(det.width_rad, 2 * np.arcsin(0.04 / 6.0), atol=2 * np.pi / 1800)
+    assert det.mean_intensity > 1000.0 and det.cov_rb.shape == (2, 2)

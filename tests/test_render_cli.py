@@ -1,0 +1,60 @@
+"""Headless renders and the scan CLI, end to end (files in tmp dirs only)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+from conftest import PAPER_WORLD
+
+
+def _twin(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "twin.cli.main", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+@pytest.mark.parametrize("camera", ["top", "perspective"])
+def test_render_is_a_real_picture(tmp_path, camera):
+    none, full = tmp_path / "none.png", tmp_path / "all.png"
+    for out, printed in ((none, "none"), (full, "all")):
+        proc = _twin("render", "--world", str(PAPER_WORLD), "--out", str(out), "--camera", camera,
+                     "--width", "320", "--height", "240", "--printed", printed)
+        assert proc.returncode == 0, proc.stderr
+    a, b = iio.imread(none).astype(float), iio.imread(full).astype(float)
+    assert a.shape == (240, 320, 3)
+    assert a.std() > 10  # not a blank frame
+    # printed walls change a visible share of the picture
+    assert (np.abs(a - b).sum(axis=2) > 30).mean() > 0.005
+
+
+def test_render_rejects_bad_camera(tmp_path):
+    proc = _twin("render", "--world", str(PAPER_WORLD), "--out", str(tmp_path / "x.png"),
+                 "--camera", "drone")
+    assert proc.returncode == 2 and "--camera" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_scan_cli_writes_the_documented_json(tmp_path):
+    out = tmp_path / "scan.json"
+    proc = _twin("scan", "--world", str(PAPER_WORLD), "--x", "3.352", "--y", "3.856",
+                 "--yaw", "1.5708", "--printed", "S1,S2", "--seed", "3", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(out.read_text())
+    assert [s["name"] for s in doc["scanners"]] == ["scanner_front_left", "scanner_rear_right"]
+    for s in doc["scanners"]:
+        n = len(s["angles_rad"])
+        assert n == 3600
+        for key in ("ranges_m", "intensity", "flag"):
+            assert len(s[key]) == n
+        assert None in s["ranges_m"] and any(s["flag"])
+        assert len(s["pose_world"]) == 3
+        # angles are in the scanner frame: 0 .. 2 pi (wrapped to [-pi, pi))
+        assert min(s["angles_rad"]) >= -np.pi and max(s["angles_rad"]) < np.pi
+    from twin.tools.scanfile import read_scans
+
+    scans = read_scans(out)
+    assert scans[0].flag.sum() == sum(doc["scanners"][0]["flag"])

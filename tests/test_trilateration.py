@@ -1,0 +1,131 @@
+"""Trilateration (Eqs. 19-23) and the Gauss-Newton refinement over both scanners."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from synthetic import EXTRINSICS, paper_map
+
+from twin.core.geometry import wrap_angle
+from twin.core.trilateration import (
+    Observations,
+    heading_from_bearings,
+    jacobians,
+    paper_pose,
+    predict,
+    refine_pose,
+    trilaterate_linear,
+)
+
+LMAP = paper_map()
+
+
+def _obs(T_true: np.ndarray, rng: np.random.Generator | None, sigma_r: float = 0.005,
+         sigma_b: float = 0.001) -> Observations:
+    rows = [(e, i) for e in EXTRINSICS for i in range(len(LMAP))]
+    Tbs = np.array([e.T_base_scanner for e, _ in rows])
+    idx = np.array([i for _, i in rows])
+    xy = LMAP.xy_m[idx]
+    z = predict(T_true, Tbs, xy)
+    if rng is not None:
+        z = z + rng.normal(0, [sigma_r, sigma_b], z.shape)
+    cov = np.tile(np.diag([sigma_r**2, sigma_b**2]), (len(rows), 1, 1))
+    return Observations(Tbs, xy, z, cov, idx, tuple(e.name for e, _ in rows))
+
+
+@pytest.mark.parametrize("T", [[3.0, 4.0, 0.3], [4.0, 8.0, -3.1], [2.2, 8.5, np.pi - 1e-3]])
+def test_jacobians_match_finite_differences(T: list[float]) -> None:
+    T0 = np.array(T)
+    o = _obs(T0, None)
+    Jp, Jm = jacobians(T0, o.T_base_scanner, o.landmark_xy_m)
+    eps = 1e-6
+    for k in range(3):
+        dT = np.zeros(3)
+        dT[k] = eps
+        num = predict(T0 + dT, o.T_base_scanner, o.landmark_xy_m) - predict(
+            T0 - dT, o.T_base_scanner, o.landmark_xy_m)
+        num[:, 1] = wrap_angle(num[:, 1])
+        np.testing.assert_allclose(Jp[:, :, k], num / (2 * eps), atol=1e-6)
+    for k in range(2):
+        dm = np.zeros(2)
+        dm[k] = eps
+        num = predict(T0, o.T_base_scanner, o.landmark_xy_m + dm) - predict(
+            T0, o.T_base_scanner, o.landmark_xy_m - dm)
+        num[:, 1] = wrap_angle(num[:, 1])
+        np.testing.assert_allclose(Jm[:, :, k], num / (2 * eps), atol=1e-6)
+
+
+def test_linear_trilateration_is_exact_without_noise() -> None:
+    p = LMAP.xy_m[:5]
+    xy = np.array([3.1, 4.2])
+    rho = np.linalg.norm(p - xy, axis=1)
+    np.testing.assert_allclose(trilaterate_linear(p, rho), xy, atol=1e-9)
+
+
+def test_heading_circular_mean_near_pi() -> None:
+    p = LMAP.xy_m[:4]
+    xy = np.array([3.0, 4.0])
+    yaw = np.pi - 0.001
+    d = p - xy
+    bearings = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - yaw)
+    got = heading_from_bearings(p, xy, bearings + np.array([0.002, -0.002, 0.002, -0.002]))
+    assert abs(float(wrap_angle(got - yaw))) < 1e-9
+
+
+@pytest.mark.parametrize("yaw", [0.0, 2.0, -3.0])
+def test_paper_pose_and_refinement(yaw: float) -> None:
+    T_true = np.array([3.4, 6.0, yaw])
+    rng = np.random.default_rng(7)
+    o = _obs(T_true, rng)
+    T_lin = paper_pose(o)
+    assert T_lin is not None
+    np.testing.assert_allclose(T_lin[:2], T_true[:2], atol=0.03)
+    res = refine_pose(o, T_lin)
+    np.testing.assert_allclose(res.T_map_base[:2], T_true[:2], atol=0.01)
+    assert abs(float(wrap_angle(res.T_map_base[2] - yaw))) < np.deg2rad(0.1)
+    assert res.cov.shape == (3, 3) and np.all(np.linalg.eigvalsh(res.cov) > 0)
+
+
+def test_refinement_covariance_is_consistent() -> None:
+    T_true = np.array([3.5, 7.0, 0.7])
+    rng = np.random.default_rng(8)
+    nees = []
+    for _ in range(300):
+        res = refine_pose(_obs(T_true, rng), T_true + [0.05, -0.05, 0.02])
+        e = res.T_map_base - T_true
+        e[2] = float(wrap_angle(e[2]))
+        nees.append(e @ np.linalg.solve(res.cov, e))
+    assert 2.5 < np.mean(nees) < 3.5  # chi2(3) mean 3
+
+
+def test_map_covariance_inflates_pose_covariance() -> None:
+    T_true = np.array([3.5, 7.0, 0.7])
+    o = _obs(T_true, None)
+    base = refine_pose(o, T_true).cov
+    cov_map = np.tile(np.eye(2) * 0.01**2, (len(LMAP), 1, 1))
+    inflated = refine_pose(o, T_true, map_cov=cov_map).cov
+    assert np.trace(inflated[:2, :2]) > 2 * np.trace(base[:2, :2])
+
+
+def test_prior_term_pulls_towards_prior() -> None:
+    T_true = np.array([3.5, 7.0, 0.7])
+    o = _obs(T_true, None).subset(np.array([0]))  # one observation only: underdetermined
+    prior = (T_true + [0.1, 0.0, 0.0], np.diag([0.01, 0.01, 0.001]))
+    res = refine_pose(o, prior[0], prior=prior)
+    assert np.all(np.isfinite(res.T_map_base)) and np.all(np.isfinite(res.cov))
+
+
+def test_crlb_equals_refinement_covariance_and_gdop() -> None:
+    from twin.core.crlb import crlb, gdop, visible_observations
+
+    T = np.array([3.5, 7.0, 0.7])
+    o = _obs(T, None)
+    bound = crlb(T, o.T_base_scanner, o.landmark_xy_m, 0.005, 0.001)
+    np.testing.assert_allclose(bound, refine_pose(o, T).cov, rtol=1e-8, atol=1e-14)
+    assert 0.3 < gdop(T, o.T_base_scanner, o.landmark_xy_m) < 2.0
+    assert gdop(T, o.T_base_scanner[:1], o.landmark_xy_m[:1]) == float("inf")
+    assert np.all(np.isinf(crlb(T, o.T_base_scanner[:1], o.landmark_xy_m[:1], 0.005, 0.001)))
+    Tbs, idx = visible_observations(T, EXTRINSICS, LMAP.xy_m)
+    assert 9 <= len(idx) < 18  # each scanner sees ~270 deg; the chassis hides some reflectors
+    bound_vis = crlb(T, Tbs, LMAP.xy_m[idx], 0.005, 0.001)
+    assert np.trace(bound_vis) >= np.trace(bound)

@@ -1,0 +1,109 @@
+"""Printed walls: the lighter scan model sees exactly what the full model sees."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import mujoco
+import numpy as np
+import pytest
+
+from twin.sim.simulation import Simulation
+from twin.sim.walls import layer_chunks
+
+
+@pytest.fixture(scope="module")
+def sim_off_boundary(paper_world):
+    # A scan height inside a layer (0.42 m): the full model's mesh faces are then never grazed.
+    world = replace(paper_world, scanner=replace(paper_world.scanner, height_m=0.42))
+    with Simulation(world, threads=False) as sim:
+        yield sim
+
+
+def _cast_full(sim, k):
+    """Cast scanner k in the full model against every geom group (no culling)."""
+    s = sim.scanners[k]
+    m, d = sim.model, sim.data
+    mujoco.mj_kinematics(m, d)
+    site = m.site(f"{s.name}_site").id
+    vec = s._local @ d.site_xmat[site].reshape(3, 3).T
+    n = vec.shape[0]
+    gid = np.empty(n, np.int32)
+    dist = np.empty(n)
+    # Leave out only the collision-only group (never visible, alpha 0 when disabled anyway).
+    groups = np.array([1, 1, 1, 0, 1, 1], np.uint8)
+    mujoco.mj_multiRay(m, d, d.site_xpos[site], vec.ravel(), groups, 1, m.body(s.name).id, gid,
+                       dist, None, n, 30.0)
+    return np.where(gid >= 0, dist, np.inf)
+
+
+@pytest.mark.parametrize("printed", [0.0, 3.0, 8.6, 9.0, 12.5, None])
+@pytest.mark.parametrize("sid", ["S1", "S7", "S12"])
+def test_scan_model_matches_full_model(sim_off_boundary, printed, sid):
+    sim = sim_off_boundary
+    st = sim.world.station(sid)
+    sim.set_base_pose((*st.xy, st.yaw_rad + 0.1))
+    sim.walls.set_all(printed)
+    for k, s in enumerate(sim.scanners):
+        sim.sync_scan_model()
+        fast, _, _ = s.cast(sim.scan_model, sim.scan_data)
+        full = _cast_full(sim, k)
+        np.testing.assert_array_equal(np.isfinite(fast), np.isfinite(full))
+        both = np.isfinite(fast)
+        np.testing.assert_allclose(fast[both], full[both], atol=1e-6)
+    sim.walls.set_all(0)
+
+
+def test_walls_grow_chunk_by_chunk(paper_world):
+    with Simulation(paper_world, threads=False) as sim:
+        unit = paper_world.units[1]
+        L = unit.geometry.length_m
+        chunks = layer_chunks(unit, paper_world.walls.n_layers, 0.6)
+        gid = {c.name: sim.model.geom(c.name).id for c in chunks}
+        sim.walls.set_progress(unit.id, 1.5 * L)  # one and a half layers
+        shown = {c.name for c in chunks if sim.model.geom_rgba[gid[c.name], 3] > 0}
+        expected = {c.name for c in chunks if c.layer == 0 or (c.layer == 1 and c.s1_m <= 0.5 * L)}
+        assert shown == expected
+        assert sim.walls.printed_layers(unit.id) == pytest.approx(1.5)
+
+
+def test_printed_wall_blocks_the_robot(paper_world):
+    """Collision boxes are real obstacles once a unit is printed (base pushed into U4)."""
+    with Simulation(paper_world, threads=False) as sim:
+        st = paper_world.station("S4")
+        for printed in (False, True):
+            sim.reset()
+            sim.walls.set_all(None if printed else 0)
+            sim.set_base_pose((*st.xy, st.yaw_rad))
+            sim.data.ctrl[sim.base_actuators] = (0.0, -0.5, 0.0)  # drive towards the wall
+            sim.step(2000)  # 4 s
+            y = sim.base_pose()[1]
+            wall_face = 1.49 + 0.06
+            if printed:
+                assert y - 1.2 > wall_face - 0.03  # stopped at the wall (contact margin)
+            else:
+                assert y - 1.2 < wall_face - 0.5  # drove on through the empty plan
+
+
+def test_offset_moves_the_unit_for_scans(paper_world):
+    with Simulation(paper_world, threads=False) as sim:
+        st = paper_world.station("S4")
+        sim.set_base_pose((*st.xy, st.yaw_rad))
+        sim.walls.set_all(None)
+        sim.sync_scan_model()
+        before = sim.scanners[1].cast(sim.scan_model, sim.scan_data)[0]
+        sim.walls.set_offset("U4", np.array([0.0, -0.03, 0.0]))
+        sim.sync_scan_model()
+        after = sim.scanners[1].cast(sim.scan_model, sim.scan_data)[0]
+        ids_after = sim.scanners[1].cast(sim.scan_model, sim.scan_data)[1]
+        names = [sim.scan_model.geom(int(g)).name if g >= 0 else "" for g in ids_after]
+        on_u4 = np.array([n.startswith("wall_U4") for n in names])
+        assert on_u4.sum() > 20
+        # U4 runs along x: a beam at world angle a travels 0.03 / |sin a| further to the
+        # wall moved 3 cm away (only beams that still meet U4 after the move)
+        a = sim.scanners[1].angles_rad + sim.scanners[1].pose_world(sim.scan_data)[2]
+        with np.errstate(invalid="ignore"):
+            delta = after - before  # inf - inf where a beam meets nothing either time
+        still = on_u4 & (np.abs(np.sin(a)) > 0.3) & np.isfinite(delta)
+        assert still.sum() > 20
+        np.testing.assert_allclose(delta[still] * np.abs(np.sin(a[still])), 0.03, atol=1e-6)

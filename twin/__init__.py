@@ -1,0 +1,1 @@
+"""twin: digital twin of a mobile 3D-printing construction robot."""

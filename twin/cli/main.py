@@ -1,0 +1,63 @@
+"""``twin`` console script: dispatches to one module per sub-command.
+
+Each sub-command module defines ``HELP`` (one line), ``add_arguments(parser)`` and
+``run(args) -> int``. Modules are imported lazily so ``twin --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from twin.errors import InputError
+
+COMMANDS: dict[str, str] = {
+    "scan": "twin.cli.scan",
+    "render": "twin.cli.render",
+    "map": "twin.cli.map",
+    "localize": "twin.cli.localize",
+    "run": "twin.cli.run",
+    "compare": "twin.cli.compare",
+    "sweep": "twin.cli.sweep",
+    "sweep-report": "twin.cli.sweep_report",
+}
+
+
+def _available() -> dict[str, object]:
+    mods: dict[str, object] = {}
+    for name, modname in COMMANDS.items():
+        try:
+            mods[name] = importlib.import_module(modname)
+        except ModuleNotFoundError as exc:
+            if exc.name != modname:
+                raise
+    return mods
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="twin", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, mod in _available().items():
+        p = sub.add_parser(name, help=getattr(mod, "HELP", ""), description=getattr(mod, "HELP", ""))
+        mod.add_arguments(p)  # type: ignore[attr-defined]
+        p.set_defaults(_run=mod.run)  # type: ignore[attr-defined]
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args))
+    except InputError as err:
+        print(f"twin {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("twin: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

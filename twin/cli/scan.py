@@ -1,0 +1,44 @@
+"""``twin scan``: place the robot at a pose, optionally print units, write both scans."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from twin.cli.common import add_world, parse_printed, world_from
+from twin.sim.simulation import Simulation
+from twin.tools.scanfile import write_scans
+
+HELP = "scan with both scanners at a pose and write scan.json"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_world(p)
+    p.add_argument("--x", type=float, required=True, help="base x in the world (m)")
+    p.add_argument("--y", type=float, required=True, help="base y in the world (m)")
+    p.add_argument("--yaw", type=float, default=0.0, help="base heading (rad)")
+    p.add_argument("--yaw-deg", action="store_true", help="read --yaw in degrees")
+    p.add_argument("--printed", default="none",
+                   help="fully print these units first: none | all | S1,S2,... | U1,...")
+    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--out", required=True, help="output scan JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    world = world_from(args)
+    units = parse_printed(world, args.printed)
+    yaw = math.radians(args.yaw) if args.yaw_deg else args.yaw
+    with Simulation(world) as sim:
+        for u in units:
+            sim.walls.set_layers(u, world.walls.n_layers)
+        sim.set_base_pose((args.x, args.y, yaw))
+        scans = sim.scan(np.random.default_rng(args.seed))
+    write_scans(args.out, scans)
+    for s in scans:
+        n_ret = int(np.isfinite(s.ranges_m).sum())
+        print(f"{s.scanner}: {n_ret}/{len(s.ranges_m)} returns, {int(s.flag.sum())} flagged, "
+              f"{int(s.self_hit.sum())} on the robot itself")
+    print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,121 @@
+"""Cramer-Rao lower bound and GDOP of the base pose for a set of visible reflectors.
+
+Same measurement model as the estimator (``trilateration.predict``): range and bearing to each
+reflector centre from each scanner, scanner extrinsics applied. Gaussian independent noise, so
+the Fisher information is ``J^T R^-1 J`` (optionally with the map covariance folded into R
+per observation, which ignores correlations of a reflector seen by both scanners).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from twin.core.geometry import compose, inverse, transform_points
+from twin.core.scan import ScannerExtrinsics
+from twin.core.trilateration import jacobians
+
+FloatArray = NDArray[np.float64]
+
+
+def fisher_information(T_map_base: ArrayLike, T_base_scanner: FloatArray, landmark_xy: FloatArray,
+                       sigma_range_m: ArrayLike, sigma_bearing_rad: ArrayLike,
+                       landmark_cov: FloatArray | None = None) -> FloatArray:
+    """3x3 Fisher information of (x, y, yaw); sigmas are scalars or (n,) arrays."""
+    n = landmark_xy.shape[0]
+    if n == 0:
+        return np.zeros((3, 3))
+    Jp, Jm = jacobians(np.asarray(T_map_base, float), T_base_scanner, landmark_xy)
+    sr = np.broadcast_to(np.asarray(sigma_range_m, float), (n,))
+    sb = np.broadcast_to(np.asarray(sigma_bearing_rad, float), (n,))
+    info = np.zeros((3, 3))
+    for i in range(n):
+        R = np.diag([sr[i] ** 2, sb[i] ** 2])
+        if landmark_cov is not None:
+            R = R + Jm[i] @ landmark_cov[i] @ Jm[i].T
+        info += Jp[i].T @ np.linalg.solve(R, Jp[i])
+    return info
+
+
+def crlb(T_map_base: ArrayLike, T_base_scanner: FloatArray, landmark_xy: FloatArray,
+         sigma_range_m: ArrayLike, sigma_bearing_rad: ArrayLike,
+         landmark_cov: FloatArray | None = None) -> FloatArray:
+    """3x3 lower bound on the pose covariance; inf-filled when the pose is unobservable."""
+    info = fisher_information(T_map_base, T_base_scanner, landmark_xy, sigma_range_m,
+                              sigma_bearing_rad, landmark_cov)
+    if np.linalg.matrix_rank(info, tol=1e-9 * max(1.0, float(np.abs(info).max()))) < 3:
+        return np.full((3, 3), np.inf)
+    return np.asarray(np.linalg.inv(info))
+
+
+def gdop(T_map_base: ArrayLike, T_base_scanner: FloatArray, landmark_xy: FloatArray) -> float:
+    """Position GDOP from unit-variance ranges: sqrt(trace of the xy block of (H^T H)^-1).
+
+    Classical range-only definition (bearings would mix units); heading is kept in the
+    state so a scanner offset from the base is accounted for. inf if unobservable.
+    """
+    n = landmark_xy.shape[0]
+    if n < 2:
+        return float("inf")
+    Jp, _ = jacobians(np.asarray(T_map_base, float), T_base_scanner, landmark_xy)
+    H = Jp[:, 0, :]
+    HtH = H.T @ H
+    if np.linalg.matrix_rank(HtH, tol=1e-9) < 3:
+        # position-only GDOP when heading is not observable from ranges alone (one scanner)
+        Hp = H[:, :2]
+        if np.linalg.matrix_rank(Hp.T @ Hp, tol=1e-9) < 2:
+            return float("inf")
+        return float(np.sqrt(np.trace(np.linalg.inv(Hp.T @ Hp))))
+    return float(np.sqrt(np.trace(np.linalg.inv(HtH)[:2, :2])))
+
+
+def _blocked(p0: FloatArray, p1: FloatArray, half: tuple[float, float]) -> bool:
+    """Does the segment p0 -> p1 cross the axis-aligned box |x| < hx, |y| < hy (Liang-Barsky)?"""
+    t0, t1 = 0.0, 1.0
+    d = p1 - p0
+    for k in range(2):
+        for sgn in (-1.0, 1.0):
+            q = half[k] - sgn * p0[k]
+            p = sgn * d[k]
+            if abs(p) < 1e-15:
+                if q < 0:
+                    return False
+                continue
+            t = q / p
+            if p > 0:
+                t1 = min(t1, t)
+            else:
+                t0 = max(t0, t)
+            if t0 > t1:
+                return False
+    return t1 - t0 > 1e-9
+
+
+def visible_observations(T_map_base: ArrayLike, extrinsics: Sequence[ScannerExtrinsics],
+                         landmark_xy: FloatArray, *, min_range_m: float = 0.2,
+                         max_range_m: float = 30.0,
+                         chassis_m: tuple[float, float] | None = (2.4, 1.4),
+                         chassis_inset_m: float = 0.02) -> tuple[FloatArray, NDArray[np.intp]]:
+    """(T_base_scanner (n, 3), landmark index (n,)) of reflectors each scanner can see.
+
+    Only range limits and the robot's own chassis rectangle occlude; reflectors do not occlude
+    each other (the sweep tool may pass its own visibility instead).
+    """
+    T = np.asarray(T_map_base, float)
+    pts_base = transform_points(inverse(T), landmark_xy)
+    rows: list[tuple[float, float, float]] = []
+    idx: list[int] = []
+    for e in extrinsics:
+        s_xy = np.asarray(e.T_base_scanner[:2], float)
+        T_map_scanner = compose(T, e.T_base_scanner)
+        r = np.linalg.norm(transform_points(inverse(T_map_scanner), landmark_xy), axis=1)
+        for m in np.flatnonzero((r >= min_range_m) & (r <= max_range_m)):
+            if chassis_m is not None:
+                half = (chassis_m[0] / 2 - chassis_inset_m, chassis_m[1] / 2 - chassis_inset_m)
+                if _blocked(s_xy, pts_base[m], half):
+                    continue
+            rows.append(e.T_base_scanner)
+            idx.append(int(m))
+    return np.array(rows, float).reshape(-1, 3), np.array(idx, dtype=np.intp)

@@ -1,0 +1,53 @@
+"""Planar (SE(2)) helpers shared by the estimation core.
+
+Poses are ``(x_m, y_m, yaw_rad)`` arrays. ``T_a_b`` maps coordinates in frame b to frame a.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def wrap_angle(angle_rad: ArrayLike) -> FloatArray:
+    """Wrap angles to [-pi, pi)."""
+    a = np.asarray(angle_rad, dtype=float)
+    return np.asarray((a + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+def rot2(yaw_rad: float) -> FloatArray:
+    """2x2 rotation matrix of a planar heading."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    return np.array([[c, -s], [s, c]])
+
+
+def compose(T_a_b: ArrayLike, T_b_c: ArrayLike) -> FloatArray:
+    """Pose composition ``T_a_c = T_a_b * T_b_c``."""
+    ab = np.asarray(T_a_b, dtype=float)
+    bc = np.asarray(T_b_c, dtype=float)
+    xy = ab[:2] + rot2(float(ab[2])) @ bc[:2]
+    return np.array([xy[0], xy[1], float(wrap_angle(ab[2] + bc[2]))])
+
+
+def inverse(T_a_b: ArrayLike) -> FloatArray:
+    """Inverse pose ``T_b_a``."""
+    ab = np.asarray(T_a_b, dtype=float)
+    R = rot2(float(ab[2]))
+    xy = -R.T @ ab[:2]
+    return np.array([xy[0], xy[1], float(wrap_angle(-ab[2]))])
+
+
+def transform_points(T_a_b: ArrayLike, points_b: ArrayLike) -> FloatArray:
+    """Map (n, 2) points from frame b to frame a."""
+    ab = np.asarray(T_a_b, dtype=float)
+    p = np.atleast_2d(np.asarray(points_b, dtype=float))
+    return np.asarray(p @ rot2(float(ab[2])).T + ab[:2])
+
+
+def circular_mean(angles_rad: ArrayLike, weights: ArrayLike | None = None) -> float:
+    """Mean direction of angles, never wrapping wrongly (used for Eq. 23)."""
+    a = np.asarray(angles_rad, dtype=float)
+    w = np.ones_like(a) if weights is None else np.asarray(weights, dtype=float)
+    return float(np.arctan2(np.sum(w * np.sin(a)), np.sum(w * np.cos(a))))

@@ -1,0 +1,47 @@
+"""Integrity of a pose estimate, reported the way a SICK NAV350 does (reflectors used, mean
+deviation, covariance) plus a status. Fewer than ``min_reflectors`` (3) distinct reflectors never
+yields ``"ok"``, whatever the covariance says."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+Status = Literal["ok", "degraded", "lost", "ambiguous"]
+
+
+@dataclass(frozen=True)
+class IntegrityConfig:
+    min_reflectors: int = 3  # NAV350 needs three identified reflectors
+    max_gdop: float = 6.0
+    max_pos_sigma_m: float = 0.03  # largest 1-sigma position axis
+    max_yaw_sigma_rad: float = float(np.deg2rad(0.5))
+    max_mean_nis: float = 6.0  # mean normalised residual per observation (chi2 2 dof has mean 2)
+    max_residual_m: float = 0.05
+
+
+def assess(n_reflectors: int, cov: NDArray[np.float64], gdop: float, mean_nis: float,
+           residual_m: float, cfg: IntegrityConfig) -> tuple[Status, tuple[str, ...]]:
+    """Status and the reasons for anything short of "ok"."""
+    if n_reflectors == 0:
+        return "lost", ("no reflector matched",)
+    reasons: list[str] = []
+    if n_reflectors < cfg.min_reflectors:
+        reasons.append(f"only {n_reflectors} reflectors")
+    if not np.all(np.isfinite(cov)):
+        reasons.append("covariance not finite")
+    else:
+        if np.sqrt(max(float(np.linalg.eigvalsh(cov[:2, :2]).max()), 0.0)) > cfg.max_pos_sigma_m:
+            reasons.append("position covariance above threshold")
+        if np.sqrt(max(float(cov[2, 2]), 0.0)) > cfg.max_yaw_sigma_rad:
+            reasons.append("heading covariance above threshold")
+    if not gdop <= cfg.max_gdop:
+        reasons.append(f"GDOP {gdop:.1f} above {cfg.max_gdop}")
+    if not mean_nis <= cfg.max_mean_nis:
+        reasons.append(f"mean NIS {mean_nis:.1f} above {cfg.max_mean_nis}")
+    if not residual_m <= cfg.max_residual_m:
+        reasons.append(f"mean residual {residual_m:.3f} m above {cfg.max_residual_m}")
+    return ("degraded" if reasons else "ok"), tuple(reasons)

@@ -1,0 +1,133 @@
+"""Build the MuJoCo model of a world: the robot's scene plus reflectors, plan, walls, objects.
+
+The robot comes from ``scene.xml`` beside the world's ``robot.model`` (mujoco_menagerie
+layout: ``scene.xml`` includes ``robot.xml``). Everything else is added through MjSpec.
+Per-geom retro-reflectivity is stored in ``geom_user[:, 0]`` for the scanner emulation.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from twin.sim.walls import GROUP_OFF_PLANE, GROUP_STATIC, add_walls
+from twin.world.schema import World
+
+#: Scanner bodies of the robot model, in the order scans are reported.
+SCANNER_BODIES = ("scanner_front_left", "scanner_rear_right")
+ROBOT_ROOT = "base_link"
+ROBOT_REFLECTIVITY = 0.15  # painted steel, diffuse (assumption)
+OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 4, 2
+DEFAULT_CHUNK_M = 0.6
+
+
+def _yaw_quat(yaw: float) -> list[float]:
+    return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
+
+
+def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool = False
+               ) -> mujoco.MjSpec:
+    """The world's spec. ``for_scans`` leaves out what no scan beam can meet (decor, wall
+    layers off the scan plane, collision boxes, cameras): ``mj_multiRay`` costs time per
+    geom and beam, so scans run on this lighter twin of the model (see ``Simulation``)."""
+    scene = Path(world.robot.model).with_name("scene.xml")
+    spec = mujoco.MjSpec.from_file(str(scene))
+    spec.nuser_geom = 1
+    for name in SCANNER_BODIES:
+        body = spec.body(name)
+        body.pos = [body.pos[0], body.pos[1], world.scanner.height_m]
+    for g in spec.geoms:
+        g.userdata = [ROBOT_REFLECTIVITY]
+
+    wb = spec.worldbody
+    retro = spec.add_material(name="retro_film", rgba=[0.92, 0.92, 0.95, 1.0],
+                              specular=1.0, shininess=0.9, reflectance=0.2)
+    for r in world.reflectors:
+        wb.add_geom(name=f"reflector_{r.id}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                    size=[0.5 * r.diameter_m, 0.5 * r.height_m, 0],
+                    pos=[r.xy[0], r.xy[1], 0.5 * r.height_m], material=retro.name,
+                    contype=OBSTACLE_CONTYPE, conaffinity=OBSTACLE_CONAFFINITY,
+                    group=GROUP_STATIC, userdata=[r.reflectivity])
+        if for_scans:
+            continue
+        wb.add_geom(name=f"reflector_{r.id}_cap", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                    size=[0.5 * r.diameter_m + 0.005, 0.01, 0],
+                    pos=[r.xy[0], r.xy[1], r.height_m + 0.01], rgba=[0.8, 0.1, 0.1, 1],
+                    contype=0, conaffinity=0, group=GROUP_OFF_PLANE, userdata=[0.1])
+    for o in world.objects:
+        kind = mujoco.mjtGeom.mjGEOM_BOX if o.shape == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+        size = list(o.size) + [0.0] * (3 - len(o.size))
+        wb.add_geom(name=f"object_{o.id}", type=kind, size=size, pos=list(o.pos),
+                    quat=_yaw_quat(o.yaw_rad), rgba=[0.3, 0.6, 0.9, 1.0],
+                    contype=OBSTACLE_CONTYPE, conaffinity=OBSTACLE_CONAFFINITY,
+                    group=GROUP_STATIC, userdata=[o.reflectivity])
+    if not for_scans:
+        _add_decor(spec, world)
+    add_walls(spec, world, chunk_m, scan_plane_only=for_scans)
+    for g in spec.geoms:
+        if len(g.userdata) == 0:
+            g.userdata = [world.walls.reflectivity if g.name.startswith("wall") else 0.1]
+    if not for_scans:
+        _add_cameras(spec, world)
+    return spec
+
+
+def _add_decor(spec: mujoco.MjSpec, world: World) -> None:
+    """Plan outline, unit footprints and station markers drawn on the floor (not scanned)."""
+    wb = spec.worldbody
+    x0, y0 = world.plan.origin_xy
+    sx, sy = world.plan.size_xy
+    w = 0.03
+    edges = [((x0 + sx / 2, y0), (sx / 2, w)), ((x0 + sx / 2, y0 + sy), (sx / 2, w)),
+             ((x0, y0 + sy / 2), (w, sy / 2)), ((x0 + sx, y0 + sy / 2), (w, sy / 2))]
+    for i, ((cx, cy), (hx, hy)) in enumerate(edges):
+        wb.add_geom(name=f"plan_edge_{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                    size=[hx, hy, 0.001], pos=[cx, cy, 0.001], rgba=[0.15, 0.35, 0.85, 1],
+                    contype=0, conaffinity=0, group=GROUP_OFF_PLANE)
+    t = world.walls.thickness_m
+    for u in world.units:
+        k = 0
+        for poly in u.geometry.polylines:
+            for a, b in zip(poly[:-1], poly[1:], strict=True):
+                d = b - a
+                c = 0.5 * (a + b)
+                wb.add_geom(name=f"unit_plan_{u.id}_{k:02d}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                            size=[0.5 * float(np.linalg.norm(d)) + t / 2, t / 2, 0.0008],
+                            pos=[c[0], c[1], 0.0008],
+                            quat=_yaw_quat(float(np.arctan2(d[1], d[0]))),
+                            rgba=[0.95, 0.55, 0.2, 0.55], contype=0, conaffinity=0,
+                            group=GROUP_OFF_PLANE)
+                k += 1
+    for s in world.stations:
+        wb.add_geom(name=f"station_{s.id}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                    size=[0.06, 0.0012, 0], pos=[s.xy[0], s.xy[1], 0.0012],
+                    rgba=[0.1, 0.7, 0.2, 1], contype=0, conaffinity=0, group=GROUP_OFF_PLANE)
+
+
+def _add_cameras(spec: mujoco.MjSpec, world: World) -> None:
+    pts = np.array([r.xy for r in world.reflectors] + [world.plan.origin_xy])
+    lo, hi = pts.min(axis=0) - 1.0, pts.max(axis=0) + 1.0
+    centre = 0.5 * (lo + hi)
+    span = float(max(hi - lo))
+    top = spec.worldbody.add_camera(name="site_top", pos=[centre[0], centre[1], span * 1.2])
+    top.proj = mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC
+    top.fovy = span * 1.05
+    # Perspective overview from the south-west, looking at the plan's centre.
+    target = np.array([*(np.asarray(world.plan.origin_xy) + 0.5 * np.asarray(world.plan.size_xy)),
+                       0.0])
+    eye = target + np.array([-0.45 * span, -0.75 * span, 0.55 * span])
+    fwd = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(fwd, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    mat = np.stack([right, up, -fwd], axis=1)
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, mat.ravel())
+    spec.worldbody.add_camera(name="site_overview", pos=eye.tolist(), quat=quat.tolist(), fovy=45)
+
+
+def build_model(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool = False
+                ) -> mujoco.MjModel:
+    return build_spec(world, chunk_m, for_scans).compile()

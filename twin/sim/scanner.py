@@ -1,0 +1,89 @@
+"""Emulation of a Pepperl+Fuchs R2000 360-degree scanner with ``mj_multiRay``.
+
+Per beam: range to the first surface (Gaussian noise, seeded), whether that surface is the
+robot itself, an echo amplitude from the surface's retro-reflectivity, the incidence angle
+and the range (:class:`~twin.world.schema.IntensityModel`), and a reflector flag from the
+amplitude threshold. Any shiny surface can therefore raise false flags, as on a real site.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.core.geometry import wrap_angle
+from twin.core.scan import Scan
+from twin.sim.walls import RAY_GROUPS
+from twin.world.schema import ScannerConfig
+
+AMPLITUDE_MIN, AMPLITUDE_MAX = 32.0, 4095.0  # R2000 echo scale (datasheet)
+
+
+class ScannerSim:
+    """One scanner: a site on the robot and a body that rays leave out (its housing)."""
+
+    def __init__(self, model: mujoco.MjModel, body: str, config: ScannerConfig,
+                 robot_root: str = "base_link") -> None:
+        self.name = body
+        self.config = config
+        self.site_id = model.site(f"{body}_site").id
+        self.body_id = model.body(body).id
+        n = config.samples
+        self.angles_rad = np.asarray(wrap_angle(np.arange(n) * (2.0 * np.pi / n)))
+        self._local = np.stack([np.cos(self.angles_rad), np.sin(self.angles_rad), np.zeros(n)], 1)
+        root = model.body(robot_root).id
+        in_robot = np.zeros(model.nbody, dtype=bool)
+        for b in range(model.nbody):
+            p = b
+            while p > 0 and p != root:
+                p = model.body_parentid[p]
+            in_robot[b] = p == root
+        self._geom_is_robot = in_robot[model.geom_bodyid]
+        self._reflectivity = model.geom_user[:, 0].copy() if model.nuser_geom else np.zeros(
+            model.ngeom)
+        self._geomid = np.empty(n, np.int32)
+        self._dist = np.empty(n)
+        self._normal = np.empty(3 * n)
+
+    def cast(self, model: mujoco.MjModel, data: mujoco.MjData
+             ) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.float64]]:
+        """Exact ray distances (inf on miss), hit geom ids (-1) and cos(incidence)."""
+        n = self.config.samples
+        R = data.site_xmat[self.site_id].reshape(3, 3)
+        vec = self._local @ R.T
+        mujoco.mj_multiRay(model, data, data.site_xpos[self.site_id], vec.ravel(), RAY_GROUPS, 1,
+                           self.body_id, self._geomid, self._dist, self._normal, n,
+                           self.config.range_max_m)
+        gid = self._geomid.copy()
+        dist = np.where(gid >= 0, self._dist, np.inf)
+        normals = self._normal.reshape(n, 3)
+        cos_inc = np.abs(np.einsum("ij,ij->i", normals, vec))
+        return dist, gid, cos_inc
+
+    def pose_world(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        R = data.site_xmat[self.site_id].reshape(3, 3)
+        p = data.site_xpos[self.site_id]
+        return np.array([p[0], p[1], np.arctan2(R[1, 0], R[0, 0])])
+
+    def scan(self, model: mujoco.MjModel, data: mujoco.MjData, t_s: float,
+             rng: np.random.Generator) -> Scan:
+        """One scan with the kinematics of ``data`` (call ``mj_kinematics`` first)."""
+        cfg = self.config
+        dist, gid, cos_inc = self.cast(model, data)
+        hit = np.isfinite(dist) & (dist <= cfg.range_max_m) & (dist >= cfg.range_min_m)
+        noisy = dist + rng.normal(0.0, cfg.range_sigma_m, dist.shape)
+        ranges = np.where(hit, noisy, np.nan)
+        g = np.maximum(gid, 0)
+        im = cfg.intensity
+        amp = (AMPLITUDE_MAX * self._reflectivity[g] * np.clip(cos_inc, 0.0, 1.0)
+               ** im.incidence_exponent
+               * np.minimum(1.0, (im.r_ref_m / np.maximum(dist, 1e-6)) ** im.range_exponent))
+        amp *= 1.0 + im.noise_rel * rng.standard_normal(amp.shape)
+        amp = np.clip(amp, AMPLITUDE_MIN, AMPLITUDE_MAX)
+        intensity = np.where(hit, amp, np.nan)
+        flag = hit & (amp >= im.threshold)
+        self_hit = hit & self._geom_is_robot[g]
+        return Scan(scanner=self.name, t_s=float(t_s), angles_rad=self.angles_rad.copy(),
+                    ranges_m=ranges, intensity=intensity, flag=flag, self_hit=self_hit,
+                    pose_world=self.pose_world(data))

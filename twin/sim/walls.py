@@ -1,0 +1,268 @@
+"""Printed walls that grow: preallocated layer chunks toggled at runtime.
+
+Every unit's wall is cut into layers (``walls.layer_height_m``) and each layer along its
+print path into chunks of at most ``chunk_m``. All chunks are compiled into the model at
+their nominal pose, as mesh geoms made with trimesh, and hidden (alpha 0: rays and renders
+skip them). Printing reveals chunks in path order; a whole unit can be moved rigidly to
+where the robot really printed it (a localization error shows as a misplaced wall).
+
+Ray culling: the scanners' beams are horizontal at the scan height (the base moves in the
+plane, see models/robot), so a beam can only hit a layer whose z-range contains the scan
+height. Chunks of other layers live in geom group ``GROUP_OFF_PLANE``, which scans leave out
+of their group mask; the result is identical (``tests/test_walls.py`` compares both) and the
+cost of a scan no longer grows with the wall height. Collisions with the base use one box
+per path segment (group ``GROUP_COLLISION``), enabled once the unit's first layer is printed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import trimesh
+from numpy.typing import NDArray
+
+from twin.world.schema import Unit, World
+
+GROUP_STATIC = 0  # floor, reflectors, objects: seen by rays and renders
+GROUP_SCAN_PLANE = 1  # wall chunks whose layer spans the scan height
+GROUP_OFF_PLANE = 4  # wall chunks of other layers and decor: rendered, not cast against
+GROUP_COLLISION = 3  # collision-only geoms: neither rendered nor cast against
+WALL_RGBA = (0.72, 0.70, 0.66, 1.0)
+WALL_CONTYPE, WALL_CONAFFINITY = 4, 2  # collision bits (see models/robot/robot.xml)
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """One preallocated piece of one layer: the path interval [s0, s1] it covers."""
+
+    name: str
+    layer: int
+    s0_m: float
+    s1_m: float
+
+
+def chunk_name(unit_id: str, layer: int, k: int) -> str:
+    return f"wall_{unit_id}_L{layer:02d}_C{k:02d}"
+
+
+def _segments(unit: Unit) -> list[tuple[NDArray[np.float64], NDArray[np.float64], float]]:
+    """Segments (a, b, s_at_a) in print order, s = path length from the unit's start."""
+    out = []
+    s = 0.0
+    for poly in unit.geometry.polylines:
+        for a, b in zip(poly[:-1], poly[1:], strict=True):
+            out.append((a, b, s))
+            s += float(np.linalg.norm(b - a))
+    return out
+
+
+def layer_chunks(unit: Unit, n_layers: int, chunk_m: float) -> list[Chunk]:
+    """Cut every layer's path into chunks of roughly equal length <= chunk_m."""
+    length = unit.geometry.length_m
+    n = max(1, int(np.ceil(length / chunk_m - 1e-9)))
+    edges = np.linspace(0.0, length, n + 1)
+    return [Chunk(chunk_name(unit.id, k, c), k, float(edges[c]), float(edges[c + 1]))
+            for k in range(n_layers) for c in range(n)]
+
+
+def chunk_pieces(unit: Unit, chunk: Chunk, thickness_m: float
+                 ) -> list[tuple[NDArray[np.float64], float, float]]:
+    """Boxes (centre_xy, yaw_rad, length_m) that make up one chunk in plan view.
+
+    The bead is as wide as the wall: it overhangs each piece's ends by half the thickness,
+    which also closes the corners between pieces.
+    """
+    out = []
+    for a, b, s_a in _segments(unit):
+        seg_len = float(np.linalg.norm(b - a))
+        lo, hi = max(chunk.s0_m, s_a), min(chunk.s1_m, s_a + seg_len)
+        if hi - lo <= 1e-9:
+            continue
+        d = (b - a) / seg_len
+        centre = a + d * (0.5 * (lo + hi) - s_a)
+        out.append((centre, float(np.arctan2(d[1], d[0])), hi - lo + thickness_m))
+    return out
+
+
+def chunk_mesh(unit: Unit, chunk: Chunk, thickness_m: float, z0_m: float, z1_m: float
+               ) -> trimesh.Trimesh:
+    """The solid of one chunk as one trimesh mesh (its boxes concatenated)."""
+    parts = []
+    for centre, yaw, length in chunk_pieces(unit, chunk, thickness_m):
+        T = np.eye(4)
+        T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+        T[:3, 3] = (centre[0], centre[1], 0.5 * (z0_m + z1_m))
+        parts.append(trimesh.creation.box(extents=(length, thickness_m, z1_m - z0_m), transform=T))
+    mesh = trimesh.util.concatenate(parts)
+    assert isinstance(mesh, trimesh.Trimesh)
+    return mesh
+
+
+def _yaw_quat(yaw: float) -> list[float]:
+    return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
+
+
+def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
+              scan_plane_only: bool = False) -> None:
+    """Add every unit's chunks (hidden) and collision boxes (disabled) to the spec.
+
+    ``scan_plane_only``: only the chunks of the layer that spans the scan height, no
+    collision boxes (the lighter model scans are cast in).
+    """
+    wc = world.walls
+    h_scan = world.scanner.height_m
+    for unit in world.units:
+        for ch in layer_chunks(unit, wc.n_layers, chunk_m):
+            z0, z1 = ch.layer * wc.layer_height_m, (ch.layer + 1) * wc.layer_height_m
+            on_plane = z0 <= h_scan < z1
+            if scan_plane_only and not on_plane:
+                continue
+            if scan_plane_only:
+                # Primitive boxes: exact ray tests, far cheaper than mesh triangles. They are
+                # centred on the scan height, so a beam never grazes a layer's face (a scan
+                # height on a layer boundary counts as inside the layer above it).
+                for j, (c, yaw, length) in enumerate(chunk_pieces(unit, ch, wc.thickness_m)):
+                    spec.worldbody.add_geom(
+                        name=f"{ch.name}_p{j:02d}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                        size=[0.5 * length, 0.5 * wc.thickness_m, 0.5 * (z1 - z0)],
+                        pos=[c[0], c[1], h_scan], quat=_yaw_quat(yaw),
+                        rgba=[*WALL_RGBA[:3], 0.0], contype=0, conaffinity=0,
+                        group=GROUP_SCAN_PLANE)
+                continue
+            mesh = chunk_mesh(unit, ch, wc.thickness_m, z0, z1)
+            centre = mesh.bounds.mean(axis=0)
+            spec.add_mesh(name=ch.name, uservert=(mesh.vertices - centre).ravel().tolist(),
+                          userface=mesh.faces.ravel().tolist())
+            spec.worldbody.add_geom(
+                name=ch.name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=ch.name,
+                pos=centre.tolist(), rgba=[*WALL_RGBA[:3], 0.0], contype=0, conaffinity=0,
+                group=GROUP_SCAN_PLANE if on_plane else GROUP_OFF_PLANE,
+            )
+        if scan_plane_only:
+            continue
+        for i, (a, b, _) in enumerate(_segments(unit)):
+            d = b - a
+            L = float(np.linalg.norm(d))
+            c = 0.5 * (a + b)
+            yaw = float(np.arctan2(d[1], d[0]))
+            spec.worldbody.add_geom(
+                name=f"wallcol_{unit.id}_{i:02d}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[0.5 * L + 0.5 * wc.thickness_m, 0.5 * wc.thickness_m, 0.5 * wc.height_m],
+                pos=[c[0], c[1], 0.5 * wc.height_m],
+                quat=_yaw_quat(yaw),
+                rgba=[0.5, 0.5, 0.5, 0.0], contype=WALL_CONTYPE, conaffinity=WALL_CONAFFINITY,
+                group=GROUP_COLLISION,
+            )
+
+
+#: Geom groups a scan casts against (see the module docstring).
+RAY_GROUPS = np.array([1 if g in (GROUP_STATIC, GROUP_SCAN_PLANE, 2) else 0 for g in range(6)],
+                      dtype=np.uint8)
+
+
+class _Binding:
+    """Geom ids of the wall chunks and collision boxes inside one compiled model."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, world: World,
+                 chunk_m: float, n_layers: int) -> None:
+        self.model, self.data = model, data
+        self.chunks: dict[str, list[tuple[list[int], Chunk]]] = {}
+        self.cols: dict[str, list[int]] = {}
+        names = {model.geom(g).name: g for g in range(model.ngeom)}
+        for u in world.units:
+            self.chunks[u.id] = []
+            for c in layer_chunks(u, n_layers, chunk_m):
+                gids = [g for nm, g in ((c.name, names.get(c.name)),) if g is not None]
+                gids += [g for nm, g in names.items() if nm.startswith(c.name + "_p")]
+                if gids:
+                    self.chunks[u.id].append((gids, c))
+            self.cols[u.id] = [names[f"wallcol_{u.id}_{i:02d}"] for i in range(len(_segments(u)))
+                               if f"wallcol_{u.id}_{i:02d}" in names]
+        gids = [g for u in world.units for gs, _ in self.chunks[u.id] for g in gs]
+        gids += [g for u in world.units for g in self.cols[u.id]]
+        self.nominal_pos = {g: model.geom_pos[g].copy() for g in gids}
+        self.nominal_quat = {g: model.geom_quat[g].copy() for g in gids}
+
+
+class WallState:
+    """Which chunks of which unit are printed, and where each unit really stands.
+
+    Works in place on the geom tables (alpha, collision bits, pose) of every model it is
+    bound to (the simulation's model and its lighter scan twin): no recompile.
+    """
+
+    def __init__(self, world: World, chunk_m: float,
+                 models: list[tuple[mujoco.MjModel, mujoco.MjData]]) -> None:
+        self.world = world
+        self.length_m = {u.id: u.geometry.length_m for u in world.units}
+        self.n_layers = world.walls.n_layers
+        self._bind = [_Binding(m, d, world, chunk_m, self.n_layers) for m, d in models]
+        self._printed_m = dict.fromkeys(self.length_m, 0.0)
+        self._offset = {u.id: np.zeros(3) for u in world.units}
+        for u in world.units:
+            self.set_progress(u.id, 0.0)
+
+    @property
+    def unit_ids(self) -> tuple[str, ...]:
+        return tuple(self.length_m)
+
+    def printed_m(self, unit_id: str) -> float:
+        """Total printed path length of a unit, all layers together."""
+        return self._printed_m[unit_id]
+
+    def printed_layers(self, unit_id: str) -> float:
+        return self._printed_m[unit_id] / self.length_m[unit_id]
+
+    def set_progress(self, unit_id: str, printed_m: float) -> None:
+        """Show every chunk the nozzle has completed after ``printed_m`` of path."""
+        L = self.length_m[unit_id]
+        printed_m = float(np.clip(printed_m, 0.0, L * self.n_layers))
+        self._printed_m[unit_id] = printed_m
+        on = printed_m > 1e-9
+        for b in self._bind:
+            for gids, ch in b.chunks[unit_id]:
+                done = printed_m >= ch.layer * L + ch.s1_m - 1e-9
+                b.model.geom_rgba[gids, 3] = 1.0 if done else 0.0
+            for gid in b.cols[unit_id]:
+                b.model.geom_contype[gid] = WALL_CONTYPE if on else 0
+                b.model.geom_conaffinity[gid] = WALL_CONAFFINITY if on else 0
+
+    def set_layers(self, unit_id: str, layers: float) -> None:
+        """Print ``layers`` whole (or fractional) layers of a unit."""
+        self.set_progress(unit_id, layers * self.length_m[unit_id])
+
+    def set_all(self, layers: float | None) -> None:
+        """Every unit to ``layers`` layers (None: fully printed)."""
+        for uid in self.unit_ids:
+            self.set_layers(uid, self.n_layers if layers is None else layers)
+
+    def offset(self, unit_id: str) -> NDArray[np.float64]:
+        return self._offset[unit_id].copy()
+
+    def set_offset(self, unit_id: str, T_true_nominal: NDArray[np.float64]) -> None:
+        """Move a unit rigidly: its geoms go to ``T_true_nominal * nominal`` (x, y, yaw).
+
+        The mission calls this with ``T_world_base_true * inv(T_world_base_estimated)``:
+        the arm printed the nominal path in the frame the robot believed it stood in.
+        """
+        dx, dy, dyaw = (float(v) for v in T_true_nominal)
+        c, s = np.cos(dyaw), np.sin(dyaw)
+        qz = np.array([np.cos(dyaw / 2), 0.0, 0.0, np.sin(dyaw / 2)])
+        for b in self._bind:
+            for g in [g for gs, _ in b.chunks[unit_id] for g in gs] + b.cols[unit_id]:
+                p = b.nominal_pos[g]
+                b.model.geom_pos[g] = (c * p[0] - s * p[1] + dx, s * p[0] + c * p[1] + dy, p[2])
+                q = np.empty(4)
+                mujoco.mju_mulQuat(q, qz, b.nominal_quat[g])
+                b.model.geom_quat[g] = q
+            if b.cols[unit_id]:
+                # Collisions need new bounding volumes; mj_setConst overwrites qpos (notes 3).
+                kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+                state = np.empty(mujoco.mj_stateSize(b.model, kind))
+                mujoco.mj_getState(b.model, b.data, state, kind)
+                mujoco.mj_setConst(b.model, b.data)
+                mujoco.mj_setState(b.model, b.data, state, kind)
+            mujoco.mj_kinematics(b.model, b.data)
+        self._offset[unit_id] = np.array([dx, dy, dyaw])

@@ -1,0 +1,1 @@
+"""I/O: files in and out of the estimation core."""

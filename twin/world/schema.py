@@ -1,0 +1,150 @@
+"""World description as frozen dataclasses: what a world YAML file says, validated.
+
+Every number here carries its unit in its name. Defaults are assumptions, documented in
+``worlds/README.md``; the paper's own numbers come from its Tables 2 and 3.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from twin.world.units import UnitGeometry
+
+
+@dataclass(frozen=True)
+class Reflector:
+    """A cylindrical retro-reflective landmark standing on the floor."""
+
+    id: str
+    xy: tuple[float, float]
+    diameter_m: float
+    height_m: float
+    reflectivity: float
+    side: int  # +1 left of the directed gauge line l1->l2, -1 right, 0 for gauge reflectors
+
+
+@dataclass(frozen=True)
+class SurveyConfig:
+    """How the reflector-to-reflector distances are measured (paper section 3.1)."""
+
+    sigma_m: float = 0.01
+    sigma_rel: float = 0.0
+    max_range_m: float | None = None
+    pairs: tuple[tuple[str, str], ...] | None = None
+    gauge: tuple[str, str] = ("l1", "l2")
+
+
+@dataclass(frozen=True)
+class IntensityModel:
+    """Echo amplitude of a beam (R2000-like 32..4095 scale).
+
+    ``amplitude = 4095 * reflectivity * cos(incidence)**incidence_exponent
+    * min(1, (r_ref_m / range)**range_exponent)``, times (1 + noise_rel * N(0, 1)).
+    """
+
+    r_ref_m: float = 4.0
+    range_exponent: float = 0.5
+    incidence_exponent: float = 0.8
+    noise_rel: float = 0.05
+    threshold: float = 1200.0
+
+
+@dataclass(frozen=True)
+class ScannerConfig:
+    """Both R2000 scanners share this configuration."""
+
+    height_m: float = 0.40
+    samples: int = 3600
+    rate_hz: float = 50.0
+    range_min_m: float = 0.1
+    range_max_m: float = 30.0
+    range_sigma_m: float = 0.005
+    intensity: IntensityModel = field(default_factory=IntensityModel)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Robot model file and the planning limits derived from it."""
+
+    model: str  # absolute path of robot.xml
+    footprint_m: tuple[float, float] = (2.4, 1.4)
+    arm_base_xy_m: tuple[float, float] = (0.2, 0.0)  # A1 axis in the base frame
+    reach_m: tuple[float, float] = (0.9, 2.7)  # horizontal nozzle reach from A1 (min, max)
+    clearance_m: float = 0.1  # free gap kept between the footprint and any wall
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Axis-aligned building plan rectangle (world frame)."""
+
+    origin_xy: tuple[float, float]
+    size_xy: tuple[float, float]
+
+    def contains(self, x: float, y: float, margin_m: float = 0.0) -> bool:
+        x0, y0 = self.origin_xy
+        return (x0 + margin_m <= x <= x0 + self.size_xy[0] - margin_m
+                and y0 + margin_m <= y <= y0 + self.size_xy[1] - margin_m)
+
+
+@dataclass(frozen=True)
+class WallConfig:
+    thickness_m: float = 0.12
+    layer_height_m: float = 0.05
+    height_m: float = 1.0
+    reflectivity: float = 0.08  # printed concrete, diffuse
+
+    @property
+    def n_layers(self) -> int:
+        return int(round(self.height_m / self.layer_height_m))
+
+
+@dataclass(frozen=True)
+class Unit:
+    id: str
+    type: str
+    geometry: UnitGeometry
+
+
+@dataclass(frozen=True)
+class Station:
+    id: str
+    xy: tuple[float, float]
+    yaw_rad: float
+    unit: str
+
+
+@dataclass(frozen=True)
+class WorldObject:
+    """Any other object on site (a shiny panel, a vest, a column), box or cylinder."""
+
+    id: str
+    shape: str  # "box" | "cylinder"
+    pos: tuple[float, float, float]  # centre
+    size: tuple[float, ...]  # box: half extents (3); cylinder: radius, half height
+    yaw_rad: float
+    reflectivity: float
+
+
+@dataclass(frozen=True)
+class World:
+    name: str
+    source: str
+    robot: RobotConfig
+    scanner: ScannerConfig
+    reflectors: tuple[Reflector, ...]
+    survey: SurveyConfig
+    plan: Plan
+    walls: WallConfig
+    units: tuple[Unit, ...]
+    stations: tuple[Station, ...]
+    home: tuple[float, float, float]
+    objects: tuple[WorldObject, ...] = ()
+
+    def reflector(self, rid: str) -> Reflector:
+        return next(r for r in self.reflectors if r.id == rid)
+
+    def unit(self, uid: str) -> Unit:
+        return next(u for u in self.units if u.id == uid)
+
+    def station(self, sid: str) -> Station:
+        return next(s for s in self.stations if s.id == sid)

@@ -1,0 +1,104 @@
+"""Architectural units of the paper's Table 1 as print paths (polylines in the plan).
+
+Five unit types: straight, T-shaped, I-shaped, triangular and arc. Each becomes a list of
+polylines (the nozzle's centreline path, layer after layer) and, extruded by the wall
+thickness and layer height, the wall's solid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+UNIT_TYPES = ("straight", "t_shaped", "i_shaped", "triangular", "arc")
+
+#: Parameters each unit type takes in the world file (besides ``id`` and ``type``).
+UNIT_PARAMS: dict[str, tuple[str, ...]] = {
+    "straight": ("start", "end"),
+    "t_shaped": ("start", "end", "stem_m"),
+    "i_shaped": ("start", "end", "flange_m"),
+    "triangular": ("vertices",),
+    "arc": ("center", "radius_m", "start_deg", "end_deg"),
+}
+
+
+@dataclass(frozen=True)
+class UnitGeometry:
+    """Plan geometry of one unit: polylines of the wall centreline (world frame, metres)."""
+
+    polylines: tuple[NDArray[np.float64], ...]
+
+    @property
+    def length_m(self) -> float:
+        return float(sum(np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for p in self.polylines))
+
+    def points(self, spacing_m: float) -> NDArray[np.float64]:
+        """All centreline points resampled at ``spacing_m`` (for reach and clearance checks)."""
+        out = [resample(p, spacing_m) for p in self.polylines]
+        return np.concatenate(out, axis=0)
+
+
+def resample(polyline: NDArray[np.float64], spacing_m: float) -> NDArray[np.float64]:
+    """Points along a polyline no further than ``spacing_m`` apart, vertices included."""
+    pts = [polyline[0]]
+    for a, b in zip(polyline[:-1], polyline[1:], strict=True):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing_m)))
+        t = np.linspace(0.0, 1.0, n + 1)[1:, None]
+        pts.extend(a + t * (b - a))
+    return np.asarray(pts)
+
+
+def unit_geometry(unit_type: str, params: dict[str, object], arc_step_deg: float = 5.0
+                  ) -> UnitGeometry:
+    """Polylines of a unit from its type's parameters (see :data:`UNIT_PARAMS`)."""
+
+    def v(name: str) -> NDArray[np.float64]:
+        return np.asarray(params[name], dtype=float)
+
+    if unit_type == "straight":
+        return UnitGeometry((np.stack([v("start"), v("end")]),))
+    if unit_type in ("t_shaped", "i_shaped"):
+        a, b = v("start"), v("end")
+        d = (b - a) / np.linalg.norm(b - a)
+        n = np.array([-d[1], d[0]])  # left normal of the bar
+        bar = np.stack([a, b])
+        if unit_type == "t_shaped":
+            # The stem leaves the bar's midpoint to its left (negative stem_m: to its right).
+            mid = 0.5 * (a + b)
+            stem = float(params["stem_m"])  # type: ignore[arg-type]
+            return UnitGeometry((bar, np.stack([mid, mid + stem * n])))
+        half = 0.5 * float(params["flange_m"])  # type: ignore[arg-type]
+        return UnitGeometry(
+            (np.stack([a - half * n, a + half * n]), bar, np.stack([b - half * n, b + half * n]))
+        )
+    if unit_type == "triangular":
+        vert = v("vertices")
+        return UnitGeometry((np.vstack([vert, vert[:1]]),))
+    if unit_type == "arc":
+        c, r = v("center"), float(params["radius_m"])  # type: ignore[arg-type]
+        a0, a1 = float(params["start_deg"]), float(params["end_deg"])  # type: ignore[arg-type]
+        n_pts = max(2, int(np.ceil(abs(a1 - a0) / arc_step_deg)) + 1)
+        ang = np.deg2rad(np.linspace(a0, a1, n_pts))
+        return UnitGeometry((c + r * np.stack([np.cos(ang), np.sin(ang)], axis=1),))
+    raise ValueError(f"unknown unit type {unit_type!r}")
+
+
+def footprint_corners(x_m: float, y_m: float, yaw_rad: float, length_m: float,
+                      width_m: float) -> NDArray[np.float64]:
+    """Corners (4, 2) of the robot's rectangular footprint at a pose."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    hx, hy = 0.5 * length_m, 0.5 * width_m
+    local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    return np.asarray(local @ np.array([[c, s], [-s, c]]) + np.array([x_m, y_m]))
+
+
+def distance_to_footprint(points: NDArray[np.float64], x_m: float, y_m: float, yaw_rad: float,
+                          length_m: float, width_m: float) -> NDArray[np.float64]:
+    """Distance of each point (n, 2) to the footprint rectangle (0 inside)."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    d = points - np.array([x_m, y_m])
+    local = d @ np.array([[c, -s], [s, c]])
+    q = np.abs(local) - np.array([0.5 * length_m, 0.5 * width_m])
+    return np.asarray(np.linalg.norm(np.maximum(q, 0.0), axis=1))
