@@ -134,59 +134,141 @@ class RefineResult:
     nis: FloatArray  # (n,) per-observation normalised squared residual
     chi2: float
     iterations: int
+    J_pose: FloatArray | None = None  # (n, 2, 3) d(range, bearing)/d(pose) at T_map_base
+
+
+def _residual_jacobians(T: FloatArray, obs: Observations
+                        ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Residual z - h(T) (bearing wrapped), d h/d pose (n, 2, 3) and d h/d landmark (n, 2, 2):
+    ``predict`` and ``jacobians`` fused, one pass over the observations."""
+    c, s = np.cos(T[2]), np.sin(T[2])
+    b = obs.T_base_scanner
+    rbx, rby = c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1]  # R * b_xy
+    dx = obs.landmark_xy_m[:, 0] - T[0] - rbx
+    dy = obs.landmark_xy_m[:, 1] - T[1] - rby
+    r2 = dx * dx + dy * dy
+    r = np.sqrt(r2)
+    res = np.empty((dx.shape[0], 2))
+    res[:, 0] = obs.z[:, 0] - r
+    res[:, 1] = (obs.z[:, 1] - np.arctan2(dy, dx) + T[2] + b[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    Jm = np.empty((dx.shape[0], 2, 2))
+    Jm[:, 0, 0], Jm[:, 0, 1] = dx / r, dy / r
+    Jm[:, 1, 0], Jm[:, 1, 1] = -dy / r2, dx / r2
+    Jp = np.empty((dx.shape[0], 2, 3))
+    Jp[:, :, :2] = -Jm
+    # d(d)/d(yaw) = -S R b = (rby, -rbx)
+    Jp[:, :, 2] = Jm[:, :, 0] * rby[:, None] - Jm[:, :, 1] * rbx[:, None]
+    Jp[:, 1, 2] -= 1.0
+    return res, Jp, Jm
+
+
+def _inv2(A: FloatArray) -> FloatArray:
+    """Batched closed-form inverse of (n, 2, 2) matrices."""
+    det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    out = np.empty_like(A)
+    out[:, 0, 0], out[:, 1, 1] = A[:, 1, 1] / det, A[:, 0, 0] / det
+    out[:, 0, 1], out[:, 1, 0] = -A[:, 0, 1] / det, -A[:, 1, 0] / det
+    return out
+
+
+def _shared(obs: Observations, map_cov: FloatArray | None) -> NDArray[np.bool_] | None:
+    """(n, n) mask of observations of the same map reflector, None when they are independent."""
+    if map_cov is None:
+        return None
+    li = obs.landmark_index
+    same = li[:, None] == li[None, :]
+    return same if int(np.count_nonzero(same)) > len(li) else None
+
+
+def _meas_cov_blocks(obs: Observations, Jm: FloatArray, map_cov: FloatArray | None
+                     ) -> FloatArray:
+    """Diagonal (n, 2, 2) blocks: detection covariance plus the map covariance mapped through
+    d h/d landmark."""
+    if map_cov is None:
+        return obs.cov_rb
+    return obs.cov_rb + Jm @ map_cov[obs.landmark_index] @ Jm.transpose(0, 2, 1)
+
+
+def _meas_cov_full(obs: Observations, Jm: FloatArray, map_cov: FloatArray,
+                   same: NDArray[np.bool_]) -> FloatArray:
+    """Full (2n, 2n) covariance: a reflector seen twice correlates both observations."""
+    n = len(obs)
+    B = Jm @ map_cov[obs.landmark_index]  # (n, 2, 2)
+    full = np.einsum("iab,jcb->iajc", B, Jm) * same[:, None, :, None]
+    full = full.reshape(2 * n, 2 * n)
+    ii = np.arange(n)
+    full.reshape(n, 2, n, 2)[ii, :, ii, :] += obs.cov_rb
+    return full
 
 
 def _meas_cov(obs: Observations, T: FloatArray, map_cov: FloatArray | None) -> FloatArray:
     n = len(obs)
-    Rm = np.zeros((2 * n, 2 * n))
-    for i in range(n):
-        Rm[2 * i:2 * i + 2, 2 * i:2 * i + 2] = obs.cov_rb[i]
-    if map_cov is not None:  # shared reflectors correlate observations (full covariance)
-        _, Jm = jacobians(T, obs.T_base_scanner, obs.landmark_xy_m)
-        for i in range(n):
-            for j in range(n):
-                if obs.landmark_index[i] == obs.landmark_index[j]:
-                    S = map_cov[obs.landmark_index[i]]
-                    Rm[2 * i:2 * i + 2, 2 * j:2 * j + 2] += Jm[i] @ S @ Jm[j].T
-    return Rm
+    _, _, Jm = _residual_jacobians(np.asarray(T, float), obs)
+    same = _shared(obs, map_cov)
+    if same is not None and map_cov is not None:
+        return _meas_cov_full(obs, Jm, map_cov, same)
+    Rm = np.zeros((n, 2, n, 2))
+    blocks = _meas_cov_blocks(obs, Jm, map_cov)
+    ii = np.arange(n)
+    Rm[ii, :, ii, :] = blocks
+    return Rm.reshape(2 * n, 2 * n)
 
 
 def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None = None,
                 prior: tuple[FloatArray, FloatArray] | None = None, iterations: int = 10,
                 tol: float = 1e-9) -> RefineResult:
-    """Gauss-Newton over ranges and bearings of all scanners; optional prior (pose, cov) term."""
+    """Gauss-Newton over ranges and bearings of all scanners; optional prior (pose, cov) term.
+
+    Minimises e^T R^-1 e (R the measurement covariance, block diagonal unless a reflector with a
+    map covariance is seen twice) plus the prior's Mahalanobis term; returns the pose, its
+    covariance (J^T R^-1 J + P^-1)^-1, the residuals and each observation's NIS.
+    """
     T = np.asarray(T0, float).copy()
     n = len(obs)
+    same = _shared(obs, map_cov)
+    Pi = None if prior is None else np.linalg.inv(prior[1])
     it = 0
-    for it in range(1, iterations + 1):  # noqa: B007 (read after the loop)
-        L = np.linalg.cholesky(np.linalg.inv(_meas_cov(obs, T, map_cov)))  # W = L L^T
-        res = obs.z - predict(T, obs.T_base_scanner, obs.landmark_xy_m)
-        res[:, 1] = wrap_angle(res[:, 1])
-        Jp, _ = jacobians(T, obs.T_base_scanner, obs.landmark_xy_m)
-        J, e = L.T @ Jp.reshape(2 * n, 3), L.T @ res.reshape(2 * n)
-        H, g = J.T @ J, J.T @ e
-        if prior is not None:
-            Pi = np.linalg.inv(prior[1])
+    converged = False
+    res, Jp, Jm = _residual_jacobians(T, obs)
+    while True:
+        if same is None:
+            Wb = _inv2(_meas_cov_blocks(obs, Jm, map_cov))
+            WJ = (Wb @ Jp).reshape(2 * n, 3)
+            We = np.einsum("nab,nb->na", Wb, res).reshape(2 * n)
+        else:
+            assert map_cov is not None
+            W = np.linalg.inv(_meas_cov_full(obs, Jm, map_cov, same))
+            Jf = Jp.reshape(2 * n, 3)
+            WJ, We = W @ Jf, W @ res.reshape(2 * n)
+        Jf = Jp.reshape(2 * n, 3)
+        H = Jf.T @ WJ
+        if Pi is not None:
+            H = H + Pi
+        if converged or it >= iterations:
+            break
+        g = Jf.T @ We
+        if prior is not None and Pi is not None:
             dp = np.asarray(prior[0], float) - T
-            dp[2] = float(wrap_angle(dp[2]))
-            H, g = H + Pi, g + Pi @ dp
+            dp[2] = (dp[2] + np.pi) % (2 * np.pi) - np.pi
+            g = g + Pi @ dp
         step = np.linalg.solve(H + 1e-12 * np.eye(3), g)
         T = T + step
-        T[2] = float(wrap_angle(T[2]))
-        if np.linalg.norm(step) < tol:
-            break
-    Rm = _meas_cov(obs, T, map_cov)
-    res = obs.z - predict(T, obs.T_base_scanner, obs.landmark_xy_m)
-    res[:, 1] = wrap_angle(res[:, 1])
-    Jp, _ = jacobians(T, obs.T_base_scanner, obs.landmark_xy_m)
-    Jf = Jp.reshape(2 * n, 3)
-    W = np.linalg.inv(Rm)
-    H = Jf.T @ W @ Jf
-    if prior is not None:
-        H = H + np.linalg.inv(prior[1])
-    nis = np.array([res[i] @ np.linalg.solve(Rm[2 * i:2 * i + 2, 2 * i:2 * i + 2], res[i])
-                    for i in range(n)])
-    e = res.reshape(2 * n)
+        T[2] = (T[2] + np.pi) % (2 * np.pi) - np.pi
+        it += 1
+        converged = bool(step @ step < tol * tol)
+        res, Jp, Jm = _residual_jacobians(T, obs)
+    if same is None:
+        blocks = _meas_cov_blocks(obs, Jm, map_cov)
+        Wb = _inv2(blocks)
+        nis = np.einsum("na,nab,nb->n", res, Wb, res)
+        chi2 = float(nis.sum())
+    else:
+        ii = np.arange(n)
+        Rm = _meas_cov_full(obs, Jm, map_cov, same)  # type: ignore[arg-type]
+        blocks = Rm.reshape(n, 2, n, 2)[ii, :, ii, :]
+        nis = np.einsum("na,nab,nb->n", res, _inv2(blocks), res)
+        e = res.reshape(2 * n)
+        chi2 = float(e @ We)
     cov = np.asarray(np.linalg.pinv(H), dtype=float)
-    return RefineResult(T_map_base=T, cov=cov, residuals=res, nis=nis, chi2=float(e @ W @ e),
-                        iterations=it)
+    return RefineResult(T_map_base=T, cov=cov, residuals=res, nis=nis, chi2=chi2,
+                        iterations=it, J_pose=Jp)

@@ -40,6 +40,8 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
         body.pos = [body.pos[0], body.pos[1], world.scanner.height_m]
     for g in spec.geoms:
         g.userdata = [ROBOT_REFLECTIVITY]
+    if for_scans:
+        _drop_unscannable_robot_geoms(spec, world.scanner.height_m)
 
     wb = spec.worldbody
     retro = spec.add_material(name="retro_film", rgba=[0.92, 0.92, 0.95, 1.0],
@@ -72,6 +74,35 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
     if not for_scans:
         _add_cameras(spec, world)
     return spec
+
+
+def _drop_unscannable_robot_geoms(spec: mujoco.MjSpec, scan_height_m: float) -> None:
+    """Remove robot geoms no beam can meet: collision-only ones (their visual twins stay),
+    and geoms fixed to the base whose height range misses the scan plane (the base only
+    moves in the plane, so their height never changes). Arm geoms stay: the arm moves."""
+    from twin.sim.walls import GROUP_COLLISION
+
+    probe = spec.copy().compile()
+    data = mujoco.MjData(probe)
+    mujoco.mj_kinematics(probe, data)
+    base = probe.body(ROBOT_ROOT).id
+    doomed = []
+    for g in range(probe.ngeom):
+        name = probe.geom(g).name
+        if probe.geom_bodyid[g] == 0 or not name:
+            continue
+        if probe.geom_group[g] == GROUP_COLLISION:
+            doomed.append(name)
+            continue
+        if probe.geom_bodyid[g] != base:
+            continue
+        R = data.geom_xmat[g].reshape(3, 3)
+        centre = data.geom_xpos[g] + R @ probe.geom_aabb[g, :3]
+        half_z = float(np.abs(R[2]) @ probe.geom_aabb[g, 3:])
+        if not centre[2] - half_z - 1e-3 <= scan_height_m <= centre[2] + half_z + 1e-3:
+            doomed.append(name)
+    for name in doomed:
+        spec.delete(spec.geom(name))
 
 
 def _add_decor(spec: mujoco.MjSpec, world: World) -> None:

@@ -23,6 +23,7 @@ class RenderConfig:
     height: int = 720
     camera: str = "perspective"  # "top" | "perspective" | "follow" | a model camera name
     shadows: bool = False
+    reflections: bool = False  # floor reflections render the scene twice
 
 
 class SceneRenderer:
@@ -35,6 +36,7 @@ class SceneRenderer:
         self.config = config
         self._r = mujoco.Renderer(model, height=config.height, width=config.width)
         self._r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = config.shadows
+        self._r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = config.reflections
         self._opt = mujoco.MjvOption()
         self._opt.geomgroup[:] = 1
         self._opt.geomgroup[GROUP_COLLISION] = 0

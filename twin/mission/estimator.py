@@ -1,0 +1,141 @@
+"""The robot's belief of its pose: EKF on odometry/gyro plus reflector updates from scans.
+
+Frames: the map frame is the frame of the reflector map (``LandmarkMap``); the EKF state is
+``T_map_base``. Odometry enters as base-frame velocities (``ekf.predict_step``). Each scan
+while driving is reduced to reflector detections (``detect_batch``), associated to the map by
+gated Mahalanobis nearest neighbour around the EKF prior (``associate_tracking``) and fused as
+range/bearing observations (``ekf.update_reflectors``); the map's own covariance (optimized
+map) or ``map_sigma_m`` (a map without covariance) is folded into each observation. If
+tracking fails for ``relocalize_after`` scans in a row the full localizer (global triangle
+matching) re-initialises the filter. At a station the paper's repeated measurement is the
+localizer solving the latest ``repeat_count`` scans per scanner jointly, with the EKF as
+prior. Nothing here reads the ground truth.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.core.detection import DetectionConfig, detect_batch
+from twin.core.ekf import EkfConfig, EkfState, predict_step, reset, update_reflectors
+from twin.core.geometry import transform_points
+from twin.core.landmarks import LandmarkMap
+from twin.core.localizer import Localizer, LocalizerConfig, PoseEstimate
+from twin.core.matching import associate_tracking
+from twin.core.scan import Scan, ScannerExtrinsics
+from twin.core.trilateration import Observations
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    ekf: EkfConfig = field(default_factory=EkfConfig)
+    localizer: LocalizerConfig = field(default_factory=LocalizerConfig)
+    map_sigma_m: float = 0.01  # assumed map error when the map has no covariance
+    gate_chi2: float = 13.8
+    relocalize_after: int = 25  # scans in a row without an accepted update
+    min_update_reflectors: int = 2
+
+
+def configured(landmarks: LandmarkMap, range_sigma_m: float, repeat_count: int,
+               base: EstimatorConfig | None = None) -> EstimatorConfig:
+    """An estimator configuration matching the map's reflector diameter and the scanner."""
+    base = base or EstimatorConfig()
+    det = replace(base.localizer.detection, diameter_m=float(np.mean(landmarks.diameter_m)),
+                  range_sigma_m=range_sigma_m)
+    return replace(base, localizer=replace(base.localizer, detection=det,
+                                           repeat_count=repeat_count))
+
+
+class Estimator:
+    def __init__(self, landmarks: LandmarkMap, extrinsics: Sequence[ScannerExtrinsics],
+                 config: EstimatorConfig) -> None:
+        self.landmarks = landmarks
+        self.config = config
+        self.extr = {e.name: np.asarray(e.T_base_scanner, float) for e in extrinsics}
+        self.localizer = Localizer(landmarks, extrinsics, config.localizer)
+        self.single = Localizer(landmarks, extrinsics, replace(config.localizer, repeat_count=1))
+        self.det_cfg: DetectionConfig = config.localizer.detection
+        self.state = EkfState(np.zeros(3), np.eye(3))
+        self.misses = 0
+        self.n_updates = 0
+        self.n_relocalized = 0
+        if landmarks.cov_xy is not None:
+            self.map_cov = landmarks.cov_xy
+        else:
+            self.map_cov = np.broadcast_to(np.eye(2) * config.map_sigma_m**2,
+                                           (len(landmarks), 2, 2)).copy()
+
+    @property
+    def pose(self) -> FloatArray:
+        return self.state.T_map_base
+
+    def reset_to(self, est: PoseEstimate, t_s: float) -> None:
+        self.state = reset(est.pose, est.cov, t_s)
+        self.misses = 0
+
+    def predict(self, v_xy_base: FloatArray, wz_rad_s: float, dt_s: float) -> None:
+        self.state = predict_step(self.state, v_xy_base, wz_rad_s, dt_s, self.config.ekf)
+
+    def update(self, scans: Sequence[Scan]) -> int:
+        """Fuse one set of scans (one per scanner); returns the accepted observations."""
+        b = detect_batch(scans, self.det_cfg)
+        n_acc = 0
+        if len(b) >= self.config.min_update_reflectors:
+            names = [scans[int(i)].scanner for i in b.scan_index]
+            Tbs = np.array([self.extr[nm] for nm in names])
+            c, s = np.cos(Tbs[:, 2]), np.sin(Tbs[:, 2])
+            cx, cy = b.centre_scanner_m[:, 0], b.centre_scanner_m[:, 1]
+            pts = np.stack([Tbs[:, 0] + c * cx - s * cy, Tbs[:, 1] + s * cx + c * cy], 1)
+            cb, sb = np.cos(b.bearing_rad), np.sin(b.bearing_rad)
+            G = np.zeros((len(b), 2, 2))
+            G[:, 0, 0], G[:, 0, 1] = cb, -b.range_m * sb
+            G[:, 1, 0], G[:, 1, 1] = sb, b.range_m * cb
+            Rb = np.zeros((len(b), 2, 2))
+            Rb[:, 0, 0], Rb[:, 0, 1], Rb[:, 1, 0], Rb[:, 1, 1] = c, -s, s, c
+            RG = Rb @ G
+            cov_base = RG @ b.cov_rb @ RG.transpose(0, 2, 1)
+            pairs = associate_tracking(pts, cov_base, self.state.T_map_base, self.state.cov,
+                                       self.landmarks.xy_m, self.config.gate_chi2, self.map_cov,
+                                       b.scan_index)
+            if len(pairs) >= self.config.min_update_reflectors:
+                di = np.array([p[0] for p in pairs], dtype=np.intp)
+                mi = np.array([p[1] for p in pairs], dtype=np.intp)
+                cov = b.cov_rb[di] + self._map_cov_rb(Tbs[di], mi)
+                obs = Observations(Tbs[di], self.landmarks.xy_m[mi],
+                                   np.stack([b.range_m[di], b.bearing_rad[di]], 1), cov, mi,
+                                   tuple(names[i] for i in di))
+                self.state, acc, _ = update_reflectors(self.state, obs, self.config.ekf)
+                n_acc = int(acc.sum())
+        if n_acc:
+            self.misses = 0
+            self.n_updates += 1
+        else:
+            self.misses += 1
+            if self.misses >= self.config.relocalize_after:
+                est = self.single.localize(scans)
+                if est.status == "ok":
+                    self.reset_to(est, self.state.t_s)
+                    self.n_relocalized += 1
+                self.misses = 0
+        return n_acc
+
+    def _map_cov_rb(self, Tbs: FloatArray, mi: NDArray[np.intp]) -> FloatArray:
+        """Map position covariance mapped into each observation's (range, bearing)."""
+        T = self.state.T_map_base
+        p_s = transform_points(T, Tbs[:, :2])  # scanner positions in the map frame
+        d = self.landmarks.xy_m[mi] - p_s
+        r = np.maximum(np.linalg.norm(d, axis=1), 1e-6)
+        u = d / r[:, None]
+        J = np.stack([u, np.stack([-u[:, 1], u[:, 0]], 1) / r[:, None]], 1)  # (n, 2, 2)
+        return np.asarray(J @ self.map_cov[mi] @ J.transpose(0, 2, 1))
+
+    def measure(self, scans: Sequence[Scan], use_prior: bool = True) -> PoseEstimate:
+        """The paper's repeated measurement: latest ``repeat_count`` scans per scanner."""
+        prior = (self.state.T_map_base, self.state.cov) if use_prior else None
+        return self.localizer.localize(scans, prior=prior)

@@ -1,0 +1,241 @@
+"""Path planning for the omnidirectional base at a fixed heading (pure numpy/scipy).
+
+The base translates between stations without turning (all paper stations share one heading),
+so the configuration space is 2D: an occupancy grid of the obstacles (printed walls where they
+really stand, reflectors, world objects) dilated by the footprint rectangle at the heading plus
+a clearance. A* on the 8-connected grid, then greedy shortcut smoothing by line of sight.
+When no path exists at the full clearance, smaller clearances are tried (``clearances``); the
+robot may already stand closer than the clearance to a wall it has just printed.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+class PlanningError(RuntimeError):
+    """No collision-free path between two poses."""
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """Points (n, 2) [m] swept by a disc of ``radius_m`` (a wall centreline, a reflector)."""
+
+    points_xy: FloatArray
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class Path:
+    waypoints: FloatArray  # (n, 2) start ... goal, world/map frame
+    clearance_m: float  # clearance the path was found with
+    length_m: float
+
+
+def polyline_obstacle(polyline: FloatArray, half_width_m: float, spacing_m: float) -> Obstacle:
+    """A wall centreline (m, 2) as densely sampled points with the half wall thickness."""
+    pts = [polyline[:1]]
+    for a, b in zip(polyline[:-1], polyline[1:], strict=True):
+        n = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / spacing_m)))
+        t = np.linspace(0.0, 1.0, n + 1)[1:, None]
+        pts.append(a + t * (b - a))
+    return Obstacle(np.concatenate(pts, axis=0), half_width_m)
+
+
+def box_obstacle(centre_xy: Sequence[float], half_xy: Sequence[float], yaw_rad: float,
+                 spacing_m: float) -> Obstacle:
+    """A filled rectangle as sampled points (radius: half a sample spacing)."""
+    hx, hy = float(half_xy[0]), float(half_xy[1])
+    u = np.linspace(-hx, hx, max(2, int(math.ceil(2 * hx / spacing_m)) + 1))
+    v = np.linspace(-hy, hy, max(2, int(math.ceil(2 * hy / spacing_m)) + 1))
+    U, V = np.meshgrid(u, v)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    pts = np.stack([c * U.ravel() - s * V.ravel(), s * U.ravel() + c * V.ravel()], axis=1)
+    return Obstacle(pts + np.asarray(centre_xy, float)[:2], 0.5 * spacing_m)
+
+
+def rect_kernel(length_m: float, width_m: float, yaw_rad: float, margin_m: float,
+                cell_m: float) -> BoolArray:
+    """Cells (centred kernel) covered by the footprint rectangle grown by ``margin_m``."""
+    hx, hy = 0.5 * length_m + margin_m, 0.5 * width_m + margin_m
+    R = math.hypot(hx, hy)
+    n = int(math.ceil(R / cell_m)) + 1
+    g = np.arange(-n, n + 1) * cell_m
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    lx, ly = c * X + s * Y, -s * X + c * Y
+    half = 0.5 * cell_m * math.sqrt(2.0)  # conservative: a cell touching the rectangle counts
+    return np.asarray((np.abs(lx) <= hx + half) & (np.abs(ly) <= hy + half))
+
+
+class GridPlanner:
+    """Occupancy grid of a site; plans footprint-aware paths at a fixed heading."""
+
+    def __init__(self, bounds_xy: tuple[float, float, float, float],
+                 obstacles: Sequence[Obstacle], footprint_m: tuple[float, float],
+                 cell_m: float = 0.05) -> None:
+        x0, y0, x1, y1 = bounds_xy
+        self.origin = np.array([x0, y0], float)
+        self.cell_m = float(cell_m)
+        self.shape = (int(math.ceil((x1 - x0) / cell_m)) + 1,
+                      int(math.ceil((y1 - y0) / cell_m)) + 1)
+        self.footprint_m = (float(footprint_m[0]), float(footprint_m[1]))
+        occ = np.zeros(self.shape, dtype=bool)
+        # Each obstacle point marks the cells within its radius (+ half a cell: conservative).
+        for ob in obstacles:
+            if ob.points_xy.size == 0:
+                continue
+            r = ob.radius_m + 0.5 * cell_m
+            k = int(math.ceil(r / cell_m))
+            offs = np.arange(-k, k + 1)
+            di, dj = np.meshgrid(offs, offs, indexing="ij")
+            ij = np.round((ob.points_xy - self.origin) / cell_m).astype(int)
+            centres = ij[:, None, :] + np.stack([di.ravel(), dj.ravel()], 1)[None]
+            cxy = centres * cell_m + self.origin
+            near = np.linalg.norm(cxy - ob.points_xy[:, None, :], axis=2) <= r + 1e-9
+            c = centres[near]
+            ok = (c[:, 0] >= 0) & (c[:, 0] < self.shape[0]) & (c[:, 1] >= 0) & (c[:, 1] < self.shape[1])
+            occ[c[ok, 0], c[ok, 1]] = True
+        self.occupied = occ
+
+    # -- grid helpers ----------------------------------------------------------------------
+    def cell(self, xy: Sequence[float]) -> tuple[int, int]:
+        ij = np.round((np.asarray(xy, float)[:2] - self.origin) / self.cell_m).astype(int)
+        return int(ij[0]), int(ij[1])
+
+    def xy(self, ij: tuple[int, int]) -> FloatArray:
+        return self.origin + np.asarray(ij, float) * self.cell_m
+
+    def inside(self, ij: tuple[int, int]) -> bool:
+        return 0 <= ij[0] < self.shape[0] and 0 <= ij[1] < self.shape[1]
+
+    def cspace(self, yaw_rad: float, clearance_m: float) -> BoolArray:
+        """True where the footprint centred on the cell (at ``yaw_rad``) would hit something."""
+        k = rect_kernel(*self.footprint_m, yaw_rad, clearance_m, self.cell_m)
+        blocked = ndimage.binary_dilation(self.occupied, structure=k)
+        # The footprint must stay on the grid: a border of the kernel's half size is blocked.
+        hi, hj = (k.shape[0] - 1) // 2, (k.shape[1] - 1) // 2
+        ii, jj = np.nonzero(k)
+        mi = int(np.abs(ii - hi).max()) if ii.size else 0
+        mj = int(np.abs(jj - hj).max()) if jj.size else 0
+        if mi:
+            blocked[:mi, :] = True
+            blocked[-mi:, :] = True
+        if mj:
+            blocked[:, :mj] = True
+            blocked[:, -mj:] = True
+        return np.asarray(blocked)
+
+    def sweep_free(self, xy: Sequence[float], clearance_m: float) -> bool:
+        """Whether the circle the footprint sweeps when turning on the spot is free."""
+        R = 0.5 * math.hypot(*self.footprint_m) + clearance_m
+        ii, jj = np.nonzero(self.occupied)
+        if ii.size == 0:
+            return True
+        pts = np.stack([ii, jj], 1) * self.cell_m + self.origin
+        return bool(np.min(np.linalg.norm(pts - np.asarray(xy, float)[:2], axis=1)) > R)
+
+    def line_free(self, blocked: BoolArray, a: FloatArray, b: FloatArray) -> bool:
+        n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / (0.5 * self.cell_m))) + 1)
+        pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+        ij = np.round((pts - self.origin) / self.cell_m).astype(int)
+        if (ij < 0).any() or (ij[:, 0] >= self.shape[0]).any() or (ij[:, 1] >= self.shape[1]).any():
+            return False
+        return not bool(blocked[ij[:, 0], ij[:, 1]].any())
+
+    # -- planning ----------------------------------------------------------------------------
+    def plan(self, start_xy: Sequence[float], goal_xy: Sequence[float], yaw_rad: float,
+             clearances: Sequence[float] = (0.1, 0.05, 0.0)) -> Path:
+        """Shortest smoothed path at heading ``yaw_rad``; the first clearance that works."""
+        a = np.asarray(start_xy, float)[:2]
+        b = np.asarray(goal_xy, float)[:2]
+        last = None
+        for i, c in enumerate(clearances):
+            blocked = self.cspace(yaw_rad, c)
+            if i == len(clearances) - 1:
+                # Last resort: the robot may stand touching the clearance already; free a
+                # small disc around the start and the goal.
+                for p in (a, b):
+                    ci, cj = self.cell(p)
+                    r = 2
+                    blocked[max(ci - r, 0):ci + r + 1, max(cj - r, 0):cj + r + 1] = False
+            try:
+                cells = self._astar(blocked, self.cell(a), self.cell(b))
+            except PlanningError as exc:
+                last = exc
+                continue
+            pts = np.array([self.xy(c_) for c_ in cells])
+            pts[0], pts[-1] = a, b
+            wp = self._shortcut(blocked, pts)
+            length = float(np.sum(np.linalg.norm(np.diff(wp, axis=0), axis=1)))
+            return Path(wp, float(c), length)
+        raise PlanningError(f"no path from ({a[0]:.2f}, {a[1]:.2f}) to ({b[0]:.2f}, {b[1]:.2f}) "
+                            f"at heading {math.degrees(yaw_rad):.0f} deg: {last}")
+
+    def _astar(self, blocked: BoolArray, s: tuple[int, int],
+               g: tuple[int, int]) -> list[tuple[int, int]]:
+        for name, c in (("start", s), ("goal", g)):
+            if not self.inside(c):
+                raise PlanningError(f"{name} outside the planning grid")
+            if blocked[c]:
+                raise PlanningError(f"{name} in collision")
+        nx, ny = self.shape
+        free = ~blocked
+        cost = np.full(self.shape, np.inf)
+        parent = np.full(self.shape + (2,), -1, dtype=np.int64)
+        cost[s] = 0.0
+        moves = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0),
+                 (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2)), (-1, 1, math.sqrt(2)),
+                 (-1, -1, math.sqrt(2))]
+        gi, gj = g
+
+        def h(i: int, j: int) -> float:
+            dx, dy = abs(i - gi), abs(j - gj)
+            return (dx + dy) + (math.sqrt(2) - 2.0) * min(dx, dy)
+
+        heap = [(h(*s), 0.0, s[0], s[1])]
+        closed = np.zeros(self.shape, dtype=bool)
+        while heap:
+            _, cst, i, j = heapq.heappop(heap)
+            if closed[i, j]:
+                continue
+            closed[i, j] = True
+            if (i, j) == g:
+                out = [(i, j)]
+                while (i, j) != s:
+                    i, j = (int(v) for v in parent[i, j])
+                    out.append((i, j))
+                return out[::-1]
+            for di, dj, w in moves:
+                a, b = i + di, j + dj
+                if 0 <= a < nx and 0 <= b < ny and free[a, b] and not closed[a, b]:
+                    if di and dj and not (free[i + di, j] and free[i, j + dj]):
+                        continue  # no corner cutting
+                    nc = cst + w
+                    if nc < cost[a, b]:
+                        cost[a, b] = nc
+                        parent[a, b] = (i, j)
+                        heapq.heappush(heap, (nc + h(a, b), nc, a, b))
+        raise PlanningError("goal not reachable")
+
+    def _shortcut(self, blocked: BoolArray, pts: FloatArray) -> FloatArray:
+        out = [pts[0]]
+        i = 0
+        n = len(pts)
+        while i < n - 1:
+            j = n - 1
+            while j > i + 1 and not self.line_free(blocked, pts[i], pts[j]):
+                j -= 1
+            out.append(pts[j])
+            i = j
+        return np.array(out)

@@ -1,0 +1,221 @@
+"""Printing on arrival (paper section 4.2): print paths in the ESTIMATED base frame.
+
+The robot believes it stands at ``T_map_base_est``; it expresses the unit's nominal print path
+(world/map frame) in its base frame with that belief and moves the nozzle along it. The arm is
+mounted on the real base, so the wall lands at ``T_true * inv(T_est) * nominal``: a
+localization error becomes a misplaced wall (``WallState.set_offset``).
+
+Arm trajectories: joint waypoints every ``spacing_m`` along each layer's path from damped
+least squares IK (a light re-implementation of ``twin.sim.ik.solve_ik``'s DLS step on one
+reused ``MjData``: ``solve_ik`` allocates an ``MjData`` per call, 1 ms on the full model,
+which dominates a warm-started solve), solved on a private copy of the robot placed at the
+ESTIMATED base pose with the nominal world targets, i.e. exactly the base-frame path. Between
+waypoints the joints are interpolated linearly, so no IK runs on the per-step hot path.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.core.geometry import compose, inverse, transform_points
+from twin.sim.ik import DOWN, IKConfig, arm_index, solve_ik
+from twin.world.units import resample
+
+FloatArray = NDArray[np.float64]
+
+
+# -- geometry (pure numpy) ------------------------------------------------------------------
+def base_frame_paths(polylines_world: Sequence[FloatArray],
+                     T_map_base_est: FloatArray) -> list[FloatArray]:
+    """The unit's print path expressed in the base frame the robot believes it has."""
+    T_base_map = inverse(T_map_base_est)
+    return [transform_points(T_base_map, p) for p in polylines_world]
+
+
+def print_offset(T_world_base_true: FloatArray, T_map_base_est: FloatArray) -> FloatArray:
+    """Rigid misplacement ``T_true * inv(T_est)`` of everything printed from this stand."""
+    return compose(T_world_base_true, inverse(T_map_base_est))
+
+
+def printed_paths(polylines_world: Sequence[FloatArray], offset: FloatArray) -> list[FloatArray]:
+    """Where the nominal paths really land when printed from a stand with ``offset``."""
+    return [transform_points(offset, p) for p in polylines_world]
+
+
+def placement_error_m(polylines_world: Sequence[FloatArray], offset: FloatArray,
+                      spacing_m: float = 0.02) -> float:
+    """Mean distance between the really printed path and the nominal path (point to point)."""
+    pts = np.concatenate([resample(p, spacing_m) for p in polylines_world], axis=0)
+    return float(np.mean(np.linalg.norm(transform_points(offset, pts) - pts, axis=1)))
+
+
+def layer_z_m(layer: int, layer_height_m: float) -> float:
+    """Nozzle height of a layer: its mid-height."""
+    return (layer + 0.5) * layer_height_m
+
+
+# -- arm IK -----------------------------------------------------------------------------------
+class ArmIK:
+    """Warm-started DLS IK for ``nozzle_site`` (nozzle down) at a fixed base pose."""
+
+    def __init__(self, model: mujoco.MjModel, base_qpos_adr: NDArray[np.intp],
+                 T_world_base: FloatArray, q_ref: FloatArray,
+                 config: IKConfig = IKConfig(),  # noqa: B008 (frozen dataclass)
+                 site: str = "nozzle_site") -> None:
+        self.model = model
+        self.config = config
+        self.idx = arm_index(model, config.joint_names)
+        self.site_id = model.site(site).id
+        self.data = mujoco.MjData(model)
+        self.data.qpos[self.idx.qpos_adr] = q_ref
+        self.data.qpos[base_qpos_adr] = T_world_base
+        mujoco.mj_kinematics(model, self.data)
+        self.lo = self.idx.lower + config.joint_margin_rad
+        self.hi = self.idx.upper - config.joint_margin_rad
+        self._jacp = np.zeros((3, model.nv))
+        self._jacr = np.zeros((3, model.nv))
+
+    def first(self, target: FloatArray, q_init: FloatArray) -> tuple[FloatArray, bool, float]:
+        """Cold start through ``solve_ik`` (with its nullspace posture term)."""
+        r = solve_ik(self.model, self.data, "nozzle_site", target, DOWN, q_init, self.config)
+        return r.q, r.converged, r.pos_error_m
+
+    def solve(self, target: FloatArray, q0: FloatArray) -> tuple[FloatArray, bool, float]:
+        cfg, d, m = self.config, self.data, self.model
+        q = np.clip(np.asarray(q0, float), self.lo, self.hi)
+        err = math.inf
+        for _ in range(cfg.max_iters):
+            d.qpos[self.idx.qpos_adr] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            e_pos = target - d.site_xpos[self.site_id]
+            z = d.site_xmat[self.site_id].reshape(3, 3)[:, 2]
+            cross = np.cross(z, DOWN)
+            s = float(np.linalg.norm(cross))
+            ang = math.atan2(s, float(z @ DOWN))
+            e_rot = cross * (ang / s) if s > 1e-12 else np.zeros(3)
+            err = float(np.linalg.norm(e_pos))
+            if err <= cfg.tol_pos_m and ang <= cfg.tol_rot_rad:
+                return q, True, err
+            mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
+            jp = self._jacp[:, self.idx.dof_adr]
+            jr = (np.eye(3) - np.outer(z, z)) @ self._jacr[:, self.idx.dof_adr]
+            J = np.vstack([jp, cfg.rot_weight * jr])
+            e = np.concatenate([e_pos, cfg.rot_weight * e_rot])
+            dq = J.T @ np.linalg.solve(J @ J.T + cfg.damping * np.eye(6), e)
+            step = float(np.max(np.abs(dq)))
+            if step > cfg.max_step_rad:
+                dq *= cfg.max_step_rad / step
+            q = np.clip(q + dq, self.lo, self.hi)
+        return q, False, err
+
+
+# -- joint trajectories -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ArmTrajectory:
+    """Piecewise-linear joint trajectory with the printed path length along it.
+
+    ``t_s`` (n,) from 0, ``q`` (n, 6), ``printed_m`` (n,) path printed so far (all layers),
+    ``target_world`` (n, 3) nominal nozzle targets (NaN on travel moves), ``printing`` (n,)
+    whether the segment ending at the row deposits material.
+    """
+
+    t_s: FloatArray
+    q: FloatArray
+    printed_m: FloatArray
+    target_world: FloatArray
+    printing: NDArray[np.bool_]
+    n_ik_fail: int
+    max_ik_error_m: float
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    def sample(self, t: float) -> tuple[FloatArray, FloatArray, float, int]:
+        """Joint reference, its velocity, printed length and the segment index at time t."""
+        k = int(np.searchsorted(self.t_s, t, side="right"))
+        if k <= 0:
+            return self.q[0].copy(), np.zeros(6), float(self.printed_m[0]), 0
+        if k >= len(self.t_s):
+            return self.q[-1].copy(), np.zeros(6), float(self.printed_m[-1]), len(self.t_s) - 1
+        t0, t1 = self.t_s[k - 1], self.t_s[k]
+        a = (t - t0) / (t1 - t0)
+        dq = (self.q[k] - self.q[k - 1]) / (t1 - t0)
+        s = self.printed_m[k - 1] + a * (self.printed_m[k] - self.printed_m[k - 1])
+        return self.q[k - 1] + a * (self.q[k] - self.q[k - 1]), dq, float(s), k
+
+
+def _travel_s(qa: FloatArray, qb: FloatArray, speed_rad_s: float, min_s: float = 0.5) -> float:
+    return max(min_s, float(np.max(np.abs(qb - qa))) / speed_rad_s)
+
+
+def a1_towards(q: FloatArray, target_base_xy: FloatArray, arm_base_xy: FloatArray) -> FloatArray:
+    """``q`` with A1 turned towards a base-frame target (A1 turns about -z)."""
+    out = np.array(q, float)
+    d = np.asarray(target_base_xy, float) - np.asarray(arm_base_xy, float)
+    out[0] = -math.atan2(d[1], d[0])
+    return out
+
+
+def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], layers: int,
+               layer_height_m: float, speed_m_s: float, spacing_m: float, q_start: FloatArray,
+               q_ready: FloatArray, q_end: FloatArray, travel_speed_rad_s: float,
+               T_map_base_est: FloatArray, arm_base_xy: FloatArray) -> ArmTrajectory:
+    """Joint trajectory printing ``layers`` layers of the unit, from ``q_start`` to ``q_end``.
+
+    ``q_ready`` is the posture the first IK starts from (A1 is turned towards the target).
+    """
+    paths = [resample(np.asarray(p, float), spacing_m) for p in polylines_world]
+    seg_len = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+               for p in paths]
+    L = float(sum(s[-1] for s in seg_len))
+    T_base_map = inverse(T_map_base_est)
+    first_xy = transform_points(T_base_map, paths[0][:1])[0]
+    nan3 = np.full(3, np.nan)
+    ts, qs, ss, tg, pr = [0.0], [np.asarray(q_start, float)], [0.0], [nan3], [False]
+    n_fail, max_err = 0, 0.0
+    q_prev_layer: list[FloatArray] = []
+    q_last = None
+    for k in range(layers):
+        z = layer_z_m(k, layer_height_m)
+        s_base = k * L
+        row: list[FloatArray] = []
+        j = 0
+        for p, sl in zip(paths, seg_len, strict=True):
+            for i, xy in enumerate(p):
+                target = np.array([xy[0], xy[1], z])
+                if q_last is None:
+                    q, ok, err = ik.first(target, a1_towards(q_ready, first_xy, arm_base_xy))
+                else:
+                    warm = q_prev_layer[j] if (i == 0 and q_prev_layer) else q_last
+                    q, ok, err = ik.solve(target, warm)
+                n_fail += not ok
+                max_err = max(max_err, err)
+                if i == 0:  # travel (no material) to the start of the polyline
+                    ts.append(ts[-1] + _travel_s(qs[-1], q, travel_speed_rad_s))
+                    pr.append(False)
+                else:
+                    ts.append(ts[-1] + (sl[i] - sl[i - 1]) / speed_m_s)
+                    pr.append(True)
+                qs.append(q)
+                ss.append(s_base + float(sl[i]))
+                tg.append(target)
+                row.append(q)
+                q_last = q
+                j += 1
+            s_base += float(sl[-1])
+        q_prev_layer = row
+    ts.append(ts[-1] + _travel_s(qs[-1], np.asarray(q_end, float), travel_speed_rad_s))
+    qs.append(np.asarray(q_end, float))
+    ss.append(ss[-1])
+    tg.append(nan3)
+    pr.append(False)
+    return ArmTrajectory(np.array(ts), np.array(qs), np.array(ss), np.array(tg),
+                         np.array(pr, dtype=bool), n_fail, max_err)

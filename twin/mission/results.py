@@ -1,0 +1,75 @@
+"""Frozen result records of a mission (what the report writes)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StationResult:
+    """One station: the repeated measurement's estimate against the truth, and the print."""
+
+    id: str
+    unit: str
+    target: tuple[float, float, float]
+    est: tuple[float, float, float]  # map frame (x, y, yaw)
+    truth: tuple[float, float, float]  # world frame
+    pos_error_m: float
+    yaw_error_rad: float
+    n_matched: int
+    used: tuple[str, ...]
+    status: str  # localizer status at the repeated measurement
+    printed: bool
+    skip_reason: str
+    placement_error_m: float  # nan when skipped
+    n_visible: int  # distinct reflectors the scanners flagged (detections, before matching)
+    n_detections: int
+    drive_s: float
+    print_s: float
+    pos_sigma_m: float
+    nozzle_rms_m: float = float("nan")  # nozzle tracking error while printing (real arm)
+
+    @property
+    def measured(self) -> bool:
+        return self.status != "lost" and bool(np.isfinite(self.pos_error_m))
+
+
+@dataclass(frozen=True)
+class MissionResult:
+    world: str
+    map_name: str
+    seed: int
+    stations: tuple[StationResult, ...]
+    traj_est: FloatArray  # (n, 4) t, x, y, yaw in the map frame
+    traj_truth: FloatArray  # (n, 4) t, x, y, yaw in the world frame
+    sim_s: float
+    wall_s: float
+    n_physics_steps: int
+    n_scans: int  # scan calls (each casts every scanner)
+    n_control_ticks: int
+    n_collisions: int  # control ticks with a robot-wall/reflector contact
+
+    @property
+    def n_printed(self) -> int:
+        return sum(s.printed for s in self.stations)
+
+    @property
+    def n_skipped(self) -> int:
+        return sum(not s.printed for s in self.stations)
+
+    def errors_m(self) -> FloatArray:
+        """Position errors of the stations whose estimate was measured (printed or not)."""
+        return np.array([s.pos_error_m for s in self.stations if s.measured], dtype=float)
+
+    def error_stats(self) -> dict[str, float]:
+        e = self.errors_m()
+        if e.size == 0:
+            return {"mean_error_m": float("nan"), "rms_error_m": float("nan"),
+                    "max_error_m": float("nan")}
+        return {"mean_error_m": float(e.mean()), "rms_error_m": float(np.sqrt(np.mean(e**2))),
+                "max_error_m": float(e.max())}
