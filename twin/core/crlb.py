@@ -56,18 +56,25 @@ def gdop(T_map_base: ArrayLike, T_base_scanner: FloatArray, landmark_xy: FloatAr
     Classical range-only definition (bearings would mix units); heading is kept in the
     state so a scanner offset from the base is accounted for. inf if unobservable.
     """
-    n = landmark_xy.shape[0]
-    if n < 2:
+    if landmark_xy.shape[0] < 2:
         return float("inf")
     Jp, _ = jacobians(np.asarray(T_map_base, float), T_base_scanner, landmark_xy)
-    H = Jp[:, 0, :]
+    return gdop_from_jacobian(Jp)
+
+
+def gdop_from_jacobian(J_pose: FloatArray) -> float:
+    """:func:`gdop` from the (n, 2, 3) d(range, bearing)/d(pose) Jacobian already at hand."""
+    if J_pose.shape[0] < 2:
+        return float("inf")
+    H = J_pose[:, 0, :]
     HtH = H.T @ H
-    if np.linalg.matrix_rank(HtH, tol=1e-9) < 3:
+    ev = np.linalg.eigvalsh(HtH)  # symmetric PSD: rank test on the eigenvalues
+    if ev[0] <= 1e-9:
         # position-only GDOP when heading is not observable from ranges alone (one scanner)
-        Hp = H[:, :2]
-        if np.linalg.matrix_rank(Hp.T @ Hp, tol=1e-9) < 2:
+        Hp = HtH[:2, :2]
+        if np.linalg.eigvalsh(Hp)[0] <= 1e-9:
             return float("inf")
-        return float(np.sqrt(np.trace(np.linalg.inv(Hp.T @ Hp))))
+        return float(np.sqrt(np.trace(np.linalg.inv(Hp))))
     return float(np.sqrt(np.trace(np.linalg.inv(HtH)[:2, :2])))
 
 

@@ -215,9 +215,15 @@ def _fit_circles(px: FloatArray, py: FloatArray, ux: FloatArray, uy: FloatArray,
         nrm = np.hypot(dx, dy)
         jx, jy = dx / nrm, dy / nrm
         res = nrm - radius
-        s = np.add.reduceat(np.stack([jx * jx, jx * jy, jy * jy, jx * res, jy * res], axis=1),
-                            st, axis=0)
-        a11, a12, a22, g1, g2 = s.T
+        q = res / nrm  # Newton term: d^2 |p - c| / dc^2 = (I - J J^T) / |p - c|
+        s = np.add.reduceat(np.stack([jx * jx * (1 - q), jx * jy * (1 - q), jy * jy * (1 - q), q,
+                                      jx * res, jy * res], axis=1), st, axis=0)
+        a11, a12, a22, qs, g1, g2 = s.T
+        # Newton's Hessian (quadratic convergence; GN converges only linearly on a short arc);
+        # where it is not positive definite, damp it (Levenberg-like) instead
+        damp = np.where((a11 + qs > 0) & ((a11 + qs) * (a22 + qs) - a12 * a12 > 0), qs,
+                        np.abs(qs))
+        a11, a22 = a11 + damp, a22 + damp
         det = a11 * a22 - a12 * a12
         half_tr = 0.5 * (a11 + a22)
         disc = np.sqrt(np.maximum(half_tr**2 - det, 0.0))
@@ -229,7 +235,7 @@ def _fit_circles(px: FloatArray, py: FloatArray, ux: FloatArray, uy: FloatArray,
             sty = -(a11 * g2 - a12 * g1) / det
         stx, sty = np.where(done, 0.0, stx), np.where(done, 0.0, sty)
         cx, cy = cx + stx, cy + sty
-        done |= np.hypot(stx, sty) < 1e-7
+        done |= np.hypot(stx, sty) < 2e-5  # m: Newton's next step would be ~1e-9 m (measured)
         if done.all():
             break
     # sandwich covariance: a range error sigma along beam u moves the residual by sigma * (u . J)

@@ -17,9 +17,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.core.crlb import gdop
-from twin.core.detection import Detection, DetectionConfig, detect_reflectors
-from twin.core.geometry import rot2, transform_points
+from twin.core.crlb import gdop, gdop_from_jacobian
+from twin.core.detection import DetectionBatch, DetectionConfig, detect_batch
 from twin.core.integrity import IntegrityConfig, Status, assess
 from twin.core.landmarks import LandmarkMap
 from twin.core.matching import MatchingConfig, TriangleIndex, associate_tracking, match_global
@@ -83,12 +82,18 @@ class PoseEstimate:
 
 @dataclass(frozen=True)
 class _Dets:
-    items: tuple[Detection, ...]
+    """Detections of one localize call as arrays (row i = one detection)."""
+
+    batch: DetectionBatch
+    scanner: tuple[str, ...]  # scanner name of each detection
     T_base_scanner: FloatArray  # (n, 3)
     points_base: FloatArray  # (n, 2)
     cov_base: FloatArray  # (n, 2, 2)
     latest: NDArray[np.bool_]  # from the latest scan of its scanner
     scan_id: NDArray[np.intp]  # which scan (association is unique per scan)
+
+
+Pairs = list[tuple[int, int]]
 
 
 class Localizer:
@@ -98,72 +103,82 @@ class Localizer:
         self.extrinsics = {e.name: np.asarray(e.T_base_scanner, float) for e in extrinsics}
         self.config = config
         self.index = TriangleIndex(landmarks.xy_m, config.matching)  # built once per map
+        self._map_cov = landmarks.cov_xy if config.use_map_cov else None
 
     def _detect(self, scans: Sequence[Scan]) -> tuple[_Dets, dict[str, int]]:
-        items, T, pts, covs, latest, scan_id = [], [], [], [], [], []
-        counts: dict[str, int] = {}
         by_scanner: dict[str, list[Scan]] = {}
-        sid = 0
         for s in scans:
             if s.scanner not in self.extrinsics:
                 raise KeyError(f"no extrinsics for scanner {s.scanner!r}")
             by_scanner.setdefault(s.scanner, []).append(s)
-        for name, group in sorted(by_scanner.items()):
-            group = sorted(group, key=lambda s: s.t_s)[-self.config.repeat_count:]
-            Tbs = self.extrinsics[name]
-            for k, scan in enumerate(group):
-                sid += 1
-                for d in detect_reflectors(scan, self.config.detection):
-                    c, s_ = np.cos(d.bearing_rad), np.sin(d.bearing_rad)
-                    G = np.array([[c, -d.range_m * s_], [s_, d.range_m * c]])  # polar -> xy
-                    Rb = rot2(float(Tbs[2]))
-                    items.append(d)
-                    T.append(Tbs)
-                    pts.append(transform_points(Tbs, d.centre_scanner_m)[0])
-                    covs.append(Rb @ G @ d.cov_rb @ G.T @ Rb.T)
-                    latest.append(k == len(group) - 1)
-                    scan_id.append(sid)
-                    counts[name] = counts.get(name, 0) + 1
-            counts.setdefault(name, 0)
-        return _Dets(tuple(items), np.array(T, float).reshape(-1, 3),
-                     np.array(pts, float).reshape(-1, 2), np.array(covs, float).reshape(-1, 2, 2),
-                     np.array(latest, bool), np.array(scan_id, dtype=np.intp)), counts
+        chosen: list[Scan] = []
+        is_latest: list[bool] = []
+        rc = self.config.repeat_count
+        for _, group in sorted(by_scanner.items()):
+            if len(group) > 1:
+                group = sorted(group, key=lambda s: s.t_s)[-rc:]
+            chosen += group
+            is_latest += [False] * (len(group) - 1) + [True]
+        b = detect_batch(chosen, self.config.detection)
+        Tbs_scan = np.array([self.extrinsics[s.scanner] for s in chosen], float).reshape(-1, 3)
+        k = b.scan_index
+        Tbs = Tbs_scan[k]
+        phi = Tbs[:, 2] + b.bearing_rad  # bearing of each centre in the base frame
+        cph, sph = np.cos(phi), np.sin(phi)
+        pts = Tbs[:, :2] + b.range_m[:, None] * np.stack([cph, sph], axis=1)
+        M = np.empty((len(b), 2, 2))  # d(point_base)/d(range, bearing)
+        M[:, 0, 0], M[:, 0, 1] = cph, -b.range_m * sph
+        M[:, 1, 0], M[:, 1, 1] = sph, b.range_m * cph
+        cov = M @ b.cov_rb @ M.transpose(0, 2, 1)
+        names = tuple(chosen[i].scanner for i in k.tolist())
+        counts = {name: 0 for name in by_scanner}
+        for nm in names:
+            counts[nm] += 1
+        return _Dets(b, names, Tbs, pts, cov, np.array(is_latest, bool)[k],
+                     k.astype(np.intp)), counts
 
-    def _observations(self, dets: _Dets, pairs: Sequence[tuple[int, int]]) -> Observations:
-        di = np.array([p[0] for p in pairs], dtype=np.intp)
-        mi = np.array([p[1] for p in pairs], dtype=np.intp)
-        z = np.array([[dets.items[i].range_m, dets.items[i].bearing_rad] for i in di])
-        z = z.reshape(-1, 2)
-        cov = np.array([dets.items[i].cov_rb for i in di]).reshape(-1, 2, 2)
-        return Observations(dets.T_base_scanner[di], self.landmarks.xy_m[mi], z, cov, mi,
-                            tuple(dets.items[i].scanner for i in di))
+    def _observations(self, dets: _Dets, pairs: Pairs) -> Observations:
+        pr = np.array(pairs, dtype=np.intp).reshape(-1, 2)
+        di, mi = pr[:, 0], pr[:, 1]
+        b = dets.batch
+        z = np.stack([b.range_m[di], b.bearing_rad[di]], axis=1)
+        return Observations(dets.T_base_scanner[di], self.landmarks.xy_m[mi], z, b.cov_rb[di],
+                            mi, tuple(dets.scanner[i] for i in di.tolist()))
 
-    def _solve(self, dets: _Dets, pairs: list[tuple[int, int]], T0: FloatArray,
-               prior: tuple[FloatArray, FloatArray] | None) -> tuple[RefineResult, list]:
+    def _solve(self, dets: _Dets, pairs: Pairs, T0: FloatArray,
+               prior: tuple[FloatArray, FloatArray] | None
+               ) -> tuple[RefineResult, Pairs, Observations]:
         cfg = self.config
-        map_cov = self.landmarks.cov_xy if cfg.use_map_cov else None
-        res = refine_pose(self._observations(dets, pairs), T0, map_cov=map_cov, prior=prior,
+        obs = self._observations(dets, pairs)
+        res = refine_pose(obs, T0, map_cov=self._map_cov, prior=prior,
                           iterations=cfg.refine_iterations)
         while len(pairs) > 3 and res.nis.max() > cfg.outlier_nis:  # drop the worst, re-solve
             pairs = [p for i, p in enumerate(pairs) if i != int(np.argmax(res.nis))]
-            res = refine_pose(self._observations(dets, pairs), res.T_map_base, map_cov=map_cov,
-                              prior=prior, iterations=cfg.refine_iterations)
-        return res, pairs
+            obs = self._observations(dets, pairs)
+            res = refine_pose(obs, res.T_map_base, map_cov=self._map_cov, prior=prior,
+                              iterations=cfg.refine_iterations)
+        return res, pairs, obs
 
     def localize(self, scans: Sequence[Scan],
                  prior: tuple[FloatArray, FloatArray] | None = None) -> PoseEstimate:
+        """Pose of the base from one set of scans (latest ``repeat_count`` per scanner).
+
+        With ``prior = (T_map_base, cov)`` detections are associated by gated Mahalanobis
+        nearest neighbour (tracking); without one, or when tracking fails, globally by triangle
+        matching (Eqs. 14-18). The pose is refined over ranges and bearings (Eqs. 19-23 model).
+        """
         cfg = self.config
         dets, counts = self._detect(scans)
-        n_det = len(dets.items)
+        n_det = len(dets.batch)
         method: Literal["global", "tracking", "prior", "none"] = "none"
-        result: tuple[RefineResult, list] | None = None
-        track_pairs: list[tuple[int, int]] = []
+        result: tuple[RefineResult, Pairs, Observations] | None = None
+        track_pairs: Pairs = []
+        P0: tuple[FloatArray, FloatArray] | None = None
         if prior is not None:
             P0 = (np.asarray(prior[0], float), np.asarray(prior[1], float))
             track_pairs = associate_tracking(dets.points_base, dets.cov_base, P0[0], P0[1],
                                              self.landmarks.xy_m, cfg.tracking_gate_chi2,
-                                             self.landmarks.cov_xy if cfg.use_map_cov else None,
-                                             dets.scan_id)
+                                             self._map_cov, dets.scan_id)
             if len({m for _, m in track_pairs}) >= 3:
                 r = self._solve(dets, track_pairs, P0[0], None)
                 if float(np.mean(r[0].nis)) <= cfg.max_tracking_mean_nis:
@@ -171,7 +186,8 @@ class Localizer:
         ambiguous = False
         if result is None:
             latest = np.flatnonzero(dets.latest)
-            match = match_global(dets.points_base[latest], self.index)
+            match = match_global(dets.points_base[latest], self.index,
+                                 quality=dets.batch.n_hits[latest])
             if match.status == "ok":
                 seed = (match.T_map_base, np.diag(cfg.global_seed_cov))
                 pairs = associate_tracking(dets.points_base, dets.cov_base, seed[0], seed[1],
@@ -181,28 +197,31 @@ class Localizer:
                     pairs = [(int(latest[d]), m) for d, m in match.pairs]
                 result, method = self._solve(dets, pairs, match.T_map_base, None), "global"
             ambiguous = match.status == "ambiguous"
-        if result is None and prior is not None and track_pairs:
-            P0 = (np.asarray(prior[0], float), np.asarray(prior[1], float))
+        if result is None and P0 is not None and track_pairs:
             result, method = self._solve(dets, track_pairs, P0[0], P0), "prior"
-        reports_used: dict[str, int] = {}
         if result is None:
             status: Status = "ambiguous" if ambiguous else "lost"
-            pose = np.asarray(prior[0], float) if prior is not None else np.full(3, np.nan)
-            cov = np.asarray(prior[1], float) if prior is not None else np.full((3, 3), np.nan)
+            pose = P0[0] if P0 is not None else np.full(3, np.nan)
+            cov = P0[1] if P0 is not None else np.full((3, 3), np.nan)
             return PoseEstimate(float(pose[0]), float(pose[1]), float(pose[2]), cov, status, (),
-                                float("nan"), n_det, self._reports(counts, reports_used), "none",
+                                float("nan"), n_det, self._reports(counts, {}), "none",
                                 reasons=("global matching ambiguous",) if ambiguous else ())
-        res, pairs = result
-        obs = self._observations(dets, pairs)
+        res, pairs, obs = result
+        reports_used: dict[str, int] = {}
         for s in obs.scanner:
             reports_used[s] = reports_used.get(s, 0) + 1
-        used = tuple(sorted({self.landmarks.ids[m] for _, m in pairs}))
-        pts_map = transform_points(res.T_map_base, dets.points_base[[d for d, _ in pairs]])
-        residual = float(np.mean(np.linalg.norm(pts_map - obs.landmark_xy_m, axis=1)))
-        g = gdop(res.T_map_base, obs.T_base_scanner, obs.landmark_xy_m)
+        ids = self.landmarks.ids
+        used = tuple(sorted({ids[m] for m in obs.landmark_index.tolist()}))
+        T = res.T_map_base
+        c, s_ = np.cos(T[2]), np.sin(T[2])
+        p = dets.points_base[[d for d, _ in pairs]]
+        dx = c * p[:, 0] - s_ * p[:, 1] + T[0] - obs.landmark_xy_m[:, 0]
+        dy = s_ * p[:, 0] + c * p[:, 1] + T[1] - obs.landmark_xy_m[:, 1]
+        residual = float(np.mean(np.sqrt(dx * dx + dy * dy)))
+        g = gdop_from_jacobian(res.J_pose) if res.J_pose is not None else gdop(
+            T, obs.T_base_scanner, obs.landmark_xy_m)
         mean_nis = float(np.mean(res.nis))
         status, reasons = assess(len(used), res.cov, g, mean_nis, residual, cfg.integrity)
-        T = res.T_map_base
         return PoseEstimate(float(T[0]), float(T[1]), float(T[2]), res.cov, status, used, residual,
                             n_det, self._reports(counts, reports_used), method, g, mean_nis,
                             reasons)

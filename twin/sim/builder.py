@@ -73,6 +73,13 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
             g.userdata = [world.walls.reflectivity if g.name.startswith("wall") else 0.1]
     if not for_scans:
         _add_cameras(spec, world)
+    else:
+        # MuJoCo builds a body's bounding volume only from geoms that can collide, and
+        # mj_multiRay culls by body sphere and per-geom bounding angles only where that volume
+        # exists. The scan model is never stepped, so collision bits cost nothing here and
+        # buy the culling (tests/test_walls.py checks the results equal the full model's).
+        for g in spec.geoms:
+            g.contype, g.conaffinity = 1, 1
     return spec
 
 

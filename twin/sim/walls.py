@@ -43,6 +43,10 @@ class Chunk:
     s1_m: float
 
 
+def unit_body_name(unit_id: str) -> str:
+    return f"unit_{unit_id}"
+
+
 def chunk_name(unit_id: str, layer: int, k: int) -> str:
     return f"wall_{unit_id}_L{layer:02d}_C{k:02d}"
 
@@ -114,6 +118,9 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
     wc = world.walls
     h_scan = world.scanner.height_m
     for unit in world.units:
+        # One static body per unit: ray casts test a body's bounding sphere before its geoms
+        # (so a beam skips whole units it cannot meet), and a misplaced unit moves as one.
+        body = spec.worldbody.add_body(name=unit_body_name(unit.id))
         for ch in layer_chunks(unit, wc.n_layers, chunk_m):
             z0, z1 = ch.layer * wc.layer_height_m, (ch.layer + 1) * wc.layer_height_m
             on_plane = z0 <= h_scan < z1
@@ -124,7 +131,7 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
                 # centred on the scan height, so a beam never grazes a layer's face (a scan
                 # height on a layer boundary counts as inside the layer above it).
                 for j, (c, yaw, length) in enumerate(chunk_pieces(unit, ch, wc.thickness_m)):
-                    spec.worldbody.add_geom(
+                    body.add_geom(
                         name=f"{ch.name}_p{j:02d}", type=mujoco.mjtGeom.mjGEOM_BOX,
                         size=[0.5 * length, 0.5 * wc.thickness_m, 0.5 * (z1 - z0)],
                         pos=[c[0], c[1], h_scan], quat=_yaw_quat(yaw),
@@ -135,7 +142,7 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
             centre = mesh.bounds.mean(axis=0)
             spec.add_mesh(name=ch.name, uservert=(mesh.vertices - centre).ravel().tolist(),
                           userface=mesh.faces.ravel().tolist())
-            spec.worldbody.add_geom(
+            body.add_geom(
                 name=ch.name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=ch.name,
                 pos=centre.tolist(), rgba=[*WALL_RGBA[:3], 0.0], contype=0, conaffinity=0,
                 group=GROUP_SCAN_PLANE if on_plane else GROUP_OFF_PLANE,
@@ -147,7 +154,7 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
             L = float(np.linalg.norm(d))
             c = 0.5 * (a + b)
             yaw = float(np.arctan2(d[1], d[0]))
-            spec.worldbody.add_geom(
+            body.add_geom(
                 name=f"wallcol_{unit.id}_{i:02d}", type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=[0.5 * L + 0.5 * wc.thickness_m, 0.5 * wc.thickness_m, 0.5 * wc.height_m],
                 pos=[c[0], c[1], 0.5 * wc.height_m],
@@ -180,10 +187,7 @@ class _Binding:
                     self.chunks[u.id].append((gids, c))
             self.cols[u.id] = [names[f"wallcol_{u.id}_{i:02d}"] for i in range(len(_segments(u)))
                                if f"wallcol_{u.id}_{i:02d}" in names]
-        gids = [g for u in world.units for gs, _ in self.chunks[u.id] for g in gs]
-        gids += [g for u in world.units for g in self.cols[u.id]]
-        self.nominal_pos = {g: model.geom_pos[g].copy() for g in gids}
-        self.nominal_quat = {g: model.geom_quat[g].copy() for g in gids}
+        self.bodies = {u.id: model.body(unit_body_name(u.id)).id for u in world.units}
 
 
 class WallState:
@@ -248,15 +252,10 @@ class WallState:
         the arm printed the nominal path in the frame the robot believed it stood in.
         """
         dx, dy, dyaw = (float(v) for v in T_true_nominal)
-        c, s = np.cos(dyaw), np.sin(dyaw)
-        qz = np.array([np.cos(dyaw / 2), 0.0, 0.0, np.sin(dyaw / 2)])
         for b in self._bind:
-            for g in [g for gs, _ in b.chunks[unit_id] for g in gs] + b.cols[unit_id]:
-                p = b.nominal_pos[g]
-                b.model.geom_pos[g] = (c * p[0] - s * p[1] + dx, s * p[0] + c * p[1] + dy, p[2])
-                q = np.empty(4)
-                mujoco.mju_mulQuat(q, qz, b.nominal_quat[g])
-                b.model.geom_quat[g] = q
+            bid = b.bodies[unit_id]
+            b.model.body_pos[bid] = (dx, dy, 0.0)
+            b.model.body_quat[bid] = (np.cos(dyaw / 2), 0.0, 0.0, np.sin(dyaw / 2))
             if b.cols[unit_id]:
                 # Collisions need new bounding volumes; mj_setConst overwrites qpos (notes 3).
                 kind = mujoco.mjtState.mjSTATE_FULLPHYSICS

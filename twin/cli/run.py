@@ -1,0 +1,140 @@
+"""``twin run``: one closed-loop mission over a world's stations with one reflector map."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from twin.errors import InputError
+
+HELP = "run the closed-loop mission (drive, localize, print) with one map; write the report"
+
+
+def add_mission_options(p: argparse.ArgumentParser) -> None:
+    """Options shared by ``run`` and ``compare``."""
+    p.add_argument("--world", required=True, help="world YAML file")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    p.add_argument("--fast", action="store_true",
+                   help="fast printing: whole layers at once, the arm at a few poses")
+    p.add_argument("--samples", type=int, default=None, help="beams per scan (default: world's)")
+    p.add_argument("--scan-rate", type=float, default=None,
+                   help="scan rate while driving in Hz (default: the world's)")
+    p.add_argument("--layers", type=int, default=None, help="layers per unit (default: all)")
+    p.add_argument("--stations", default=None,
+                   help="comma-separated station order (default: the world's order)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--video", action=argparse.BooleanOptionalAction, default=False,
+                   help="record an MP4 of the (optimized) mission under OUT/renders")
+    p.add_argument("--fps", type=float, default=10.0, help="video frames per simulated second")
+    p.add_argument("--width", type=int, default=960)
+    p.add_argument("--height", type=int, default=540)
+    p.add_argument("--camera", default="top", help="render camera (default top)")
+    p.add_argument("--stills", default="", help="stations with a PNG still, e.g. S1,S8")
+
+
+def mission_config(args: argparse.Namespace) -> Any:
+    from twin.mission.config import MissionConfig
+
+    if args.samples is not None and args.samples < 8:
+        raise InputError("--samples", "N", f"at least 8 beams, got {args.samples}")
+    if args.layers is not None and args.layers < 1:
+        raise InputError("--layers", "N", f"at least one layer, got {args.layers}")
+    order = None
+    if args.stations:
+        order = tuple(t.strip() for t in args.stations.split(",") if t.strip())
+    return MissionConfig(fast_print=bool(args.fast), samples=args.samples, layers=args.layers,
+                         scan_hz_driving=args.scan_rate, station_order=order)
+
+
+def load_world_checked(args: argparse.Namespace) -> Any:
+    from twin.world import load_world
+
+    world = load_world(args.world)
+    if args.stations:
+        known = {s.id for s in world.stations}
+        for t in (t.strip() for t in args.stations.split(",") if t.strip()):
+            if t not in known:
+                raise InputError("--stations", t, f"a station id of the world ({sorted(known)})")
+    if args.scan_rate is not None:
+        if not args.scan_rate > 0:
+            raise InputError("--scan-rate", "HZ", "a positive rate")
+        world = replace(world, scanner=replace(world.scanner, rate_hz=args.scan_rate))
+    return world
+
+
+@contextlib.contextmanager
+def recorder(args: argparse.Namespace, sim_model: Any, out_dir: Path) -> Iterator[Any]:
+    """The lead's ``VideoRecorder`` when ``--video`` is on and the module exists, else None."""
+    if not args.video:
+        yield None
+        return
+    try:
+        video = importlib.import_module("twin.mission.video")
+    except ModuleNotFoundError as exc:
+        if exc.name != "twin.mission.video":
+            raise
+        print("video: twin.mission.video not available, skipped")
+        yield None
+        return
+    path = out_dir / "renders" / "mission.mp4"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    kwargs: dict[str, Any] = {}
+    if args.stills:
+        kwargs["stills"] = [s.strip() for s in args.stills.split(",") if s.strip()]
+    try:
+        rec = video.VideoRecorder(sim_model, path, args.fps, args.width, args.height,
+                                  args.camera, **kwargs)
+    except TypeError:
+        rec = video.VideoRecorder(sim_model, path, args.fps, args.width, args.height,
+                                  args.camera)
+    with rec as r:
+        yield r
+
+
+def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out: Path,
+            map_name: str, video: bool) -> Any:
+    """Run a mission (with the video recorder when asked) and write its report to ``out``."""
+    from twin.mission.loop import mission_world, run_mission
+    from twin.mission.report import write_mission
+    from twin.sim.simulation import Simulation
+
+    hook, rate = None, 0.0
+    with contextlib.ExitStack() as stack:
+        sim = None
+        if video and args.video:
+            sim = stack.enter_context(Simulation(mission_world(world, cfg)))
+            rec = stack.enter_context(recorder(args, sim.model, out))
+            if rec is not None:
+                hook, rate = rec.frame, float(args.fps)
+        result = run_mission(world, landmarks, cfg, args.seed, progress=not args.no_progress,
+                             frame_hook=hook, frame_rate_hz=rate, map_name=map_name, sim=sim)
+    write_mission(result, out)
+    return result
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_mission_options(parser)
+    parser.add_argument("--map", required=True, help="map file written by twin map/compare")
+    parser.add_argument("--map-source", choices=("initial", "optimized"), default="optimized",
+                        help="which map of the file (default optimized)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from twin.mission.report import station_table
+    from twin.tools.mapfile import load_map
+
+    world = load_world_checked(args)
+    landmarks = load_map(args.map, args.map_source)
+    cfg = mission_config(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = run_one(args, world, landmarks, cfg, out, args.map_source, video=True)
+    print(station_table(result))
+    print(f"wrote {out}/stations.csv, summary.json, traj_est.tum, traj_truth.tum")
+    return 0

@@ -1,0 +1,33 @@
+"""The two maps the paper compares, built from a world's truth by a simulated survey."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from twin.core.landmarks import LandmarkMap
+from twin.core.mapping import MapResult, build_map
+from twin.core.survey import simulate_survey
+from twin.world.schema import World
+
+
+def survey_map(world: World, seed: int, sigma_m: float | None = None) -> MapResult:
+    """Survey (world's survey config, noise from ``seed``), initial map, optimized map."""
+    sv = world.survey
+    ids = [r.id for r in world.reflectors]
+    truth = np.array([r.xy for r in world.reflectors], dtype=float)
+    survey = simulate_survey(ids, truth, np.random.default_rng(seed), gauge=sv.gauge,
+                             sigma_m=sv.sigma_m if sigma_m is None else sigma_m,
+                             sigma_rel=sv.sigma_rel, max_range_m=sv.max_range_m, pairs=sv.pairs,
+                             source=world.source)
+    sides = {r.id: r.side for r in world.reflectors if r.side != 0}
+    return build_map(survey, sides, source=world.source)
+
+
+def landmark_maps(world: World, result: MapResult) -> dict[str, LandmarkMap]:
+    """``{"initial": ..., "optimized": ...}`` as ``mapfile.load_map`` would give them."""
+    diam = np.array([world.reflector(i).diameter_m for i in result.ids], dtype=float)
+    return {
+        "initial": LandmarkMap(result.ids, result.initial_xy_m.copy(), diam.copy()),
+        "optimized": LandmarkMap(result.ids, result.optimized_xy_m.copy(), diam.copy(),
+                                 result.cov_xy.copy()),
+    }

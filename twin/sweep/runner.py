@@ -1,0 +1,194 @@
+"""One run inside a worker process: build the point's World, its map, evaluate, return rows.
+
+:func:`run_task` is the function every backend executes (a process-pool worker or a Ray task);
+it never raises: an exception becomes a ``failed`` result carrying its error, so one bad run does
+not stop a sweep. All randomness comes from ``numpy.random.SeedSequence(int(run_key, 16))``
+(the run key hashes the parameters and the seed): streams are spawned by fixed keys (survey,
+scans, mission), so a run gives the same rows in any process, on any backend, in any order.
+
+A worker keeps the most recent Simulation (keyed by the variant's world document without the
+station order, which does not change the model), so seeds of one point and station orders of
+one layout skip the ~1 s model build. Workers build it with ``threads=False``: the sweep
+parallelizes over processes, and a per-scan thread pool would only oversubscribe the cores.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import socket
+import time
+import traceback
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from twin.sweep.variants import build_world, digest, world_document
+
+SURVEY_STREAM = 1
+MISSION_STREAM = 3
+_SIM_CACHE_SIZE = 1
+_SIM_CACHE: OrderedDict[str, Any] = OrderedDict()
+
+
+@dataclass(frozen=True)
+class RunResult:
+    run_key: str
+    status: str  # "ok" | "failed"
+    error: str | None
+    started: float  # unix time
+    finished: float
+    wall_s: float
+    rows: tuple[dict[str, Any], ...] = ()
+    info: dict[str, Any] = field(default_factory=dict)
+    worker: str = ""
+
+
+def seed_sequence(run_key: str) -> np.random.SeedSequence:
+    return np.random.SeedSequence(int(run_key, 16))
+
+
+def _simulation(doc: dict[str, Any], world: Any) -> Any:
+    from twin.sim.simulation import Simulation
+
+    key = digest({k: v for k, v in doc.items() if k != "stations"}
+                 | {"stations": sorted(doc.get("stations") or [], key=lambda s: str(s["id"]))})
+    sim = _SIM_CACHE.get(key)
+    if sim is None:
+        while len(_SIM_CACHE) >= _SIM_CACHE_SIZE:
+            _, old = _SIM_CACHE.popitem(last=False)
+            old.close()
+        sim = Simulation(world, threads=False)
+        _SIM_CACHE[key] = sim
+    _SIM_CACHE.move_to_end(key)
+    return sim
+
+
+def landmarks_for(world: Any, map_source: str, ss: np.random.SeedSequence
+                  ) -> tuple[Any, dict[str, Any]]:
+    """The map the robot localizes against, and map quality figures for the run's info."""
+    from twin.core.landmarks import LandmarkMap
+    from twin.core.mapping import build_map
+    from twin.core.survey import simulate_survey
+
+    ids = tuple(r.id for r in world.reflectors)
+    truth = np.array([r.xy for r in world.reflectors], dtype=float)
+    diam = np.array([r.diameter_m for r in world.reflectors], dtype=float)
+    if map_source == "truth":
+        return LandmarkMap(ids, truth.copy(), diam), {}
+    sv = world.survey
+    rng = np.random.default_rng(np.random.SeedSequence(ss.entropy, spawn_key=(SURVEY_STREAM,)))
+    survey = simulate_survey(ids, truth, rng, gauge=sv.gauge, sigma_m=sv.sigma_m,
+                             sigma_rel=sv.sigma_rel, max_range_m=sv.max_range_m, pairs=sv.pairs,
+                             source=world.source)
+    result = build_map(survey, {r.id: r.side for r in world.reflectors if r.side != 0},
+                       source=world.source)
+    err0 = np.hypot(*(result.initial_xy_m - truth).T)
+    err1 = np.hypot(*(result.optimized_xy_m - truth).T)
+    info = {"map_error_initial_mean_m": float(err0.mean()),
+            "map_error_optimized_mean_m": float(err1.mean())}
+    if map_source == "initial":
+        return LandmarkMap(ids, result.initial_xy_m.copy(), diam), info
+    return LandmarkMap(ids, result.optimized_xy_m.copy(), diam, result.cov_xy.copy()), info
+
+
+def _static(task: dict[str, Any], world: Any, doc: dict[str, Any]) -> tuple[list, dict]:
+    from twin.sweep.static import evaluate_static
+
+    params = task["params"]
+    ss = seed_sequence(task["run_key"])
+    landmarks, info = landmarks_for(world, params["map_source"], ss)
+    sim = _simulation(doc, world)
+    rows = evaluate_static(sim, world, landmarks, ss, params["phases"])
+    return [r.as_dict() for r in rows], info
+
+
+def _get(obj: Any, *names: str) -> Any:
+    for n in names:
+        if isinstance(obj, dict) and n in obj:
+            return obj[n]
+        if hasattr(obj, n):
+            return getattr(obj, n)
+    return None
+
+
+def _num(v: Any) -> float | None:
+    return None if v is None or not np.isfinite(float(v)) else float(v)
+
+
+def mission_rows(result: Any, world: Any) -> list[dict[str, Any]]:
+    """MissionResult.stations -> rows of the static format (phase = stations visited before;
+    reflector visibility and geometry are not part of a mission result and stay empty)."""
+    from twin.sweep.static import StationPhaseRow
+
+    order = {s.id: i for i, s in enumerate(world.stations)}
+    rows = []
+    for k, st in enumerate(_get(result, "stations") or ()):
+        sid = str(_get(st, "id", "station", "station_id"))
+        head = _get(st, "heading_error_rad", "yaw_error_rad")
+        if head is None and _get(st, "heading_error_deg") is not None:
+            head = np.deg2rad(float(_get(st, "heading_error_deg")))
+        matched = _get(st, "n_matched", "matched", "n_reflectors")
+        printed = _get(st, "printed")
+        rows.append(StationPhaseRow(
+            station=sid, station_index=order.get(sid, k), phase=k, n_visible=None,
+            visible_ids=None, n_matched=None if matched is None else int(matched),
+            matched_ids=None, n_wrong=None, n_detections=None,
+            pos_error_m=_num(_get(st, "pos_error_m", "position_error_m", "error_m")),
+            heading_error_rad=_num(None if head is None else abs(float(head))),
+            status=str(_get(st, "status")), gdop_used=_num(_get(st, "gdop")),
+            gdop_visible=None, crlb_pos_sigma_m=None,
+            residual_m=_num(_get(st, "residual_m")),
+            printed=None if printed is None else bool(printed),
+            skip_reason=_get(st, "skip_reason")).as_dict())
+    return rows
+
+
+def _mission(task: dict[str, Any], world: Any) -> tuple[list, dict]:
+    try:
+        loop = importlib.import_module("twin.mission.loop")
+        cfg_mod = importlib.import_module("twin.mission.config")
+    except ModuleNotFoundError as exc:
+        raise RuntimeError(f"mode mission needs twin.mission.loop ({exc}); use mode: static"
+                           ) from None
+    params = task["params"]
+    ss = seed_sequence(task["run_key"])
+    landmarks, info = landmarks_for(world, params["map_source"], ss)
+    seed = int(np.random.SeedSequence(ss.entropy, spawn_key=(MISSION_STREAM,))
+               .generate_state(1)[0])
+    result = loop.run_mission(world, landmarks, cfg_mod.MissionConfig(**params.get("mission", {})),
+                              seed, progress=False)
+    return mission_rows(result, world), info
+
+
+def run_task(task: dict[str, Any]) -> RunResult:
+    """Execute one run (``task["kind"] == "run"``) or nothing (``"noop"``, the benchmark)."""
+    started = time.time()
+    t0 = time.perf_counter()
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    try:
+        if task.get("kind") == "noop":
+            rows: list = []
+            info: dict = {}
+        else:
+            params = task["params"]
+            if params["layout"].get("inject_failure"):
+                raise RuntimeError(f"injected failure (layout {params['layout']['name']!r} has "
+                                   "inject_failure: true)")
+            doc = world_document(task["base_doc"], params)
+            world = build_world(doc, task["base_world"])
+            if params["mode"] == "mission":
+                rows, info = _mission(task, world)
+            else:
+                rows, info = _static(task, world, doc)
+        status, error = "ok", None
+    except Exception as exc:  # recorded, the sweep goes on
+        rows, info, status = [], {}, "failed"
+        tb = traceback.extract_tb(exc.__traceback__)
+        where = f" at {tb[-1].filename.rsplit('/', 1)[-1]}:{tb[-1].lineno}" if tb else ""
+        error = f"{type(exc).__name__}: {exc}{where}"
+    finished = time.time()
+    return RunResult(task["run_key"], status, error, started, finished,
+                     time.perf_counter() - t0, tuple(rows), info, worker)

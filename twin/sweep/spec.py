@@ -1,0 +1,406 @@
+"""Sweep spec: the one place a sweep YAML file is read and validated.
+
+Format (every key but ``base_world`` optional; unknown keys are errors)::
+
+    name: paper_layouts
+    description: free text
+    base_world: ../worlds/paper_workshop.yaml   # relative to this file
+    mode: static                 # static | mission
+    map_source: truth            # truth | initial | optimized (map from a simulated survey)
+    phases: arrival              # arrival: station k+1 with the units of stations 1..k printed
+                                 # all: every station at every phase k = 0..n-1
+    seeds: [0, 1]
+    sampling: {kind: grid}       # or {kind: random, n: 20, seed: 7} (N distinct grid points)
+    mission: {}                  # MissionConfig overrides (mode: mission only)
+    params:                      # each axis: one value or a list of values
+      layouts:
+        - {name: paper}                                    # the base world's reflectors
+        - {name: plus2, add: [{id: a1, xy: [1.0, 6.3]}], remove: [l5]}
+        - {name: mine, reflectors: [{id: l1, xy: [0, 0]}, ...]}
+        - {name: ring, random: {count: 10, regions: [{min: [-2, -1], max: [8, 0]}],
+                                min_spacing_m: 1.5, seed: 3}}
+      reflector_diameter_m: [0.08, 0.1]
+      reflector_height_m: 1.2
+      scanner_range_sigma_m: [0.005, 0.01]
+      scanner_samples: [720, 3600]
+      scanner_rate_hz: 50
+      survey_sigma_m: 0.01
+      wall_height_m: [1.0, 2.0]
+      station_order: [world, reversed, {name: odd_first, order: [S1, S3, ...]}]
+
+A layout is one source of reflectors (the base world's, an explicit ``reflectors`` list or a
+``random`` placement), then ``remove`` (ids), then ``add``. Every variant is built into a World
+through the world loader (:mod:`twin.sweep.variants`), so its rules (off the walls, not
+coincident, at least three, scanner limits, ...) apply; in addition no reflector may stand in a
+station footprint. ``inject_failure: true`` on a layout is a test hook: its runs raise in the
+worker (to check that a failed run is recorded and the sweep goes on).
+
+Errors are :class:`~twin.errors.InputError` naming the spec file and the dotted key.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import itertools
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from twin.errors import InputError
+from twin.tools.validate import Node, check_float, check_vec, load_yaml
+from twin.sweep import variants
+from twin.sweep.variants import ReflectorXY
+from twin.world import World, load_world
+
+TOP_KEYS = ("name", "description", "base_world", "mode", "map_source", "phases", "seeds",
+            "sampling", "params", "mission")
+MODES = ("static", "mission")
+MAP_SOURCES = ("truth", "initial", "optimized")
+PHASES = ("arrival", "all")
+#: Parameter axes in their canonical order (the order of the grid's cartesian product).
+AXES = ("layouts", "reflector_diameter_m", "reflector_height_m", "scanner_range_sigma_m",
+        "scanner_samples", "scanner_rate_hz", "survey_sigma_m", "wall_height_m",
+        "station_order")
+LAYOUT_KEYS = ("name", "reflectors", "random", "add", "remove", "inject_failure")
+FORMAT = 1
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A resolved reflector layout: the final list, and where each reflector came from."""
+
+    name: str
+    reflectors: tuple[ReflectorXY, ...]
+    origins: tuple[str, ...]  # spec key of each reflector (for error messages)
+    key: str  # spec key of the layout, e.g. "params.layouts[2]"
+    inject_failure: bool = False
+
+    def canonical(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"name": self.name,
+                               "reflectors": [[i, x, y] for i, x, y in self.reflectors]}
+        if self.inject_failure:
+            out["inject_failure"] = True
+        return out
+
+
+@dataclass(frozen=True)
+class Sampling:
+    kind: str  # "grid" | "random"
+    n: int = 0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    source: str
+    name: str
+    base_world: str  # absolute path of the base world file
+    base_doc: dict[str, Any]  # its YAML document (robot model made absolute)
+    base_sha256: str  # digest of that document (part of every run's hash)
+    mode: str
+    map_source: str
+    phases: str
+    seeds: tuple[int, ...]
+    sampling: Sampling
+    axes: tuple[tuple[str, tuple[Any, ...]], ...]  # canonical (JSON-able) values per axis
+    mission: dict[str, Any]
+    layouts: tuple[Layout, ...]
+
+    def canonical(self) -> dict[str, Any]:
+        """Everything that decides the results (not the file name, not the description)."""
+        return {"format": FORMAT, "name": self.name, "base_world_sha256": self.base_sha256,
+                "mode": self.mode, "map_source": self.map_source, "phases": self.phases,
+                "seeds": list(self.seeds),
+                "sampling": {"kind": self.sampling.kind, "n": self.sampling.n,
+                             "seed": self.sampling.seed},
+                "axes": [[k, list(v)] for k, v in self.axes], "mission": self.mission}
+
+    @property
+    def digest(self) -> str:
+        return variants.digest(self.canonical())
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    """Read, validate and resolve a sweep spec (random layouts drawn, variants checked)."""
+    p = Path(path)
+    src = str(p)
+    root = Node(src, "", load_yaml(p), TOP_KEYS)
+    name = root.text("name", p.stem)
+    if root.has("description") and not isinstance(root.raw("description"), str):
+        raise root.error("description", "a string")
+    bw = root.text("base_world")
+    world_path = (p.parent / bw).resolve()
+    if not world_path.is_file():
+        raise root.error("base_world", f"an existing world file (no file at {world_path})")
+    base = load_world(world_path)  # errors name the world file
+    base_doc = variants.base_document(load_yaml(world_path), world_path)
+    mode = root.text("mode", "static", choices=MODES)
+    map_source = root.text("map_source", "truth", choices=MAP_SOURCES)
+    phases = root.text("phases", "arrival", choices=PHASES)
+    seeds = _seeds(root)
+    sampling = _sampling(root)
+    mission = _mission(root, mode)
+    pn = root.child("params", AXES, {})
+    axes: list[tuple[str, tuple[Any, ...]]] = []
+    diameters = _numbers(pn, "reflector_diameter_m", lo=0.01, hi=1.0)
+    d_max = max(diameters) if diameters else max(r.diameter_m for r in base.reflectors)
+    layouts = _layouts(pn, base, d_max)
+    axes.append(("layouts", tuple(lay.canonical() for lay in layouts)))
+    if diameters:
+        axes.append(("reflector_diameter_m", tuple(diameters)))
+    for key, lo, hi in (("reflector_height_m", 0.01, 10.0),
+                        ("scanner_range_sigma_m", 0.0, 1.0)):
+        vals = _numbers(pn, key, lo=lo, hi=hi)
+        if vals:
+            axes.append((key, tuple(vals)))
+    samples = _integers(pn, "scanner_samples", lo=72, hi=25200)
+    if samples:
+        axes.append(("scanner_samples", tuple(samples)))
+    for key, lo, hi in (("scanner_rate_hz", 10.0, 50.0), ("survey_sigma_m", 1e-6, 1.0),
+                        ("wall_height_m", 0.01, 5.0)):
+        vals = _numbers(pn, key, lo=lo, hi=hi)
+        if vals:
+            axes.append((key, tuple(vals)))
+    orders = _station_orders(pn, base)
+    axes.append(("station_order", tuple(orders)))
+    spec = SweepSpec(source=src, name=name, base_world=str(world_path), base_doc=base_doc,
+                     base_sha256=variants.digest(base_doc), mode=mode, map_source=map_source,
+                     phases=phases, seeds=seeds, sampling=sampling, axes=tuple(axes),
+                     mission=mission, layouts=tuple(layouts))
+    n_points = math.prod(len(v) for _, v in spec.axes)
+    if sampling.kind == "random" and sampling.n > n_points:
+        raise InputError(src, "sampling.n", f"at most the {n_points} distinct points of the grid "
+                         f"(the axes' values), got {sampling.n}")
+    _check_variants(spec, base)
+    return spec
+
+
+# -- readers ------------------------------------------------------------------------------
+def _seeds(root: Node) -> tuple[int, ...]:
+    out: list[int] = []
+    for key, v in root.items("seeds", [0]):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise InputError(root.source, key, f"a non-negative integer seed, got {v!r}")
+        if v in out:
+            raise InputError(root.source, key, f"a seed not already listed ({v} is twice)")
+        out.append(v)
+    if not out:
+        raise root.error("seeds", "at least one seed")
+    return tuple(out)
+
+
+def _sampling(root: Node) -> Sampling:
+    n = root.child("sampling", ("kind", "n", "seed"), {"kind": "grid"})
+    kind = n.text("kind", "grid", choices=("grid", "random"))
+    if kind == "grid":
+        for k in ("n", "seed"):
+            if n.has(k):
+                raise n.error(k, "no value with kind grid (grid runs every point)")
+        return Sampling("grid")
+    return Sampling("random", n.integer("n", lo=1), n.integer("seed", lo=0))
+
+
+def _mission(root: Node, mode: str) -> dict[str, Any]:
+    if mode == "mission" and (importlib.util.find_spec("twin.mission") is None
+                              or importlib.util.find_spec("twin.mission.loop") is None):
+        raise root.error("mode", "static (mode mission needs twin.mission.loop, which is not "
+                         "available in this installation)")
+    raw = root.raw("mission", None)
+    if raw is None:
+        return {}
+    if mode != "mission":
+        raise root.error("mission", "no mission overrides unless mode is mission")
+    cfg_mod = importlib.import_module("twin.mission.config")
+    known = [f.name for f in fields(cfg_mod.MissionConfig)]
+    node = Node(root.source, "mission", raw, known)
+    try:
+        cfg_mod.MissionConfig(**dict(node.value))
+    except (TypeError, ValueError) as exc:
+        raise root.error("mission", f"valid MissionConfig values ({exc})") from None
+    return dict(node.value)
+
+
+def _as_list(node: Node, key: str) -> list[tuple[str, Any]]:
+    v = node.raw(key, None)
+    if v is None:
+        return []
+    if not isinstance(v, list):
+        return [(node.sub(key), v)]
+    if not v:
+        raise node.error(key, "at least one value")
+    return node.items(key)
+
+
+def _numbers(node: Node, key: str, *, lo: float, hi: float) -> list[float]:
+    out: list[float] = []
+    for k, v in _as_list(node, key):
+        f = check_float(node.source, k, v, lo=lo, hi=hi)
+        if f in out:
+            raise InputError(node.source, k, f"a value not already listed ({f:g} is twice)")
+        out.append(f)
+    return out
+
+
+def _integers(node: Node, key: str, *, lo: int, hi: int) -> list[int]:
+    out: list[int] = []
+    for k, v in _as_list(node, key):
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise InputError(node.source, k, f"an integer in [{lo}, {hi}], got {v!r}")
+        if v in out:
+            raise InputError(node.source, k, f"a value not already listed ({v} is twice)")
+        out.append(v)
+    return out
+
+
+def _reflector_list(node: Node, key: str) -> tuple[list[ReflectorXY], list[str]]:
+    out: list[ReflectorXY] = []
+    keys: list[str] = []
+    for k, raw in node.items(key):
+        n = Node(node.source, k, raw, ("id", "xy"))
+        x, y = n.vec("xy", 2)
+        out.append((n.text("id"), x, y))
+        keys.append(k)
+    return out, keys
+
+
+def _layouts(pn: Node, base: World, diameter_m: float) -> list[Layout]:
+    raw = pn.raw("layouts", None)
+    if raw is None:
+        return [Layout("base", tuple(variants.base_layout(base)),
+                       tuple(f"base_world (reflector {r.id})" for r in base.reflectors),
+                       "params.layouts")]
+    out: list[Layout] = []
+    for key, item in _as_list(pn, "layouts"):
+        n = Node(pn.source, key, item, LAYOUT_KEYS)
+        name = n.text("name")
+        if any(lay.name == name for lay in out):
+            raise n.error("name", f"a unique layout name ({name!r} is used twice)")
+        if n.has("reflectors") and n.has("random"):
+            raise n.error("random", "either reflectors or random, not both")
+        if n.has("reflectors"):
+            refl, origins = _reflector_list(n, "reflectors")
+        elif n.has("random"):
+            refl, origins = _random(n, base, diameter_m)
+        else:
+            refl = variants.base_layout(base)
+            origins = [f"base_world (reflector {r.id})" for r in base.reflectors]
+        for k, rid in n.items("remove", []):
+            ids = [r[0] for r in refl]
+            if not isinstance(rid, str) or rid not in ids:
+                raise InputError(n.source, k, f"the id of a reflector of this layout "
+                                 f"({', '.join(ids)}), got {rid!r}")
+            j = ids.index(rid)
+            del refl[j], origins[j]
+        added, add_keys = _reflector_list(n, "add") if n.has("add") else ([], [])
+        for (rid, x, y), k in zip(added, add_keys, strict=True):
+            if rid in [r[0] for r in refl]:
+                raise InputError(n.source, f"{k}.id", f"a new reflector id ({rid!r} exists)")
+            refl.append((rid, x, y))
+            origins.append(k)
+        out.append(Layout(name, tuple(refl), tuple(origins), key,
+                          n.boolean("inject_failure", False)))
+    return out
+
+
+def _random(n: Node, base: World, diameter_m: float) -> tuple[list[ReflectorXY], list[str]]:
+    rn = n.child("random", ("count", "regions", "min_spacing_m", "seed", "prefix"))
+    count = rn.integer("count", lo=3, hi=500)
+    regions = []
+    for k, raw in rn.items("regions"):
+        reg = Node(n.source, k, raw, ("min", "max"))
+        lo = check_vec(n.source, f"{k}.min", reg.raw("min"), 2)
+        hi = check_vec(n.source, f"{k}.max", reg.raw("max"), 2)
+        if not (hi[0] > lo[0] and hi[1] > lo[1]):
+            raise InputError(n.source, f"{k}.max", "a corner above and right of min")
+        regions.append(((lo[0], lo[1]), (hi[0], hi[1])))
+    if not regions:
+        raise rn.error("regions", "at least one region")
+    spacing = rn.num("min_spacing_m", 0.5, lo=0.0)
+    prefix = rn.text("prefix", "r")
+    got = variants.random_layout(base, count, regions, spacing, rn.integer("seed", lo=0),
+                                 diameter_m, prefix)
+    if got is None:
+        raise rn.error("count", f"a count that fits: cannot place {count} reflectors "
+                       f"{spacing:g} m apart off the walls and station footprints in the regions")
+    return list(got), [f"{rn.key} (reflector {r[0]})" for r in got]
+
+
+def _station_orders(pn: Node, base: World) -> list[dict[str, Any]]:
+    ids = [s.id for s in base.stations]
+    raw = pn.raw("station_order", None)
+    if raw is None:
+        return [{"name": "world", "order": ids}]
+    out: list[dict[str, Any]] = []
+    for key, item in _as_list(pn, "station_order"):
+        if item == "world":
+            entry = {"name": "world", "order": ids}
+        elif item == "reversed":
+            entry = {"name": "reversed", "order": ids[::-1]}
+        else:
+            if not isinstance(item, dict):
+                raise InputError(pn.source, key, "world, reversed or {name, order: [station ids]}")
+            n = Node(pn.source, key, item, ("name", "order"))
+            order = [v for _, v in n.items("order")]
+            if sorted(map(str, order)) != sorted(ids) or len(order) != len(ids):
+                raise n.error("order", f"a permutation of the stations {', '.join(ids)}")
+            entry = {"name": n.text("name"), "order": [str(v) for v in order]}
+        if any(e["name"] == entry["name"] for e in out):
+            raise InputError(pn.source, key, f"a unique order name ({entry['name']!r} twice)")
+        out.append(entry)
+    return out
+
+
+# -- every variant through the world loader ---------------------------------------------------
+def _check_variants(spec: SweepSpec, base: World) -> None:
+    """Build the variants the loader's rules can tell apart: every layout with every reflector
+    diameter, every samples x rate pair, every other axis value on its own."""
+    ax = dict(spec.axes)
+    layouts = {lay.name: lay for lay in spec.layouts}
+    for lay_c in ax["layouts"]:
+        lay = layouts[lay_c["name"]]
+        for d in ax.get("reflector_diameter_m", (None,)):
+            params: dict[str, Any] = {"layout": lay_c}
+            if d is not None:
+                params["reflector_diameter_m"] = d
+            world = _build(spec, params, lay, "params.reflector_diameter_m")
+            hit = variants.footprint_conflict(world)
+            if hit is not None:
+                i, sid, gap = hit
+                raise InputError(spec.source, f"{lay.origins[i]}",
+                                 f"a place clear of the station footprints (reflector "
+                                 f"{lay.reflectors[i][0]} is {gap:.2f} m from station {sid}'s "
+                                 f"footprint; clearance {world.robot.clearance_m} m)")
+    for s, r in itertools.product(ax.get("scanner_samples", (None,)),
+                                  ax.get("scanner_rate_hz", (None,))):
+        params = {}
+        if s is not None:
+            params["scanner_samples"] = s
+        if r is not None:
+            params["scanner_rate_hz"] = r
+        if params:
+            _build(spec, params, None, "params.scanner_samples")
+    for key in ("reflector_height_m", "scanner_range_sigma_m", "survey_sigma_m", "wall_height_m"):
+        for j, v in enumerate(ax.get(key, ())):
+            _build(spec, {key: v}, None, f"params.{key}[{j}]")
+    del base
+
+
+def _build(spec: SweepSpec, params: dict[str, Any], layout: Layout | None,
+           fallback_key: str) -> World:
+    doc = variants.world_document(spec.base_doc, params)
+    try:
+        return variants.build_world(doc, spec.base_world)
+    except InputError as err:
+        key, expected = err.key, err.expected
+        if layout is not None and key.startswith("reflectors["):
+            idx = int(key[len("reflectors["):key.index("]")])
+            rest = key[key.index("]") + 1:]
+            raise InputError(spec.source, layout.origins[idx] + rest,
+                             f"{expected} (world rule)") from None
+        if layout is not None and key == "reflectors":
+            raise InputError(spec.source, layout.key, f"{expected} (world rule)") from None
+        if key.startswith("scanner.rate_hz"):
+            fallback_key = "params.scanner_rate_hz"
+        raise InputError(spec.source, fallback_key, f"{expected} (world rule, {key})") from None
