@@ -41,7 +41,8 @@ def table3(res: dict[str, Any]) -> str:
     for a, b in zip(ini.stations, opt.stations, strict=True):
         lines.append(f"{a.id:<8}{a.est[0]:>9.4f}{a.est[1]:>9.4f}{b.est[0]:>9.4f}{b.est[1]:>9.4f}"
                      f"{b.truth[0]:>9.4f}{b.truth[1]:>9.4f}"
-                     f"{a.pos_error_m * 1e3:>9.1f}{flag(a):1}{b.pos_error_m * 1e3:>8.1f}{flag(b):1}")
+                     f"{a.pos_error_m * 1e3:>9.1f}{flag(a):1}"
+                     f"{b.pos_error_m * 1e3:>8.1f}{flag(b):1}")
     return "\n".join(lines)
 
 

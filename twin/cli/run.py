@@ -31,10 +31,13 @@ def add_mission_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=False,
                    help="record an MP4 of the (optimized) mission under OUT/renders")
-    p.add_argument("--fps", type=float, default=10.0, help="video frames per simulated second")
+    p.add_argument("--fps", type=float, default=25.0, help="video playback frame rate")
+    p.add_argument("--speedup", type=float, default=40.0,
+                   help="simulated seconds per video second (time lapse, default 40)")
     p.add_argument("--width", type=int, default=960)
     p.add_argument("--height", type=int, default=540)
-    p.add_argument("--camera", default="top", help="render camera (default top)")
+    p.add_argument("--camera", default="perspective",
+                   help="render camera: top | perspective | follow (default perspective)")
     p.add_argument("--stills", default="", help="stations with a PNG still, e.g. S1,S8")
 
 
@@ -45,6 +48,11 @@ def mission_config(args: argparse.Namespace) -> Any:
         raise InputError("--samples", "N", f"at least 8 beams, got {args.samples}")
     if args.layers is not None and args.layers < 1:
         raise InputError("--layers", "N", f"at least one layer, got {args.layers}")
+    for name in ("fps", "speedup"):
+        if not getattr(args, name) > 0:
+            raise InputError(f"--{name}", "X", f"a positive number, got {getattr(args, name)}")
+    if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
+        raise InputError("--width/--height", f"{args.width}x{args.height}", "16..4096 pixels")
     order = None
     if args.stations:
         order = tuple(t.strip() for t in args.stations.split(",") if t.strip())
@@ -84,15 +92,9 @@ def recorder(args: argparse.Namespace, sim_model: Any, out_dir: Path) -> Iterato
         return
     path = out_dir / "renders" / "mission.mp4"
     path.parent.mkdir(parents=True, exist_ok=True)
-    kwargs: dict[str, Any] = {}
-    if args.stills:
-        kwargs["stills"] = [s.strip() for s in args.stills.split(",") if s.strip()]
-    try:
-        rec = video.VideoRecorder(sim_model, path, args.fps, args.width, args.height,
-                                  args.camera, **kwargs)
-    except TypeError:
-        rec = video.VideoRecorder(sim_model, path, args.fps, args.width, args.height,
-                                  args.camera)
+    stills = [s.strip() for s in args.stills.split(",") if s.strip()]
+    rec = video.VideoRecorder(sim_model, path, args.fps, args.width, args.height, args.camera,
+                              stills_dir=out_dir / "renders", still_stations=stills)
     with rec as r:
         yield r
 
@@ -104,16 +106,17 @@ def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out:
     from twin.mission.report import write_mission
     from twin.sim.simulation import Simulation
 
-    hook, rate = None, 0.0
+    hook, rate, still = None, 0.0, None
     with contextlib.ExitStack() as stack:
         sim = None
         if video and args.video:
             sim = stack.enter_context(Simulation(mission_world(world, cfg)))
             rec = stack.enter_context(recorder(args, sim.model, out))
             if rec is not None:
-                hook, rate = rec.frame, float(args.fps)
+                hook, rate, still = rec.frame, float(args.fps) / float(args.speedup), rec.still
         result = run_mission(world, landmarks, cfg, args.seed, progress=not args.no_progress,
-                             frame_hook=hook, frame_rate_hz=rate, map_name=map_name, sim=sim)
+                             frame_hook=hook, frame_rate_hz=rate, map_name=map_name, sim=sim,
+                             station_hook=still)
     write_mission(result, out)
     return result
 

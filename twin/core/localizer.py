@@ -37,6 +37,9 @@ class LocalizerConfig:
     outlier_nis: float = 13.8  # observations above this are dropped after refinement
     max_tracking_mean_nis: float = 6.0  # worse -> fall back to global matching
     refine_iterations: int = 10
+    # GN stops after a step below this (m and rad): on mm residuals over metre ranges GN converges
+    # quadratically, the next step would be ~1e-8 (measured 4e-9 m after a 2.5e-5 step)
+    refine_tol: float = 1e-4
     use_map_cov: bool = True  # fold LandmarkMap.cov_xy into the measurement covariance
     repeat_count: int = 1  # latest scans per scanner solved jointly (paper's repeated measurement)
     global_seed_cov: tuple[float, float, float] = (0.05**2, 0.05**2, float(np.deg2rad(1.0)) ** 2)
@@ -151,12 +154,12 @@ class Localizer:
         cfg = self.config
         obs = self._observations(dets, pairs)
         res = refine_pose(obs, T0, map_cov=self._map_cov, prior=prior,
-                          iterations=cfg.refine_iterations)
+                          iterations=cfg.refine_iterations, tol=cfg.refine_tol)
         while len(pairs) > 3 and res.nis.max() > cfg.outlier_nis:  # drop the worst, re-solve
             pairs = [p for i, p in enumerate(pairs) if i != int(np.argmax(res.nis))]
             obs = self._observations(dets, pairs)
             res = refine_pose(obs, res.T_map_base, map_cov=self._map_cov, prior=prior,
-                              iterations=cfg.refine_iterations)
+                              iterations=cfg.refine_iterations, tol=cfg.refine_tol)
         return res, pairs, obs
 
     def localize(self, scans: Sequence[Scan],
@@ -181,7 +184,7 @@ class Localizer:
                                              self._map_cov, dets.scan_id)
             if len({m for _, m in track_pairs}) >= 3:
                 r = self._solve(dets, track_pairs, P0[0], None)
-                if float(np.mean(r[0].nis)) <= cfg.max_tracking_mean_nis:
+                if float(r[0].nis.sum()) <= cfg.max_tracking_mean_nis * len(r[0].nis):
                     result, method = r, "tracking"
         ambiguous = False
         if result is None:
@@ -217,14 +220,25 @@ class Localizer:
         p = dets.points_base[[d for d, _ in pairs]]
         dx = c * p[:, 0] - s_ * p[:, 1] + T[0] - obs.landmark_xy_m[:, 0]
         dy = s_ * p[:, 0] + c * p[:, 1] + T[1] - obs.landmark_xy_m[:, 1]
-        residual = float(np.mean(np.sqrt(dx * dx + dy * dy)))
+        residual = float(np.sqrt(dx * dx + dy * dy).sum()) / len(dx)
         g = gdop_from_jacobian(res.J_pose) if res.J_pose is not None else gdop(
             T, obs.T_base_scanner, obs.landmark_xy_m)
-        mean_nis = float(np.mean(res.nis))
+        mean_nis = float(res.nis.sum()) / len(res.nis)
         status, reasons = assess(len(used), res.cov, g, mean_nis, residual, cfg.integrity)
         return PoseEstimate(float(T[0]), float(T[1]), float(T[2]), res.cov, status, used, residual,
                             n_det, self._reports(counts, reports_used), method, g, mean_nis,
                             reasons)
+
+    def observations(self, scans: Sequence[Scan], T_map_base: FloatArray,
+                     cov: FloatArray | None = None) -> Observations:
+        """Detections of ``scans`` associated at a known pose (e.g. the truth, for the CRLB):
+        gated nearest neighbour around ``T_map_base`` with ``cov`` (default 1 cm, 0.1 deg)."""
+        dets, _ = self._detect(scans)
+        P = np.diag([1e-4, 1e-4, float(np.deg2rad(0.1)) ** 2]) if cov is None else cov
+        pairs = associate_tracking(dets.points_base, dets.cov_base, np.asarray(T_map_base, float),
+                                   P, self.landmarks.xy_m, self.config.tracking_gate_chi2,
+                                   self._map_cov, dets.scan_id)
+        return self._observations(dets, pairs)
 
     @staticmethod
     def _reports(counts: dict[str, int], used: dict[str, int]) -> tuple[ScannerReport, ...]:

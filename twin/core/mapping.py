@@ -14,13 +14,16 @@ Gaussian distance noise their least-squares minimum is the maximum-likelihood ma
 ``(J^T J)^-1`` of the whitened Jacobian is its covariance. Squared-distance residuals weight
 long edges by ``d^2`` (their noise grows with d) and would need re-weighting to be ML.
 
-Solver. ``method="lm"`` (MINPACK LM, Eq. 12) on a dense Jacobian for small maps (the paper's
-9 reflectors); for large maps ``method="trf"`` (trust-region reflective, a damped Gauss-Newton
-like LM) with the sparse analytic Jacobian and ``tr_solver="lsmr"`` - MINPACK cannot take
-sparse Jacobians. Robust losses ("huber", "soft_l1") need "trf"; measurements with a
-normalized residual above ``blunder_threshold`` are flagged and the map is re-solved without
-them. Covariances: dense inverse for small problems, otherwise the 2x2 diagonal blocks of
-``(J^T J)^-1`` from a block-tridiagonal (reverse Cuthill-McKee) recursion.
+Solver (measured in ``scripts/bench_map.py``). Small maps (<= 400 unknowns, the paper's 9
+reflectors): ``least_squares(method="lm")`` (MINPACK LM, Eq. 12) on the dense analytic Jacobian;
+robust losses ("huber", "soft_l1") there use ``method="trf"`` with exact steps. Large maps:
+``least_squares(method="trf", tr_solver="lsmr")`` with the sparse Jacobian measured far too
+slow (1000 reflectors: 0.3 s per iteration and it does not reach its tolerances in 20), so
+:func:`sparse_lm` implements Eq. 12 directly: sparse ``J^T J``, each damped step by
+block-Jacobi preconditioned conjugate gradients. After a robust solve, measurements with a
+normalized residual above ``blunder_threshold`` are flagged and the map re-solved without them.
+Covariances ``(J^T J)^-1``: dense inverse for small problems, else only the 2x2 diagonal blocks
+by a block-tridiagonal (reverse Cuthill-McKee) recursion.
 """
 
 from __future__ import annotations
@@ -32,13 +35,17 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import lapack
 from scipy.optimize import least_squares
 from scipy.sparse.csgraph import reverse_cuthill_mckee
+from scipy.sparse.linalg import LinearOperator, cg
 
 from twin.core.survey import InitialMap, MapError, Measurement, Survey, initial_map, unfixable
 
 FloatArray = NDArray[np.float64]
+LAMBDA0 = 1e-4
+METHODS = ("lm", "trf", "sparse-lm")
+LOSSES = ("linear", "huber", "soft_l1")
 
 
 @dataclass(frozen=True)
@@ -49,7 +56,7 @@ class SolverConfig:
     blunder_threshold: float = 4.0  # |normalized residual| flagged after a robust solve
     tol: float = 1e-12  # ftol = xtol = gtol of least_squares
     dense_max_unknowns: int = 400  # up to this many (2 per free reflector): dense LM/TRF
-    dense_cov_max_unknowns: int = 2000
+    dense_cov_max_unknowns: int = 1000
 
 
 @dataclass(frozen=True)
@@ -123,48 +130,117 @@ class DistanceGraph:
         return sp.csr_matrix((vals, self._indices, self._indptr), shape=shape)
 
 
-def _solve(graph: DistanceGraph, x0: FloatArray, cfg: SolverConfig, loss: str) -> tuple[Any, str]:
+def _robust_weights(r: FloatArray, loss: str, c: float) -> FloatArray:
+    """IRLS weights rho'(r^2) of scipy's robust losses (``c`` = f_scale, in sigmas)."""
+    if loss == "huber":
+        return np.asarray(np.minimum(1.0, c / np.maximum(np.abs(r), 1e-300)))
+    if loss == "soft_l1":
+        return np.asarray(1.0 / np.sqrt(1.0 + (r / c) ** 2))
+    return np.ones_like(r)
+
+
+def _robust_cost(r: FloatArray, loss: str, c: float) -> float:
+    z = (r / c) ** 2
+    if loss == "huber":
+        rho = np.where(z <= 1.0, z, 2.0 * np.sqrt(z) - 1.0)
+    elif loss == "soft_l1":
+        rho = 2.0 * (np.sqrt(1.0 + z) - 1.0)
+    else:
+        rho = z
+    return float(0.5 * c**2 * np.sum(rho))
+
+
+def sparse_lm(graph: DistanceGraph, x0: FloatArray, loss: str = "linear", f_scale: float = 2.0,
+              xtol_m: float = 1e-10, max_iter: int = 100) -> tuple[FloatArray, int]:
+    """Levenberg-Marquardt of Eq. 12, ``(J^T W J + lambda diag(J^T W J)) dx = -J^T W e``,
+    each step by conjugate gradients with a 2x2 block-Jacobi preconditioner (robust losses by
+    IRLS weights W); damping by Nielsen's gain-ratio rule. Returns (x*, iterations)."""
+    x, lam, nu, it = np.array(x0, dtype=float), LAMBDA0, 2.0, 0
+    r = graph.residuals(x)
+    cost = _robust_cost(r, loss, f_scale)
+    for it in range(1, max_iter + 1):
+        w = _robust_weights(r, loss, f_scale)
+        jac = graph.jacobian(x)
+        h = (jac.T @ sp.diags(w) @ jac).tocsr()
+        g = jac.T @ (w * r)
+        dg = h.diagonal()
+        while True:
+            a = (h + sp.diags(lam * dg)).tocsr()
+            d00, d11 = a.diagonal()[0::2], a.diagonal()[1::2]
+            d01 = np.asarray(a[np.arange(0, a.shape[0], 2), np.arange(1, a.shape[0], 2)]).ravel()
+            det = d00 * d11 - d01**2
+
+            def pre(v: FloatArray, d00: Any = d00, d11: Any = d11, d01: Any = d01,
+                    det: Any = det) -> FloatArray:
+                out = np.empty_like(v)
+                out[0::2] = (d11 * v[0::2] - d01 * v[1::2]) / det
+                out[1::2] = (d00 * v[1::2] - d01 * v[0::2]) / det
+                return out
+
+            step, _ = cg(a, -g, rtol=1e-10, maxiter=20 * len(g) + 100,
+                         M=LinearOperator(a.shape, matvec=pre))
+            r_new = graph.residuals(x + step)
+            cost_new = _robust_cost(r_new, loss, f_scale)
+            predicted = 0.5 * float(step @ (lam * dg * step - g))
+            rho = (cost - cost_new) / predicted if predicted > 0 else -1.0
+            if rho > 0:  # accept (Eq. 13), relax the damping
+                x, r, cost = x + step, r_new, cost_new
+                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
+                break
+            lam, nu = lam * nu, nu * 2.0
+            if lam > 1e12:
+                return x, it
+        if np.max(np.abs(step)) < xtol_m or np.max(np.abs(g)) < 1e-12:
+            break
+    return x, it
+
+
+def _solve(graph: DistanceGraph, x0: FloatArray, cfg: SolverConfig,
+           loss: str) -> tuple[FloatArray, int, str]:
     small = 2 * graph.n_free <= cfg.dense_max_unknowns
     method = cfg.method
     if method == "auto":
-        method = "lm" if loss == "linear" and small else "trf"
+        method = ("lm" if loss == "linear" else "trf") if small else "sparse-lm"
+    if method == "sparse-lm":
+        x, it = sparse_lm(graph, x0, loss, cfg.f_scale)
+        return x, it, method
     tol = {"ftol": cfg.tol, "xtol": cfg.tol, "gtol": cfg.tol}
-    if small:  # dense Jacobian, exact trust-region / LM steps (Eq. 12)
+    if small:  # dense Jacobian: MINPACK LM (Eq. 12) or exact trust-region steps
         sol = least_squares(graph.residuals, x0, jac=lambda x: graph.jacobian(x).toarray(),
                             method=method, loss=loss, f_scale=cfg.f_scale, **tol)
-    else:  # sparse Jacobian, LSMR for the trust-region subproblem
+    else:  # sparse Jacobian, LSMR trust-region subproblems (slow here: see bench_map.py)
         sol = least_squares(graph.residuals, x0, jac=graph.jacobian, method="trf", loss=loss,
                             f_scale=cfg.f_scale, x_scale="jac", tr_solver="lsmr", **tol)
-    return sol, method
+    return sol.x, int(sol.njev or sol.nfev), method
 
 
 def optimize_map(survey: Survey, initial: InitialMap, config: SolverConfig | None = None, *,
                  source: str = "survey") -> MapResult:
     """Graph optimization of Eqs. 4-13 from the initial map; gauge fixed."""
     cfg = config or SolverConfig()
-    if cfg.loss not in ("linear", "huber", "soft_l1") or cfg.method not in ("auto", "lm", "trf"):
-        raise MapError(source, "solver", "method auto|lm|trf and loss linear|huber|soft_l1")
+    if cfg.loss not in LOSSES or cfg.method not in ("auto", *METHODS):
+        raise MapError(source, "solver", f"method auto|{'|'.join(METHODS)} and loss "
+                       f"{'|'.join(LOSSES)}, got {cfg.method}/{cfg.loss}")
     graph = DistanceGraph(survey)
     if cfg.method == "lm" and (cfg.loss != "linear" or 2 * graph.n_free > cfg.dense_max_unknowns):
         raise MapError(source, "solver", "method lm: loss linear, <= dense_max_unknowns unknowns")
-    sol, method = _solve(graph, graph.pack(initial.xy_m), cfg, cfg.loss)
-    iterations = int(sol.njev or sol.nfev)
+    x, iterations, method = _solve(graph, graph.pack(initial.xy_m), cfg, cfg.loss)
     blunders: tuple[Measurement, ...] = ()
     if cfg.loss != "linear":
-        flagged = np.abs(graph.residuals(sol.x)) > cfg.blunder_threshold
+        flagged = np.abs(graph.residuals(x)) > cfg.blunder_threshold
         blunders = tuple(m for m, f in zip(graph.measurements, flagged, strict=True) if f)
         keep = [m for m, f in zip(graph.measurements, flagged, strict=True) if not f]
         if blunders and not unfixable(survey, keep):  # re-solve (ML) without the blunders
             graph = DistanceGraph(survey, keep)
-            sol, _ = _solve(graph, sol.x, replace(cfg, method="trf"), "linear")
-            iterations += int(sol.njev or sol.nfev)
-    jac = graph.jacobian(sol.x)
+            redo = "sparse-lm" if method == "sparse-lm" else "trf"
+            x, more, _ = _solve(graph, x, replace(cfg, method=redo), "linear")
+            iterations += more
     cov = np.zeros((len(survey.ids), 2, 2))
-    cov[graph.var >= 0] = marginal_covariances(jac, cfg.dense_cov_max_unknowns)
-    xy = graph.unpack(sol.x)
-    r_m = graph.residuals(sol.x) * graph.s
+    cov[graph.var >= 0] = marginal_covariances(graph.jacobian(x), cfg.dense_cov_max_unknowns)
+    r_m = graph.residuals(x) * graph.s
     return MapResult(ids=survey.ids, gauge=survey.gauge, initial_xy_m=initial.xy_m.copy(),
-                     optimized_xy_m=xy, cov_xy=cov, measurements=survey.measurements,
+                     optimized_xy_m=graph.unpack(x), cov_xy=cov, measurements=survey.measurements,
                      blunders=blunders, rms_m=float(np.sqrt(np.mean(r_m**2))) if len(r_m) else 0.0,
                      iterations=iterations, method=method, loss=cfg.loss)
 
@@ -175,7 +251,7 @@ def build_map(survey: Survey, sides: Mapping[str, int] | None = None,
     return optimize_map(survey, initial_map(survey, sides, source=source), config, source=source)
 
 
-def marginal_covariances(jac: sp.spmatrix, dense_max_unknowns: int = 2000,
+def marginal_covariances(jac: sp.spmatrix, dense_max_unknowns: int = 1000,
                          min_block: int = 64) -> FloatArray:
     """(n, 2, 2) diagonal blocks of (J^T J)^-1, the Gauss-Newton covariance of Eq. 12.
 
@@ -186,9 +262,9 @@ def marginal_covariances(jac: sp.spmatrix, dense_max_unknowns: int = 2000,
     """
     h = (jac.T @ jac).tocsr()
     n = h.shape[0] // 2
-    if h.shape[0] <= dense_max_unknowns:
-        full = cho_solve(cho_factor(h.toarray()), np.eye(h.shape[0]))
-        return np.stack([full[2 * i:2 * i + 2, 2 * i:2 * i + 2] for i in range(n)])
+    if h.shape[0] <= dense_max_unknowns:  # inv = W^T W with W = L^-1: only its 2x2 blocks
+        w = _inv_cholesky(h.toarray()).reshape(2 * n, n, 2)
+        return np.asarray(np.einsum("kpi,kpj->pij", w, w))
     adj = sp.csr_matrix(abs(h[0::2, 0::2]) + abs(h[1::2, 1::2]) + abs(h[0::2, 1::2]))
     order = reverse_cuthill_mckee(adj + adj.T, symmetric_mode=True)
     perm = np.stack([2 * order, 2 * order + 1], axis=1).ravel()
@@ -203,17 +279,16 @@ def marginal_covariances(jac: sp.spmatrix, dense_max_unknowns: int = 2000,
     blocks = list(zip(bounds[:-1], bounds[1:], strict=True))
     inv_a, gain = [], []
     schur = hp[: blocks[0][1], : blocks[0][1]].toarray()
-    for k, (lo, hi) in enumerate(blocks):
-        fac = cho_factor(schur)
-        inv_a.append(cho_solve(fac, np.eye(hi - lo)))
+    for k, (lo, hi) in enumerate(blocks):  # forward: Schur complements A_k
+        inv_a.append(_spd_inverse(schur))
         if k + 1 < len(blocks):
             lo2, hi2 = blocks[k + 1]
             c = hp[lo:hi, lo2:hi2].toarray()
-            gain.append(cho_solve(fac, c))
+            gain.append(inv_a[-1] @ c)
             schur = hp[lo2:hi2, lo2:hi2].toarray() - c.T @ gain[-1]
     sig = inv_a[-1]
     diag = [sig]
-    for k in range(len(blocks) - 2, -1, -1):
+    for k in range(len(blocks) - 2, -1, -1):  # backward: diagonal blocks of the inverse
         sig = inv_a[k] + gain[k] @ sig @ gain[k].T
         diag.append(sig)
     full_diag = np.concatenate([np.stack([s[2 * i:2 * i + 2, 2 * i:2 * i + 2]
@@ -221,3 +296,17 @@ def marginal_covariances(jac: sp.spmatrix, dense_max_unknowns: int = 2000,
     out = np.empty((n, 2, 2))
     out[order] = full_diag
     return out
+
+
+def _inv_cholesky(a: FloatArray) -> FloatArray:
+    """W = L^-1 for a = L L^T (LAPACK potrf + trtri; potri is slow in OpenBLAS here)."""
+    c, info = lapack.dpotrf(a, lower=True, clean=True)
+    if info != 0:
+        raise np.linalg.LinAlgError("information matrix is singular: the map is not fixed")
+    w, info = lapack.dtrtri(c, lower=True)
+    return np.asarray(w)
+
+
+def _spd_inverse(a: FloatArray) -> FloatArray:
+    w = _inv_cholesky(a)
+    return np.asarray(w.T @ w)

@@ -12,6 +12,7 @@ scanner with >= 3 reflectors and maps the result to the base through its extrins
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,29 +138,40 @@ class RefineResult:
     J_pose: FloatArray | None = None  # (n, 2, 3) d(range, bearing)/d(pose) at T_map_base
 
 
-def _residual_jacobians(T: FloatArray, obs: Observations
-                        ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Residual z - h(T) (bearing wrapped), d h/d pose (n, 2, 3) and d h/d landmark (n, 2, 2):
-    ``predict`` and ``jacobians`` fused, one pass over the observations."""
-    c, s = np.cos(T[2]), np.sin(T[2])
-    b = obs.T_base_scanner
-    rbx, rby = c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1]  # R * b_xy
-    dx = obs.landmark_xy_m[:, 0] - T[0] - rbx
-    dy = obs.landmark_xy_m[:, 1] - T[1] - rby
-    r2 = dx * dx + dy * dy
-    r = np.sqrt(r2)
-    res = np.empty((dx.shape[0], 2))
-    res[:, 0] = obs.z[:, 0] - r
-    res[:, 1] = (obs.z[:, 1] - np.arctan2(dy, dx) + T[2] + b[:, 2] + np.pi) % (2 * np.pi) - np.pi
-    Jm = np.empty((dx.shape[0], 2, 2))
-    Jm[:, 0, 0], Jm[:, 0, 1] = dx / r, dy / r
-    Jm[:, 1, 0], Jm[:, 1, 1] = -dy / r2, dx / r2
-    Jp = np.empty((dx.shape[0], 2, 3))
-    Jp[:, :, :2] = -Jm
-    # d(d)/d(yaw) = -S R b = (rby, -rbx)
-    Jp[:, :, 2] = Jm[:, :, 0] * rby[:, None] - Jm[:, :, 1] * rbx[:, None]
-    Jp[:, 1, 2] -= 1.0
-    return res, Jp, Jm
+def _linearize(T: FloatArray, B: NDArray[np.complex128], L: NDArray[np.complex128],
+               z_range: FloatArray, E: NDArray[np.complex128]
+               ) -> tuple[FloatArray, FloatArray, NDArray[np.complex128], NDArray[np.complex128]]:
+    """Residual z - h(T) (n, 2) and d h/d pose (n, 2, 3): ``predict`` and ``jacobians`` fused.
+
+    Planar vectors are complex numbers: ``B`` scanner offsets on the base, ``L`` landmarks,
+    ``E = exp(i (bearing_measured + yaw_base_scanner))``. With ``d = L - t - e^{i yaw} B`` the
+    range is |d| and the bearing residual ``angle(E e^{i yaw} conj(d))`` is wrapped by
+    construction. Also returns ``u = d / |d|`` and ``v = d / |d|^2`` (landmark Jacobian rows).
+    """
+    eth = complex(math.cos(T[2]), math.sin(T[2]))
+    Rb = eth * B
+    d = L - complex(T[0], T[1]) - Rb
+    r = np.abs(d)
+    u = d / r
+    v = u / r
+    n = d.shape[0]
+    res = np.empty((n, 2))
+    res[:, 0] = z_range - r
+    res[:, 1] = np.angle(E * eth * d.conj())
+    J = np.empty((n, 2, 3))
+    J[:, 0, 0], J[:, 0, 1] = -u.real, -u.imag
+    J[:, 0, 2] = (u.conj() * Rb).imag  # d|d|/dyaw = u . (-i R b)
+    J[:, 1, 0], J[:, 1, 1] = v.imag, -v.real
+    J[:, 1, 2] = -(v.conj() * Rb).real - 1.0
+    return res, J, u, v
+
+
+def _landmark_jacobian(u: NDArray[np.complex128], v: NDArray[np.complex128]) -> FloatArray:
+    """(n, 2, 2) d(range, bearing)/d(landmark xy) from ``_linearize``'s u and v."""
+    Jm = np.empty((u.shape[0], 2, 2))
+    Jm[:, 0, 0], Jm[:, 0, 1] = u.real, u.imag
+    Jm[:, 1, 0], Jm[:, 1, 1] = -v.imag, v.real
+    return Jm
 
 
 def _inv2(A: FloatArray) -> FloatArray:
@@ -171,6 +183,17 @@ def _inv2(A: FloatArray) -> FloatArray:
     return out
 
 
+def _whitener(cov: FloatArray) -> FloatArray:
+    """(n, 2, 2) M with M^T M = cov^-1 (inverse Cholesky factor), closed form."""
+    c00 = np.sqrt(cov[:, 0, 0])
+    c10 = cov[:, 1, 0] / c00
+    c11 = np.sqrt(cov[:, 1, 1] - c10 * c10)
+    M = np.zeros_like(cov)
+    M[:, 0, 0], M[:, 1, 1] = 1.0 / c00, 1.0 / c11
+    M[:, 1, 0] = -c10 / (c00 * c11)
+    return M
+
+
 def _shared(obs: Observations, map_cov: FloatArray | None) -> NDArray[np.bool_] | None:
     """(n, n) mask of observations of the same map reflector, None when they are independent."""
     if map_cov is None:
@@ -180,38 +203,36 @@ def _shared(obs: Observations, map_cov: FloatArray | None) -> NDArray[np.bool_] 
     return same if int(np.count_nonzero(same)) > len(li) else None
 
 
-def _meas_cov_blocks(obs: Observations, Jm: FloatArray, map_cov: FloatArray | None
-                     ) -> FloatArray:
-    """Diagonal (n, 2, 2) blocks: detection covariance plus the map covariance mapped through
-    d h/d landmark."""
-    if map_cov is None:
-        return obs.cov_rb
-    return obs.cov_rb + Jm @ map_cov[obs.landmark_index] @ Jm.transpose(0, 2, 1)
-
-
 def _meas_cov_full(obs: Observations, Jm: FloatArray, map_cov: FloatArray,
                    same: NDArray[np.bool_]) -> FloatArray:
     """Full (2n, 2n) covariance: a reflector seen twice correlates both observations."""
     n = len(obs)
-    B = Jm @ map_cov[obs.landmark_index]  # (n, 2, 2)
-    full = np.einsum("iab,jcb->iajc", B, Jm) * same[:, None, :, None]
-    full = full.reshape(2 * n, 2 * n)
+    Bm = Jm @ map_cov[obs.landmark_index]  # (n, 2, 2)
+    full = np.einsum("iab,jcb->iajc", Bm, Jm) * same[:, None, :, None]
     ii = np.arange(n)
-    full.reshape(n, 2, n, 2)[ii, :, ii, :] += obs.cov_rb
-    return full
+    full[ii, :, ii, :] += obs.cov_rb
+    return full.reshape(2 * n, 2 * n)
 
 
 def _meas_cov(obs: Observations, T: FloatArray, map_cov: FloatArray | None) -> FloatArray:
+    """(2n, 2n) measurement covariance at pose T (detections plus the map covariance)."""
     n = len(obs)
-    _, _, Jm = _residual_jacobians(np.asarray(T, float), obs)
-    same = _shared(obs, map_cov)
-    if same is not None and map_cov is not None:
-        return _meas_cov_full(obs, Jm, map_cov, same)
-    Rm = np.zeros((n, 2, n, 2))
-    blocks = _meas_cov_blocks(obs, Jm, map_cov)
-    ii = np.arange(n)
-    Rm[ii, :, ii, :] = blocks
-    return Rm.reshape(2 * n, 2 * n)
+    if map_cov is None:
+        Jm = np.zeros((n, 2, 2))
+        same = np.eye(n, dtype=bool)
+        map_cov = np.zeros((int(obs.landmark_index.max(initial=0)) + 1, 2, 2))
+    else:
+        _, _, u, v = _linearize(np.asarray(T, float), *_complex_obs(obs))
+        Jm = _landmark_jacobian(u, v)
+        same = obs.landmark_index[:, None] == obs.landmark_index[None, :]
+    return _meas_cov_full(obs, Jm, map_cov, same)
+
+
+def _complex_obs(obs: Observations) -> tuple[NDArray[np.complex128], NDArray[np.complex128],
+                                              FloatArray, NDArray[np.complex128]]:
+    b = obs.T_base_scanner
+    return (b[:, 0] + 1j * b[:, 1], obs.landmark_xy_m[:, 0] + 1j * obs.landmark_xy_m[:, 1],
+            obs.z[:, 0], np.exp(1j * (obs.z[:, 1] + b[:, 2])))
 
 
 def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None = None,
@@ -219,56 +240,69 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
                 tol: float = 1e-9) -> RefineResult:
     """Gauss-Newton over ranges and bearings of all scanners; optional prior (pose, cov) term.
 
-    Minimises e^T R^-1 e (R the measurement covariance, block diagonal unless a reflector with a
-    map covariance is seen twice) plus the prior's Mahalanobis term; returns the pose, its
-    covariance (J^T R^-1 J + P^-1)^-1, the residuals and each observation's NIS.
+    Minimises e^T R^-1 e (R the measurement covariance: block diagonal unless a reflector with a
+    map covariance is seen twice, then full) plus the prior's Mahalanobis term; returns the pose,
+    its covariance (J^T R^-1 J + P^-1)^-1, the residuals and each observation's NIS. Stops when
+    a step is below ``tol`` (norm over m and rad); that last step is applied and the residuals
+    follow it to first order (GN's own linearisation; on mm residuals the next step would be
+    ~1e-4 of it), the covariance and ``J_pose`` stay at the last linearisation point.
     """
     T = np.asarray(T0, float).copy()
     n = len(obs)
+    B, L, zr, E = _complex_obs(obs)
     same = _shared(obs, map_cov)
     Pi = None if prior is None else np.linalg.inv(prior[1])
+    M_fixed = _whitener(obs.cov_rb) if map_cov is None else None
     it = 0
-    converged = False
-    res, Jp, Jm = _residual_jacobians(T, obs)
+    W = M = None
     while True:
-        if same is None:
-            Wb = _inv2(_meas_cov_blocks(obs, Jm, map_cov))
-            WJ = (Wb @ Jp).reshape(2 * n, 3)
-            We = np.einsum("nab,nb->na", Wb, res).reshape(2 * n)
+        res, J, u, v = _linearize(T, B, L, zr, E)
+        if map_cov is None:
+            M = M_fixed
+        elif same is None:
+            Jm = _landmark_jacobian(u, v)
+            M = _whitener(obs.cov_rb + Jm @ map_cov[obs.landmark_index] @ Jm.transpose(0, 2, 1))
         else:
-            assert map_cov is not None
-            W = np.linalg.inv(_meas_cov_full(obs, Jm, map_cov, same))
-            Jf = Jp.reshape(2 * n, 3)
-            WJ, We = W @ Jf, W @ res.reshape(2 * n)
-        Jf = Jp.reshape(2 * n, 3)
-        H = Jf.T @ WJ
-        if Pi is not None:
+            W = np.linalg.inv(_meas_cov_full(obs, _landmark_jacobian(u, v), map_cov, same))
+        Jf = J.reshape(2 * n, 3)
+        if M is not None:
+            Jw = (M @ J).reshape(2 * n, 3)
+            H = Jw.T @ Jw
+            g = Jw.T @ (M @ res[:, :, None]).reshape(2 * n)
+        else:
+            assert W is not None
+            WJ = W @ Jf
+            H = Jf.T @ WJ
+            g = WJ.T @ res.reshape(2 * n)
+        if Pi is not None and prior is not None:
             H = H + Pi
-        if converged or it >= iterations:
-            break
-        g = Jf.T @ We
-        if prior is not None and Pi is not None:
             dp = np.asarray(prior[0], float) - T
             dp[2] = (dp[2] + np.pi) % (2 * np.pi) - np.pi
             g = g + Pi @ dp
+        if it >= iterations:
+            break
         step = np.linalg.solve(H + 1e-12 * np.eye(3), g)
         T = T + step
         T[2] = (T[2] + np.pi) % (2 * np.pi) - np.pi
         it += 1
-        converged = bool(step @ step < tol * tol)
-        res, Jp, Jm = _residual_jacobians(T, obs)
-    if same is None:
-        blocks = _meas_cov_blocks(obs, Jm, map_cov)
-        Wb = _inv2(blocks)
-        nis = np.einsum("na,nab,nb->n", res, Wb, res)
+        if float(step @ step) < tol * tol:
+            res = res - (Jf @ step).reshape(n, 2)
+            break
+    if M is not None:
+        ew = (M @ res[:, :, None])[:, :, 0]
+        nis = np.einsum("na,na->n", ew, ew)
         chi2 = float(nis.sum())
     else:
+        assert W is not None and map_cov is not None
         ii = np.arange(n)
-        Rm = _meas_cov_full(obs, Jm, map_cov, same)  # type: ignore[arg-type]
+        Rm = _meas_cov_full(obs, _landmark_jacobian(u, v), map_cov, same)  # type: ignore[arg-type]
         blocks = Rm.reshape(n, 2, n, 2)[ii, :, ii, :]
         nis = np.einsum("na,nab,nb->n", res, _inv2(blocks), res)
         e = res.reshape(2 * n)
-        chi2 = float(e @ We)
-    cov = np.asarray(np.linalg.pinv(H), dtype=float)
+        chi2 = float(e @ W @ e)
+    try:
+        cov = np.linalg.inv(H)
+    except np.linalg.LinAlgError:  # unobservable without a prior: pseudo-inverse
+        cov = np.asarray(np.linalg.pinv(H), dtype=float)
     return RefineResult(T_map_base=T, cov=cov, residuals=res, nis=nis, chi2=chi2,
-                        iterations=it, J_pose=Jp)
+                        iterations=it, J_pose=J)

@@ -44,16 +44,19 @@ class MissionConfig:
     layers: int | None = None  # None = all layers of the world
     ik_spacing_m: float = 0.05  # joint waypoints along the print path
     travel_speed_rad_s: float = 0.5  # joint-space moves to / from the print path
+    hold_gain_1_s: float = 0.0  # station keeping on the estimate while printing (0 = off)
     fast_layer_s: float = 0.2  # simulated time per layer in fast mode
     # skipping: the station estimate must be "ok" and its covariance below these
-    max_pos_sigma_m: float = 0.01
-    max_yaw_sigma_rad: float = 0.003
+    max_pos_sigma_m: float = 0.03  # as the localizer's integrity check (NAV350-like)
+    max_yaw_sigma_rad: float = 0.0087  # 0.5 deg
+    map_sigma_m: float = 0.02  # assumed reflector error of a map without covariance
     # sensors (plant side noise models)
     odometry: OdometryNoise = field(default_factory=OdometryNoise)
     gyro: GyroNoise = field(default_factory=GyroNoise)
     # mission
     station_order: tuple[str, ...] | None = None  # None = world order
     start_at_home: bool = True
+    preprinted_units: tuple[str, ...] = ()  # walls standing (nominal pose) before the start
     traj_hz: float = 10.0  # decimation of the recorded trajectories
 
     def __post_init__(self) -> None:

@@ -16,7 +16,7 @@ from twin.sim.simulation import Simulation
 
 
 def apply_body_twist(sim: Simulation, twist_body: NDArray[np.float64]) -> None:
-    yaw = float(sim.data.qpos[sim._base_qpos[2]])
+    yaw = float(sim.data.qpos[sim.base_qpos[2]])
     c, s = math.cos(yaw), math.sin(yaw)
     vx, vy, wz = (float(v) for v in twist_body)
     sim.data.ctrl[sim.base_actuators] = (c * vx - s * vy, s * vx + c * vy, wz)
@@ -24,7 +24,7 @@ def apply_body_twist(sim: Simulation, twist_body: NDArray[np.float64]) -> None:
 
 def true_body_velocity(sim: Simulation) -> NDArray[np.float64]:
     """True base-frame (vx, vy, wz): the input of the wheel-odometry sensor model."""
-    yaw = float(sim.data.qpos[sim._base_qpos[2]])
-    v = sim.data.qvel[sim._base_dof]
+    yaw = float(sim.data.qpos[sim.base_qpos[2]])
+    v = sim.data.qvel[sim.base_dof]
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])

@@ -36,7 +36,7 @@ FloatArray = NDArray[np.float64]
 class EstimatorConfig:
     ekf: EkfConfig = field(default_factory=EkfConfig)
     localizer: LocalizerConfig = field(default_factory=LocalizerConfig)
-    map_sigma_m: float = 0.01  # assumed map error when the map has no covariance
+    map_sigma_m: float = 0.02  # assumed map error (1 sigma) when the map has no covariance
     gate_chi2: float = 13.8
     relocalize_after: int = 25  # scans in a row without an accepted update
     min_update_reflectors: int = 2
@@ -58,6 +58,12 @@ class Estimator:
         self.landmarks = landmarks
         self.config = config
         self.extr = {e.name: np.asarray(e.T_base_scanner, float) for e in extrinsics}
+        if landmarks.cov_xy is not None:
+            self.map_cov = landmarks.cov_xy
+        else:  # a map without covariance (the initial map): an assumed isotropic error
+            self.map_cov = np.broadcast_to(np.eye(2) * config.map_sigma_m**2,
+                                           (len(landmarks), 2, 2)).copy()
+            landmarks = replace(landmarks, cov_xy=self.map_cov)
         self.localizer = Localizer(landmarks, extrinsics, config.localizer)
         self.single = Localizer(landmarks, extrinsics, replace(config.localizer, repeat_count=1))
         self.det_cfg: DetectionConfig = config.localizer.detection
@@ -65,11 +71,6 @@ class Estimator:
         self.misses = 0
         self.n_updates = 0
         self.n_relocalized = 0
-        if landmarks.cov_xy is not None:
-            self.map_cov = landmarks.cov_xy
-        else:
-            self.map_cov = np.broadcast_to(np.eye(2) * config.map_sigma_m**2,
-                                           (len(landmarks), 2, 2)).copy()
 
     @property
     def pose(self) -> FloatArray:

@@ -25,11 +25,15 @@ from twin.core.scan import Scan
 from twin.mission.config import MissionConfig
 from twin.mission.controller import BaseController, ControllerConfig
 from twin.mission.drive import apply_body_twist, true_body_velocity
-from twin.mission.estimator import Estimator, configured
-from twin.mission.planner import GridPlanner, Obstacle, PlanningError, polyline_obstacle
-from twin.mission.planner import box_obstacle
-from twin.mission.printing import (ArmIK, a1_towards, placement_error_m, plan_print,
-                                   print_offset)
+from twin.mission.estimator import Estimator, EstimatorConfig, configured
+from twin.mission.planner import (
+    GridPlanner,
+    Obstacle,
+    PlanningError,
+    box_obstacle,
+    polyline_obstacle,
+)
+from twin.mission.printing import ArmIK, a1_towards, placement_error_m, plan_print, print_offset
 from twin.mission.results import MissionResult, StationResult
 from twin.mission.sensors import OdometrySensor
 from twin.sim.simulation import Simulation
@@ -37,6 +41,7 @@ from twin.world.schema import Station, World
 
 FloatArray = NDArray[np.float64]
 FrameHook = Callable[[Simulation, float], None]
+CLEAR_ABOVE_M = 1.2  # approach the print path from above the walls (1 m high)
 SERVO_LEAD_S = 0.01  # arm servos: kv / kp (models/robot README): velocity feed-forward
 
 
@@ -74,7 +79,8 @@ class _Mission:
         self.sim.reset("home")
         self.q_stow = self.sim.data.qpos[self.sim.arm_qpos].copy()
         self.q_ready = np.asarray(m.keyframe("print_ready").qpos, float)[self.sim.arm_qpos]
-        ecfg = configured(landmarks, world.scanner.range_sigma_m, config.repeat_count)
+        ecfg = configured(landmarks, world.scanner.range_sigma_m, config.repeat_count,
+                          EstimatorConfig(map_sigma_m=config.map_sigma_m))
         self.est = Estimator(landmarks, self.sim.extrinsics(), ecfg)
         self.ctrl = BaseController(ControllerConfig(
             config.max_speed_m_s, config.max_accel_m_s2, config.max_yaw_rate_rad_s,
@@ -92,6 +98,11 @@ class _Mission:
         self.recent: list[Scan] = []
         self.n_steps = self.n_scans = self.n_ticks = self.n_collide = 0
         self.printed_units: list[str] = []
+        self.hold: FloatArray | None = None
+        self.n_arm_contact = 0
+        for uid in config.preprinted_units:
+            self.sim.walls.set_layers(uid, world.walls.n_layers)
+            self.printed_units.append(uid)
         self.nozzle = m.site("nozzle_site").id
 
     # -- one control tick ---------------------------------------------------------------
@@ -108,7 +119,10 @@ class _Mission:
         self.n_steps += self.nstep
         self.n_ticks += 1
         if sim.data.ncon:
-            self.n_collide += 1
+            if self.hold is None:
+                self.n_collide += 1
+            else:
+                self.n_arm_contact += 1
         v = 0.5 * (v0 + true_body_velocity(sim))
         vxy, wz = self.sensor.measure(v, self.dt)
         self.est.predict(vxy, wz, self.dt)
@@ -133,12 +147,12 @@ class _Mission:
         w = self.world
         g = self.cfg.grid_m
         obs: list[Obstacle] = []
+        # The robot knows its walls only where it meant to print them (their nominal place):
+        # where they really stand differs by its localization error, which the planner's
+        # clearance has to absorb. No ground truth here.
         for uid in self.printed_units:
-            off = self.sim.walls.offset(uid)
             for p in w.unit(uid).geometry.polylines:
-                c, s = math.cos(off[2]), math.sin(off[2])
-                q = p @ np.array([[c, s], [-s, c]]) + off[:2]
-                obs.append(polyline_obstacle(q, 0.5 * w.walls.thickness_m, 0.5 * g))
+                obs.append(polyline_obstacle(p, 0.5 * w.walls.thickness_m, 0.5 * g))
         for r in w.reflectors:
             obs.append(Obstacle(np.array([r.xy], float), 0.5 * r.diameter_m))
         for o in w.objects:
@@ -219,7 +233,7 @@ class _Mission:
         sim.walls.set_offset(unit.id, offset)
         self.printed_units.append(unit.id)
         layers = w.walls.n_layers if cfg.layers is None else min(cfg.layers, w.walls.n_layers)
-        ik = ArmIK(sim.model, sim._base_qpos, T_est, self.q_ready)
+        ik = ArmIK(sim.model, sim.base_qpos, T_est, self.q_ready)
         arm_xy = np.asarray(w.robot.arm_base_xy_m, float)
         polys = list(unit.geometry.polylines)
         if cfg.fast_print:
@@ -235,7 +249,7 @@ class _Mission:
         while True:
             t = sim.time_s - t0 + self.dt
             q, dq, printed, k = traj.sample(t)
-            self.tick(cfg.scan_hz_printing, arm=(q, dq))
+            self.tick(cfg.scan_hz_printing, self.hold_twist(), arm=(q, dq))
             if printed - printed_shown >= step_m or (t >= traj.duration_s
                                                      and printed > printed_shown):
                 sim.walls.set_progress(unit.id, printed)
@@ -269,18 +283,47 @@ class _Mission:
         for p in picks[1:]:
             q, _, _ = ik.solve(np.array([*p, z]), q)
             poses.append(q)
+        high, _, _ = ik.solve(np.array([*picks[0], z + CLEAR_ABOVE_M]), poses[0])
+        high_end, _, _ = ik.solve(np.array([*picks[-1], z + CLEAR_ABOVE_M]), poses[-1])
+        self.move_arm(high)
         zero = np.zeros(6)
         for k in range(layers):
-            q = poses[k % len(poses)]
+            j = min(len(poses) - 1, k * len(poses) // layers)
+            if k == 0 or j != min(len(poses) - 1, (k - 1) * len(poses) // layers):
+                self.move_arm(poses[j])
             t_end = sim.time_s + cfg.fast_layer_s
             while sim.time_s < t_end:
-                self.tick(cfg.scan_hz_printing, arm=(q, zero))
+                self.tick(cfg.scan_hz_printing, self.hold_twist(), arm=(poses[j], zero))
             sim.walls.set_layers(uid, k + 1)
-        t_end = sim.time_s + cfg.fast_layer_s
-        while sim.time_s < t_end:
-            self.tick(cfg.scan_hz_printing, arm=(self.q_stow, zero))
-        sim.data.ctrl[sim.arm_actuators] = self.q_stow
+        self.move_arm(high_end)
+        self.move_arm(self.q_stow)
         return placement_error_m(polys, offset), float("nan")
+
+    def hold_twist(self) -> FloatArray:
+        """Station keeping on the estimate while the arm works (its reaction pushes the base)."""
+        k = self.cfg.hold_gain_1_s
+        if self.hold is None or k <= 0.0:
+            return np.zeros(3)
+        e = self.est.pose
+        c, s = math.cos(e[2]), math.sin(e[2])
+        dx, dy = self.hold[0] - e[0], self.hold[1] - e[1]
+        return np.array([k * (c * dx + s * dy), k * (-s * dx + c * dy),
+                         k * float(wrap_angle(self.hold[2] - e[2]))])
+
+    def move_arm(self, q_target: FloatArray) -> None:
+        """Joint-space ramp at ``travel_speed_rad_s`` (no step: the reaction would spin the
+        base, whose yaw servo is far weaker than A1's)."""
+        sim, cfg = self.sim, self.cfg
+        q0 = sim.data.ctrl[sim.arm_actuators].copy()
+        T = max(0.5, float(np.max(np.abs(q_target - q0))) / cfg.travel_speed_rad_s)
+        t0 = sim.time_s
+        while sim.time_s - t0 < T:
+            u = min(1.0, (sim.time_s - t0 + self.dt) / T)
+            a = 0.5 - 0.5 * math.cos(math.pi * u)  # smooth start and stop
+            da = 0.5 * math.pi * math.sin(math.pi * u) / T
+            self.tick(cfg.scan_hz_printing, self.hold_twist(),
+                      arm=(q0 + a * (q_target - q0), da * (q_target - q0)))
+        sim.data.ctrl[sim.arm_actuators] = q_target
 
     def stow_arm(self) -> None:
         """Wait until the arm is back inside the footprint before driving."""
@@ -290,7 +333,7 @@ class _Mission:
             q = self.sim.data.qpos[self.sim.arm_qpos]
             if float(np.max(np.abs(q - self.q_stow))) < 0.01:
                 break
-            self.tick(self.cfg.scan_hz_printing, arm=(self.q_stow, zero))
+            self.tick(self.cfg.scan_hz_printing, self.hold_twist(), arm=(self.q_stow, zero))
 
 
 def _sigma(cov: FloatArray) -> float:
@@ -302,10 +345,13 @@ def _sigma(cov: FloatArray) -> float:
 def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, seed: int,
                 progress: bool = True, frame_hook: FrameHook | None = None,
                 frame_rate_hz: float = 0.0, map_name: str = "",
-                sim: Simulation | None = None) -> MissionResult:
+                sim: Simulation | None = None,
+                station_hook: Callable[[Simulation, str], object] | None = None
+                ) -> MissionResult:
     """Drive every station on the estimate, measure, print (or skip), and report.
 
-    ``frame_hook(sim, t)`` is called every ``1 / frame_rate_hz`` simulated seconds. ``sim``: an
+    ``frame_hook(sim, t)`` is called every ``1 / frame_rate_hz`` simulated seconds;
+    ``station_hook(sim, station_id)`` once a station is done (printed or skipped). ``sim``: an
     existing :class:`Simulation` of ``mission_world(world, config)`` to run in (e.g. one a
     video recorder renders); it is reset, and left open. By default one is made and closed.
     """
@@ -316,6 +362,9 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
     order = config.station_order or tuple(s.id for s in world.stations)
     stations = [world.station(sid) for sid in order]
     sim = ms.sim
+    if not config.start_at_home:
+        first = stations[0]
+        sim.set_base_pose((first.xy[0], first.xy[1], first.yaw_rad))
     try:
         # initial fix at the start pose: global localization on a repeated measurement
         for _ in range(config.repeat_count):
@@ -333,6 +382,8 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
             if bar is not None:
                 bar.set_postfix_str(f"{st.id} sim {sim.time_s:.0f}s")
             results.append(_station(ms, st))
+            if station_hook is not None:
+                station_hook(sim, st.id)
             if bar is not None:
                 bar.update(1)
         if bar is not None:
@@ -343,7 +394,8 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
             traj_est=np.array(ms.traj_est, float).reshape(-1, 4),
             traj_truth=np.array(ms.traj_truth, float).reshape(-1, 4), sim_s=sim.time_s,
             wall_s=time.perf_counter() - wall0, n_physics_steps=ms.n_steps, n_scans=ms.n_scans,
-            n_control_ticks=ms.n_ticks, n_collisions=ms.n_collide)
+            n_control_ticks=ms.n_ticks, n_collisions=ms.n_collide,
+            n_arm_contact_ticks=ms.n_arm_contact)
     finally:
         if own:
             sim.close()
@@ -390,8 +442,10 @@ def _station(ms: _Mission, st: Station) -> StationResult:
     t1 = ms.sim.time_s
     if not reason:
         ms.est.reset_to(est, ms.sim.time_s)
+        ms.hold = est.pose.copy()
         placement, nozzle_rms = ms.print_unit(st, est.pose)
         ms.stow_arm()
+        ms.hold = None
     measured = est.status != "lost" and bool(np.all(np.isfinite(est.pose)))
     pos_err = float(np.linalg.norm(est.pose[:2] - truth[:2])) if measured else float("nan")
     yaw_err = float(wrap_angle(est.yaw - truth[2])) if measured else float("nan")

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 FloatArray = NDArray[np.float64]
@@ -104,12 +104,13 @@ class GridPlanner:
             cxy = centres * cell_m + self.origin
             near = np.linalg.norm(cxy - ob.points_xy[:, None, :], axis=2) <= r + 1e-9
             c = centres[near]
-            ok = (c[:, 0] >= 0) & (c[:, 0] < self.shape[0]) & (c[:, 1] >= 0) & (c[:, 1] < self.shape[1])
+            ok = ((c[:, 0] >= 0) & (c[:, 0] < self.shape[0])
+                  & (c[:, 1] >= 0) & (c[:, 1] < self.shape[1]))
             occ[c[ok, 0], c[ok, 1]] = True
         self.occupied = occ
 
     # -- grid helpers ----------------------------------------------------------------------
-    def cell(self, xy: Sequence[float]) -> tuple[int, int]:
+    def cell(self, xy: ArrayLike) -> tuple[int, int]:
         ij = np.round((np.asarray(xy, float)[:2] - self.origin) / self.cell_m).astype(int)
         return int(ij[0]), int(ij[1])
 
@@ -136,7 +137,7 @@ class GridPlanner:
             blocked[:, -mj:] = True
         return np.asarray(blocked)
 
-    def sweep_free(self, xy: Sequence[float], clearance_m: float) -> bool:
+    def sweep_free(self, xy: ArrayLike, clearance_m: float) -> bool:
         """Whether the circle the footprint sweeps when turning on the spot is free."""
         R = 0.5 * math.hypot(*self.footprint_m) + clearance_m
         ii, jj = np.nonzero(self.occupied)
@@ -154,7 +155,7 @@ class GridPlanner:
         return not bool(blocked[ij[:, 0], ij[:, 1]].any())
 
     # -- planning ----------------------------------------------------------------------------
-    def plan(self, start_xy: Sequence[float], goal_xy: Sequence[float], yaw_rad: float,
+    def plan(self, start_xy: ArrayLike, goal_xy: ArrayLike, yaw_rad: float,
              clearances: Sequence[float] = (0.1, 0.05, 0.0)) -> Path:
         """Shortest smoothed path at heading ``yaw_rad``; the first clearance that works."""
         a = np.asarray(start_xy, float)[:2]

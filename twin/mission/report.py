@@ -42,6 +42,7 @@ def summary(result: MissionResult) -> dict[str, Any]:
         "real_time_factor": result.sim_s / result.wall_s if result.wall_s > 0 else None,
         "n_physics_steps": result.n_physics_steps, "n_scans": result.n_scans,
         "n_control_ticks": result.n_control_ticks, "n_collision_ticks": result.n_collisions,
+        "n_arm_contact_ticks": result.n_arm_contact_ticks,
     }
 
 

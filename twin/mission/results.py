@@ -52,7 +52,8 @@ class MissionResult:
     n_physics_steps: int
     n_scans: int  # scan calls (each casts every scanner)
     n_control_ticks: int
-    n_collisions: int  # control ticks with a robot-wall/reflector contact
+    n_collisions: int  # driving control ticks with a robot-wall/reflector contact
+    n_arm_contact_ticks: int = 0  # printing ticks with a contact (arm vs the walls' boxes)
 
     @property
     def n_printed(self) -> int:

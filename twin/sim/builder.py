@@ -155,7 +155,7 @@ def _add_cameras(spec: mujoco.MjSpec, world: World) -> None:
     # Perspective overview from the south-west, looking at the plan's centre.
     target = np.array([*(np.asarray(world.plan.origin_xy) + 0.5 * np.asarray(world.plan.size_xy)),
                        0.0])
-    eye = target + np.array([-0.45 * span, -0.75 * span, 0.55 * span])
+    eye = target + np.array([-0.3 * span, -0.6 * span, 0.5 * span])
     fwd = (target - eye) / np.linalg.norm(target - eye)
     right = np.cross(fwd, [0, 0, 1.0])
     right /= np.linalg.norm(right)

@@ -40,8 +40,8 @@ class Simulation:
                                                 (self.scan_model, self.scan_data)])
         self.scanners = [ScannerSim(self.scan_model, b, world.scanner, ROBOT_ROOT)
                          for b in SCANNER_BODIES]
-        self._base_qpos = np.array([self.model.joint(j).qposadr[0] for j in BASE_JOINTS])
-        self._base_dof = np.array([self.model.joint(j).dofadr[0] for j in BASE_JOINTS])
+        self.base_qpos = np.array([self.model.joint(j).qposadr[0] for j in BASE_JOINTS])
+        self.base_dof = np.array([self.model.joint(j).dofadr[0] for j in BASE_JOINTS])
         self.arm_qpos = np.array([self.model.joint(j).qposadr[0] for j in ARM_JOINTS])
         self.arm_dof = np.array([self.model.joint(j).dofadr[0] for j in ARM_JOINTS])
         self.base_actuators = np.array([self.model.actuator(j).id for j in BASE_JOINTS])
@@ -74,18 +74,18 @@ class Simulation:
 
     def set_base_pose(self, T_world_base: Sequence[float]) -> None:
         """Teleport the base (truth) and stop it; the arm keeps its joint angles."""
-        self.data.qpos[self._base_qpos] = np.asarray(T_world_base, dtype=float)
-        self.data.qvel[self._base_dof] = 0.0
+        self.data.qpos[self.base_qpos] = np.asarray(T_world_base, dtype=float)
+        self.data.qvel[self.base_dof] = 0.0
         self.data.ctrl[self.base_actuators] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
     def base_pose(self) -> NDArray[np.float64]:
         """True ``T_world_base`` (x, y, yaw)."""
-        return np.asarray(self.data.qpos[self._base_qpos], dtype=float).copy()
+        return np.asarray(self.data.qpos[self.base_qpos], dtype=float).copy()
 
     def base_velocity_world(self) -> NDArray[np.float64]:
         """True world-frame (vx, vy, wz)."""
-        return np.asarray(self.data.qvel[self._base_dof], dtype=float).copy()
+        return np.asarray(self.data.qvel[self.base_dof], dtype=float).copy()
 
     def set_arm_qpos(self, q: Sequence[float]) -> None:
         """Place the arm joints (and their position targets) directly."""

@@ -19,6 +19,7 @@ import os
 import socket
 import time
 import traceback
+import warnings
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
@@ -119,30 +120,34 @@ def _num(v: Any) -> float | None:
 
 
 def mission_rows(result: Any, world: Any) -> list[dict[str, Any]]:
-    """MissionResult.stations -> rows of the static format (phase = stations visited before;
-    reflector visibility and geometry are not part of a mission result and stay empty)."""
+    """MissionResult.stations -> rows of the static format. ``phase`` = stations visited
+    before (what may stand on arrival; skipped stations print nothing). The mission's
+    ``n_visible`` counts flagged detections; the visible-set geometry (GDOP, CRLB) of the static
+    mode is not part of a mission result and stays empty."""
     from twin.sweep.static import StationPhaseRow
 
     order = {s.id: i for i, s in enumerate(world.stations)}
     rows = []
     for k, st in enumerate(_get(result, "stations") or ()):
         sid = str(_get(st, "id", "station", "station_id"))
-        head = _get(st, "heading_error_rad", "yaw_error_rad")
-        if head is None and _get(st, "heading_error_deg") is not None:
-            head = np.deg2rad(float(_get(st, "heading_error_deg")))
-        matched = _get(st, "n_matched", "matched", "n_reflectors")
+        head = _get(st, "yaw_error_rad", "heading_error_rad")
+        matched = _get(st, "n_matched", "matched")
+        used = _get(st, "used")
+        visible = _get(st, "n_visible")
+        n_det = _get(st, "n_detections")
         printed = _get(st, "printed")
         rows.append(StationPhaseRow(
-            station=sid, station_index=order.get(sid, k), phase=k, n_visible=None,
-            visible_ids=None, n_matched=None if matched is None else int(matched),
-            matched_ids=None, n_wrong=None, n_detections=None,
-            pos_error_m=_num(_get(st, "pos_error_m", "position_error_m", "error_m")),
+            station=sid, station_index=order.get(sid, k), phase=k,
+            n_visible=None if visible is None else int(visible), visible_ids=None,
+            n_matched=None if matched is None else int(matched),
+            matched_ids=None if used is None else ",".join(map(str, used)), n_wrong=None,
+            n_detections=None if n_det is None else int(n_det),
+            pos_error_m=_num(_get(st, "pos_error_m", "position_error_m")),
             heading_error_rad=_num(None if head is None else abs(float(head))),
             status=str(_get(st, "status")), gdop_used=_num(_get(st, "gdop")),
-            gdop_visible=None, crlb_pos_sigma_m=None,
-            residual_m=_num(_get(st, "residual_m")),
+            gdop_visible=None, crlb_pos_sigma_m=None, residual_m=_num(_get(st, "residual_m")),
             printed=None if printed is None else bool(printed),
-            skip_reason=_get(st, "skip_reason")).as_dict())
+            skip_reason=_get(st, "skip_reason") or None).as_dict())
     return rows
 
 
@@ -158,8 +163,10 @@ def _mission(task: dict[str, Any], world: Any) -> tuple[list, dict]:
     landmarks, info = landmarks_for(world, params["map_source"], ss)
     seed = int(np.random.SeedSequence(ss.entropy, spawn_key=(MISSION_STREAM,))
                .generate_state(1)[0])
-    result = loop.run_mission(world, landmarks, cfg_mod.MissionConfig(**params.get("mission", {})),
-                              seed, progress=False)
+    overrides = {k: tuple(v) if isinstance(v, list) else v
+                 for k, v in params.get("mission", {}).items()}
+    result = loop.run_mission(world, landmarks, cfg_mod.MissionConfig(**overrides), seed,
+                              progress=False)
     return mission_rows(result, world), info
 
 
@@ -169,21 +176,13 @@ def run_task(task: dict[str, Any]) -> RunResult:
     t0 = time.perf_counter()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     try:
-        if task.get("kind") == "noop":
-            rows: list = []
-            info: dict = {}
-        else:
-            params = task["params"]
-            if params["layout"].get("inject_failure"):
-                raise RuntimeError(f"injected failure (layout {params['layout']['name']!r} has "
-                                   "inject_failure: true)")
-            doc = world_document(task["base_doc"], params)
-            world = build_world(doc, task["base_world"])
-            if params["mode"] == "mission":
-                rows, info = _mission(task, world)
-            else:
-                rows, info = _static(task, world, doc)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            rows, info = _execute(task)
         status, error = "ok", None
+        if caught:  # kept out of the progress bar; counted in the run's info
+            info = {**info, "warnings": len(caught),
+                    "first_warning": f"{caught[0].category.__name__}: {caught[0].message}"}
     except Exception as exc:  # recorded, the sweep goes on
         rows, info, status = [], {}, "failed"
         tb = traceback.extract_tb(exc.__traceback__)
@@ -192,3 +191,17 @@ def run_task(task: dict[str, Any]) -> RunResult:
     finished = time.time()
     return RunResult(task["run_key"], status, error, started, finished,
                      time.perf_counter() - t0, tuple(rows), info, worker)
+
+
+def _execute(task: dict[str, Any]) -> tuple[list, dict]:
+    if task.get("kind") == "noop":
+        return [], {}
+    params = task["params"]
+    if params["layout"].get("inject_failure"):
+        raise RuntimeError(f"injected failure (layout {params['layout']['name']!r} has "
+                           "inject_failure: true)")
+    doc = world_document(task["base_doc"], params)
+    world = build_world(doc, task["base_world"])
+    if params["mode"] == "mission":
+        return _mission(task, world)
+    return _static(task, world, doc)

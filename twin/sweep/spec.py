@@ -49,9 +49,9 @@ from pathlib import Path
 from typing import Any
 
 from twin.errors import InputError
-from twin.tools.validate import Node, check_float, check_vec, load_yaml
 from twin.sweep import variants
 from twin.sweep.variants import ReflectorXY
+from twin.tools.validate import Node, check_float, check_vec, load_yaml
 from twin.world import World, load_world
 
 TOP_KEYS = ("name", "description", "base_world", "mode", "map_source", "phases", "seeds",
@@ -215,8 +215,13 @@ def _mission(root: Node, mode: str) -> dict[str, Any]:
     cfg_mod = importlib.import_module("twin.mission.config")
     known = [f.name for f in fields(cfg_mod.MissionConfig)]
     node = Node(root.source, "mission", raw, known)
+    for k, v in node.value.items():
+        if isinstance(v, dict):
+            raise node.error(str(k), "a number, string, boolean or list (nested configs are "
+                             "not supported)")
     try:
-        cfg_mod.MissionConfig(**dict(node.value))
+        cfg_mod.MissionConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                 for k, v in node.value.items()})
     except (TypeError, ValueError) as exc:
         raise root.error("mission", f"valid MissionConfig values ({exc})") from None
     return dict(node.value)

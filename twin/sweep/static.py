@@ -150,7 +150,7 @@ def evaluate_static(sim: Simulation, world: World, landmarks: LandmarkMap,
         for si in stations:
             st = world.stations[si]
             T = np.array([st.xy[0], st.xy[1], st.yaw_rad])
-            sim.set_base_pose(T)
+            sim.set_base_pose((st.xy[0], st.xy[1], st.yaw_rad))
             rng = np.random.default_rng(np.random.SeedSequence(
                 seed_seq.entropy, spawn_key=(*seed_seq.spawn_key, SCAN_STREAM, k, si)))
             scans = sim.scan(rng)

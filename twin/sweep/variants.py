@@ -130,7 +130,8 @@ def build_world(doc: Mapping[str, Any], source: str) -> World:
     return dataclasses.replace(world, source=source)
 
 
-def footprint_conflict(world: World, margin_m: float | None = None) -> tuple[int, str, float] | None:
+def footprint_conflict(world: World, margin_m: float | None = None
+                       ) -> tuple[int, str, float] | None:
     """(reflector index, station id, gap) of the first reflector closer than the robot's
     clearance to a station footprint, or None."""
     L, W = world.robot.footprint_m

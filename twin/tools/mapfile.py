@@ -32,14 +32,12 @@ import yaml
 from numpy.typing import NDArray
 
 from twin.core.landmarks import LandmarkMap
-from twin.core.mapping import MapResult
+from twin.core.mapping import LOSSES, METHODS, MapResult
 from twin.core.survey import Measurement, Survey
 from twin.errors import InputError
 from twin.tools.validate import Node, check_float, check_vec, load_yaml
 
 FloatArray = NDArray[np.float64]
-METHODS = ("lm", "trf")
-LOSSES = ("linear", "huber", "soft_l1")
 
 
 @dataclass(frozen=True)
@@ -153,7 +151,10 @@ def load_map_file(path: str | Path) -> MapFile:
         m = Measurement(a, b, check_float(src, n.sub("distance_m"), n.raw("distance_m"),
                                           lo=0.0, lo_open=True),
                         n.num("sigma_m", lo=0.0, lo_open=True))
-        (blunders if n.bool("blunder", False) else good).append(m)
+        flag = n.raw("blunder", False)
+        if not isinstance(flag, bool):
+            raise n.error("blunder", f"true or false, got {flag!r}")
+        (blunders if flag else good).append(m)
     arr = np.array(rows, dtype=float)
     return MapFile(
         ids=tuple(ids), diameter_m=arr[:, 0], initial_xy_m=arr[:, 1:3],

@@ -1,0 +1,135 @@
+"""Closed-loop mission regression tests (reduced setting for CI: 720 beams at 10 Hz, fast print).
+
+Measured with seed 1 (survey and mission) on the paper world, the world's survey noise
+(sigma 0.01 m): initial map mean 9.5 mm / max 18.4 mm, optimized map mean 2.0 mm / max 6.8 mm
+(15 stations, 12 resp. 13 printed; the skipped ones are occluded by earlier walls). Bounds
+below: about 1.6x the measured mean and max (margin for platform-dependent floating point
+in the physics and ray casts), and the paper's 21 % reduction.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twin.mission import MissionConfig, MissionResult
+from twin.mission.loop import run_mission
+from twin.mission.maps import landmark_maps, survey_map
+from twin.mission.report import STATION_COLUMNS, write_mission
+from twin.world import World, load_world
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = 1
+
+
+def _reduced(world: World) -> World:
+    return dataclasses.replace(world, scanner=dataclasses.replace(world.scanner, samples=720,
+                                                                  rate_hz=10))
+
+
+@pytest.fixture(scope="module")
+def world() -> World:
+    return _reduced(load_world(ROOT / "worlds" / "paper_workshop.yaml"))
+
+
+@pytest.fixture(scope="module")
+def missions(world: World) -> dict[str, MissionResult]:
+    maps = landmark_maps(world, survey_map(world, SEED))
+    cfg = MissionConfig(fast_print=True)
+    return {name: run_mission(world, maps[name], cfg, SEED, progress=False, map_name=name)
+            for name in ("initial", "optimized")}
+
+
+def test_station_errors_within_bounds(missions: dict[str, MissionResult]) -> None:
+    ini, opt = missions["initial"].error_stats(), missions["optimized"].error_stats()
+    for r in missions.values():
+        assert len(r.stations) == 15
+        assert len(r.errors_m()) >= 14  # at most one station without any estimate
+    assert ini["mean_error_m"] < 0.016  # measured 9.5 mm
+    assert ini["max_error_m"] < 0.030  # measured 18.4 mm
+    assert opt["mean_error_m"] < 0.0035  # measured 2.0 mm
+    assert opt["max_error_m"] < 0.011  # measured 6.8 mm
+    # the paper's result: the optimized map reduces the mean station error by >= 21 %
+    assert opt["mean_error_m"] < (1.0 - 0.21) * ini["mean_error_m"]
+    assert missions["optimized"].n_printed >= 12
+    assert missions["initial"].n_printed >= 10
+
+
+def test_printed_stations_reached_their_targets(missions: dict[str, MissionResult]) -> None:
+    """Judged on the estimate within the tolerance; the truth is off by the estimate's error."""
+    cfg = MissionConfig()
+    for r in missions.values():
+        for s in r.stations:
+            if not s.printed:
+                assert s.skip_reason
+                assert np.isnan(s.placement_error_m)
+                continue
+            d_est = np.hypot(s.est[0] - s.target[0], s.est[1] - s.target[1])
+            d_true = np.hypot(s.truth[0] - s.target[0], s.truth[1] - s.target[1])
+            assert d_est <= cfg.pos_tol_m + 1e-9
+            assert d_true <= cfg.pos_tol_m + s.pos_error_m + 1e-9
+            assert d_true <= 0.03  # measured max 20 mm (initial map)
+            assert abs(s.truth[2] - s.target[2]) <= cfg.yaw_tol_rad + abs(s.yaw_error_rad) + 1e-9
+            # a rigid misplacement by the pose error: the placement error is of its size
+            assert s.placement_error_m <= s.pos_error_m + 2.7 * abs(s.yaw_error_rad) + 1e-6
+            assert s.status == "ok" and s.n_matched >= 3
+    assert missions["optimized"].n_collisions == 0
+
+
+def test_later_stations_see_fewer_reflectors(missions: dict[str, MissionResult]) -> None:
+    """Walls printed earlier block reflectors: the last third sees fewer than the first."""
+    s = missions["optimized"].stations
+    first = np.mean([x.n_visible for x in s[:5]])
+    last = np.mean([x.n_visible for x in s[-5:]])
+    assert last < first
+
+
+def test_occluded_station_is_skipped(world: World) -> None:
+    """Walls standing around S14 before the start leave it fewer than 3 reflectors."""
+    maps = landmark_maps(world, survey_map(world, SEED))
+    cfg = MissionConfig(fast_print=True, station_order=("S14",),
+                        preprinted_units=("U7", "U8", "U10", "U11", "U12", "U13", "U14"))
+    r = run_mission(world, maps["optimized"], cfg, SEED, progress=False)
+    st = r.stations[0]
+    assert st.n_visible < 3
+    assert not st.printed
+    assert st.status != "ok"
+    assert "reflectors" in st.skip_reason
+    assert np.isnan(st.placement_error_m)
+
+
+def test_report_files(missions: dict[str, MissionResult], tmp_path: Path) -> None:
+    r = missions["optimized"]
+    doc = write_mission(r, tmp_path)
+    with open(tmp_path / "stations.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == STATION_COLUMNS
+    assert len(rows) == 16
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["n_printed"] + summary["n_skipped"] == 15
+    np.testing.assert_allclose(summary["mean_error_m"], doc["mean_error_m"], rtol=1e-12)
+    for name in ("traj_est.tum", "traj_truth.tum"):
+        a = np.loadtxt(tmp_path / name)
+        assert a.shape[1] == 8 and len(a) == len(r.traj_est)
+        np.testing.assert_allclose(a[:, 3:6], 0.0, atol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(a[:, 6:8], axis=1), 1.0, atol=1e-8)
+        assert np.all(np.diff(a[:, 0]) > 0)
+
+
+@pytest.mark.slow
+def test_full_fidelity_mission(tmp_path: Path) -> None:
+    """2 x 3600 beams at 50 Hz while driving, real arm printing, all layers."""
+    world = load_world(ROOT / "worlds" / "paper_workshop.yaml")
+    maps = landmark_maps(world, survey_map(world, SEED))
+    r = run_mission(world, maps["optimized"], MissionConfig(), SEED, progress=False)
+    write_mission(r, tmp_path)
+    st = r.error_stats()
+    assert len(r.stations) == 15
+    assert st["mean_error_m"] < 0.005
+    assert r.n_printed >= 10
+    assert all(s.nozzle_rms_m < 0.005 for s in r.stations if s.printed)

@@ -1,0 +1,91 @@
+"""Unit tests of the mission building blocks: planner, controller, printing geometry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twin.core.geometry import compose
+from twin.mission.controller import BaseController, ControllerConfig
+from twin.mission.planner import GridPlanner, PlanningError, polyline_obstacle
+from twin.mission.printing import base_frame_paths, placement_error_m, print_offset
+from twin.world.units import distance_to_footprint
+
+FOOT = (2.4, 1.4)
+
+
+def _wall_planner(gap: bool) -> tuple[GridPlanner, np.ndarray]:
+    """A wall across the field at x = 5 (y 0..10), with a 2.5 m door at y 4..6.5 if gap."""
+    if gap:
+        polys = [np.array([[5.0, 0.0], [5.0, 4.0]]), np.array([[5.0, 6.5], [5.0, 10.0]])]
+    else:
+        polys = [np.array([[5.0, 0.0], [5.0, 10.0]])]
+    obs = [polyline_obstacle(p, 0.06, 0.025) for p in polys]
+    pts = np.concatenate([o.points_xy for o in obs])
+    return GridPlanner((0.0, 0.0, 10.0, 10.0), obs, FOOT, 0.05), pts
+
+
+def test_planner_path_avoids_walls_with_footprint() -> None:
+    planner, pts = _wall_planner(gap=True)
+    path = planner.plan((2.5, 2.0), (7.5, 8.0), 0.0, (0.1,))
+    assert path.clearance_m == pytest.approx(0.1)
+    wp = path.waypoints
+    np.testing.assert_allclose(wp[0], (2.5, 2.0), atol=1e-12)
+    np.testing.assert_allclose(wp[-1], (7.5, 8.0), atol=1e-12)
+    # densely along the path the footprint keeps the clearance (less half a cell of rounding)
+    for a, b in zip(wp[:-1], wp[1:], strict=True):
+        for t in np.linspace(0.0, 1.0, 50):
+            p = a + t * (b - a)
+            gap = distance_to_footprint(pts, p[0], p[1], 0.0, *FOOT).min() - 0.06
+            assert gap >= 0.1 - 0.025 - 1e-9
+
+
+def test_planner_fails_cleanly_without_path() -> None:
+    planner, _ = _wall_planner(gap=False)
+    with pytest.raises(PlanningError, match="no path"):
+        planner.plan((2.5, 5.0), (7.5, 5.0), 0.0, (0.1, 0.0))
+    door, _ = _wall_planner(gap=True)
+    # heading 0: the 1.4 m side crosses the 2.5 m door; heading 90 deg: 2.4 m + 2 x 0.1 m
+    # clearance does not fit
+    assert door.plan((2.5, 5.25), (7.5, 5.25), 0.0, (0.1,)).length_m >= 5.0
+    with pytest.raises(PlanningError):
+        door.plan((2.5, 5.25), (7.5, 5.25), np.pi / 2, (0.1,))
+
+
+
+def test_controller_converges_on_double_integrator() -> None:
+    """Estimate = state of a double integrator with a first-order velocity lag (the servo)."""
+    cfg = ControllerConfig(max_speed_m_s=0.5, max_accel_m_s2=0.5)
+    ctrl = BaseController(cfg)
+    ctrl.set_path(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.5]]), np.pi / 2)
+    x, v = np.array([0.0, 0.0, 0.2]), np.zeros(3)
+    dt, tau = 0.02, 0.3
+    vmax = 0.0
+    for _ in range(3000):
+        cmd = ctrl.step(x, dt)
+        c, s = np.cos(x[2]), np.sin(x[2])
+        cw = np.array([c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1], cmd[2]])
+        v += (cw - v) * dt / tau
+        x = x + v * dt
+        vmax = max(vmax, float(np.linalg.norm(v[:2])))
+    np.testing.assert_allclose(x[:2], (2.0, 1.5), atol=2e-3)  # 2 mm: lag-free at rest
+    np.testing.assert_allclose(x[2], np.pi / 2, atol=2e-3)
+    assert vmax <= cfg.max_speed_m_s + 1e-9
+
+
+def test_base_frame_path_and_placement_error() -> None:
+    poly = [np.array([[2.0, 2.0], [2.0, 3.3]]), np.array([[1.0, 1.0], [1.5, 1.2]])]
+    T_est = np.array([3.35, 3.86, np.pi / 2])
+    base = base_frame_paths(poly, T_est)
+    # back to the world with the estimate: the nominal path
+    for b, p in zip(base, poly, strict=True):
+        c, s = np.cos(T_est[2]), np.sin(T_est[2])
+        np.testing.assert_allclose(b @ np.array([[c, s], [-s, c]]) + T_est[:2], p, atol=1e-12)
+    # base frame: the first point (2, 2) is 1.35 m to the right (y = -... ) of the base
+    np.testing.assert_allclose(base[0][0], (-1.86, 1.35), atol=1e-12)
+    # a pure translation error: placement error = the pose error
+    T_true = compose(T_est, np.array([0.012, -0.005, 0.0]))
+    off = print_offset(T_true, T_est)
+    np.testing.assert_allclose(placement_error_m(poly, off), np.hypot(0.012, 0.005), rtol=1e-9)
+    np.testing.assert_allclose(placement_error_m(poly, print_offset(T_est, T_est)), 0.0,
+                               atol=1e-12)
