@@ -133,3 +133,41 @@ def test_full_fidelity_mission(tmp_path: Path) -> None:
     assert st["mean_error_m"] < 0.005
     assert r.n_printed >= 10
     assert all(s.nozzle_rms_m < 0.005 for s in r.stations if s.printed)
+
+
+def test_evo_reads_the_tum_trajectories(missions: dict[str, MissionResult],
+                                        tmp_path: Path) -> None:
+    """evo (the usual trajectory evaluation tool) reads both files and its APE equals ours."""
+    evo_fi = pytest.importorskip("evo.tools.file_interface")
+    from evo.core import metrics, sync
+
+    r = missions["optimized"]
+    write_mission(r, tmp_path)
+    est = evo_fi.read_tum_trajectory_file(str(tmp_path / "traj_est.tum"))
+    ref = evo_fi.read_tum_trajectory_file(str(tmp_path / "traj_truth.tum"))
+    ref, est = sync.associate_trajectories(ref, est)
+    ape = metrics.APE(metrics.PoseRelation.translation_part)
+    ape.process_data((ref, est))
+    ours = np.hypot(*(np.asarray(r.traj_est)[:, 1:3] - np.asarray(r.traj_truth)[:, 1:3]).T)
+    np.testing.assert_allclose(ape.get_statistic(metrics.StatisticsType.rmse),
+                               np.sqrt(np.mean(ours**2)), rtol=1e-6)
+
+
+def test_paper_style_plots(missions: dict[str, MissionResult], world: World,
+                           tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    from twin.mission.plots import make_plots
+    from twin.tools.mapfile import write_map
+
+    write_map(tmp_path / "map.yaml", survey_map(world, SEED),
+              {r.id: r.diameter_m for r in world.reflectors})
+    for name, r in missions.items():
+        write_mission(r, tmp_path / name)
+    paths = make_plots(tmp_path, world)
+    names = {p.name for p in paths}
+    assert {"fig13_map_errors.png", "fig15_station_coordinates.png",
+            "fig16_relative_errors.png", "fig17_absolute_errors.png"} <= names
+    for p in paths:
+        img = iio.imread(p)
+        assert img.shape[0] > 200 and img.shape[1] > 400 and img.std() > 5, p

@@ -24,7 +24,7 @@ def test_world_compiles_and_steps_without_warnings(path):
             sim.data.ctrl[sim.base_actuators] = (0.2, 0.1, 0.05)
             sim.step(500)
             sim.scan(np.random.default_rng(0))
-            for model, data in ((sim.model, sim.data), (sim.scan_model, sim.scan_data)):
+            for data in (sim.data, sim.scan_data):
                 warnings = {mujoco.mjtWarning(i).name: int(data.warning[i].number)
                             for i in range(len(data.warning)) if data.warning[i].number}
                 assert not warnings, warnings

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +27,7 @@ from twin.core.scan import Scan
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+CArray = NDArray[Any]  # complex128: planar points as x + iy
 _TWO_PI = 2.0 * np.pi
 
 
@@ -93,7 +94,7 @@ def _empty_batch() -> DetectionBatch:
 
 
 def _clusters(scans: Sequence[Scan], cfg: DetectionConfig
-              ) -> tuple[IntArray, IntArray, IntArray, FloatArray, FloatArray, FloatArray,
+              ) -> tuple[IntArray, IntArray, int, FloatArray, FloatArray, FloatArray,
                          FloatArray] | None:
     """Flagged beams of all scans, grouped into clusters, in one vectorised pass.
 
@@ -225,9 +226,9 @@ def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
 
 
 def _range_model(rr: FloatArray, rel: FloatArray, width: FloatArray, spacing: FloatArray,
-                 st: IntArray, cid: IntArray, size: IntArray, u0: NDArray[np.complex128],
+                 st: IntArray, cid: IntArray, size: IntArray, u0: CArray,
                  R: float, sigma: float
-                 ) -> tuple[NDArray[np.complex128], FloatArray, FloatArray]:
+                 ) -> tuple[CArray, FloatArray, FloatArray]:
     """Eq. 19 model: h = surface range of the central beams, centre at h + D_r / 2 along the
     mean bearing; returns centres, their ranges and (range, bearing) covariances."""
     absrel = np.abs(rel)
@@ -244,10 +245,10 @@ def _range_model(rr: FloatArray, rel: FloatArray, width: FloatArray, spacing: Fl
     return rc * u0, rc, cov_rb
 
 
-def _fit_circles(P: NDArray[np.complex128], U: NDArray[np.complex128], cid: IntArray,
-                 st: IntArray, size: IntArray, c0: NDArray[np.complex128], radius: float,
+def _fit_circles(P: CArray, U: CArray, cid: IntArray,
+                 st: IntArray, size: IntArray, c0: CArray, radius: float,
                  sigma: float, iters: int, min_range: FloatArray, tol_m: float
-                 ) -> tuple[NDArray[np.bool_], NDArray[np.complex128], FloatArray]:
+                 ) -> tuple[NDArray[np.bool_], CArray, FloatArray]:
     """Known-radius circle fits of all clusters at once, min sum (|p - c| - R)^2 per cluster.
 
     ``P`` hit points and ``U`` beam directions (complex, scanner frame). Newton iterations

@@ -190,7 +190,7 @@ class Localizer:
         if result is None:
             latest = np.flatnonzero(dets.latest)
             match = match_global(dets.points_base[latest], self.index,
-                                 quality=dets.batch.n_hits[latest])
+                                 quality=dets.batch.n_hits[latest].astype(float))
             if match.status == "ok":
                 seed = (match.T_map_base, np.diag(cfg.global_seed_cov))
                 pairs = associate_tracking(dets.points_base, dets.cov_base, seed[0], seed[1],

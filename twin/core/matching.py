@@ -126,6 +126,21 @@ class TriangleIndex:
         self.tree = None if brute_force or len(self.tri) == 0 else cKDTree(self.feat)
         self.point_tree = cKDTree(self.map_xy)
 
+    @classmethod
+    def from_triangles(cls, map_xy: FloatArray, cfg: MatchingConfig,
+                       triangles: IntArray) -> TriangleIndex:
+        """Brute-force (no tree) index over the given triples only, e.g. a random sample of
+        C(k, 3) to time brute-force enumeration on maps too large to enumerate."""
+        self = cls.__new__(cls)
+        self.map_xy = np.asarray(map_xy, float)
+        self.cfg = cfg
+        self.brute_force = True
+        self.tri, self.feat, self.sign, self.angle = _canonical(
+            self.map_xy, np.asarray(triangles, dtype=np.intp).reshape(-1, 3))
+        self.tree = None
+        self.point_tree = cKDTree(self.map_xy)
+        return self
+
     def query(self, f: FloatArray) -> list[IntArray]:
         """Rows whose sides are all within ``side_tol_m`` of ``f`` (q, 3) (Chebyshev ball)."""
         tol = self.cfg.side_tol_m

@@ -301,7 +301,7 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         e = res.reshape(2 * n)
         chi2 = float(e @ W @ e)
     try:
-        cov = np.linalg.inv(H)
+        cov = np.asarray(np.linalg.inv(H), dtype=float)
     except np.linalg.LinAlgError:  # unobservable without a prior: pseudo-inverse
         cov = np.asarray(np.linalg.pinv(H), dtype=float)
     return RefineResult(T_map_base=T, cov=cov, residuals=res, nis=nis, chi2=chi2,

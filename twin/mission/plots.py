@@ -45,7 +45,8 @@ def plot_map_errors(compare_dir: Path, world: World, out: Path) -> Path:
     truth = np.array([world.reflector(i).xy for i in mf.ids])
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharex=True)
     x = np.arange(len(mf.ids))
-    for k, (name, xy) in enumerate((("initial", mf.initial_xy_m), ("optimized", mf.optimized_xy_m))):
+    maps = (("initial", mf.initial_xy_m), ("optimized", mf.optimized_xy_m))
+    for k, (name, xy) in enumerate(maps):
         err = np.abs(xy - truth) * 1e3
         for ax, e, lab in zip(axes, (err[:, 0], err[:, 1], np.hypot(err[:, 0], err[:, 1])),
                               ("x", "y", "total"), strict=True):
