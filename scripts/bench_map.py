@@ -7,6 +7,9 @@ the median wall time of each stage over a few repeats, peak traced memory (trace
 extra run), iterations and the mean error of both maps against the truth.
 
     .venv/bin/python scripts/bench_map.py [--sizes 10 100 1000 5000] [--repeats 5]
+
+On a shared machine run it with ``OPENBLAS_NUM_THREADS=1``: oversubscribed BLAS threads make
+the dense covariance blocks 3-10x slower and the timings erratic.
 """
 
 from __future__ import annotations
@@ -69,7 +72,7 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000, 5000])
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    print(f"{'n':>6}{'edges':>9}{'method':>7}{'initial s':>11}{'optimize s':>12}{'total s':>9}"
+    print(f"{'n':>6}{'edges':>9}{'method':>11}{'initial s':>11}{'optimize s':>12}{'total s':>9}"
           f"{'peak MB':>9}{'iters':>7}{'err init mm':>13}{'err opt mm':>12}")
     for n in args.sizes:
         reps = max(1, args.repeats if n < 5000 else min(args.repeats, 3))
@@ -82,11 +85,11 @@ def main() -> None:
         def med(k: str, runs: list[dict[str, float]] = runs) -> float:
             return float(np.median([r[k] for r in runs]))
 
-        print(f"{n:>6}{med('edges'):>9.0f}{runs[0]['method']:>7}{med('initial_s'):>11.3f}"
+        print(f"{n:>6}{med('edges'):>9.0f}{runs[0]['method']:>11}{med('initial_s'):>11.3f}"
               f"{med('optimize_s'):>12.3f}{med('total_s'):>9.3f}{peak_mb:>9.1f}"
               f"{med('iterations'):>7.0f}{med('err0_mm'):>13.1f}{med('err1_mm'):>12.1f}")
-    print("times: median over repeats (5, 3 for n = 5000) of initial_map and optimize_map "
-          "(solve + covariances); survey simulation excluded")
+    print(f"times: median over {args.repeats} repeats ({min(args.repeats, 3)} for n >= 5000) of "
+          "initial_map and optimize_map (solve + covariances); survey simulation excluded")
 
 
 if __name__ == "__main__":

@@ -107,3 +107,16 @@ def test_offset_moves_the_unit_for_scans(paper_world):
         still = on_u4 & (np.abs(np.sin(a)) > 0.3) & np.isfinite(delta)
         assert still.sum() > 20
         np.testing.assert_allclose(delta[still] * np.abs(np.sin(a[still])), 0.03, atol=1e-6)
+
+
+@pytest.mark.parametrize(("layers", "height_m"), [(0.0, 0.0), (0.5, 0.05), (3.0, 0.15),
+                                                  (3.2, 0.20), (20.0, 1.0)])
+def test_collision_boxes_stand_as_high_as_the_layers_begun(paper_world, layers, height_m):
+    with Simulation(paper_world, threads=False) as sim:
+        sim.walls.set_layers("U4", layers)
+        gid = sim.model.geom("wallcol_U4_00").id
+        on = sim.model.geom_contype[gid] != 0
+        assert on == (height_m > 0)
+        if on:
+            np.testing.assert_allclose(2 * sim.model.geom_size[gid, 2], height_m, atol=1e-12)
+            np.testing.assert_allclose(sim.model.geom_pos[gid, 2], height_m / 2, atol=1e-12)

@@ -14,7 +14,7 @@ Gaussian distance noise their least-squares minimum is the maximum-likelihood ma
 ``(J^T J)^-1`` of the whitened Jacobian is its covariance. Squared-distance residuals weight
 long edges by ``d^2`` (their noise grows with d) and would need re-weighting to be ML.
 
-Solver (measured in ``scripts/bench_map.py``). Small maps (<= 400 unknowns, the paper's 9
+Solver (measured in ``scripts/bench_map.py``). Small maps (<= 100 unknowns, the paper's 9
 reflectors): ``least_squares(method="lm")`` (MINPACK LM, Eq. 12) on the dense analytic Jacobian;
 robust losses ("huber", "soft_l1") there use ``method="trf"`` with exact steps. Large maps:
 ``least_squares(method="trf", tr_solver="lsmr")`` with the sparse Jacobian measured far too
@@ -43,7 +43,7 @@ from scipy.sparse.linalg import LinearOperator, cg
 from twin.core.survey import InitialMap, MapError, Measurement, Survey, initial_map, unfixable
 
 FloatArray = NDArray[np.float64]
-LAMBDA0 = 1e-4
+LAMBDA0 = 1e-9  # initial damping relative to diag(J^T J): the initial map is close
 METHODS = ("lm", "trf", "sparse-lm")
 LOSSES = ("linear", "huber", "soft_l1")
 
@@ -55,8 +55,8 @@ class SolverConfig:
     f_scale: float = 2.0  # robust-loss knee, in sigmas
     blunder_threshold: float = 4.0  # |normalized residual| flagged after a robust solve
     tol: float = 1e-12  # ftol = xtol = gtol of least_squares
-    dense_max_unknowns: int = 400  # up to this many (2 per free reflector): dense LM/TRF
-    dense_cov_max_unknowns: int = 1000
+    dense_max_unknowns: int = 100  # up to this many (2 per free reflector): dense LM/TRF
+    dense_cov_max_unknowns: int = 400
 
 
 @dataclass(frozen=True)
@@ -251,7 +251,7 @@ def build_map(survey: Survey, sides: Mapping[str, int] | None = None,
     return optimize_map(survey, initial_map(survey, sides, source=source), config, source=source)
 
 
-def marginal_covariances(jac: sp.spmatrix, dense_max_unknowns: int = 1000,
+def marginal_covariances(jac: sp.spmatrix, dense_max_unknowns: int = 400,
                          min_block: int = 64) -> FloatArray:
     """(n, 2, 2) diagonal blocks of (J^T J)^-1, the Gauss-Newton covariance of Eq. 12.
 

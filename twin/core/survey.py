@@ -287,7 +287,7 @@ def _place(
     p = np.array([q for q in nb if placed[q]], dtype=np.intp)
     d = np.array([nb[q][0] for q in p])
     s = np.array([nb[q][1] for q in p])
-    top = np.argsort(s, kind="stable")[:12]
+    top = np.argsort(s, kind="stable")[:8]
     ia, ib = (top[t] for t in np.triu_indices(len(top), k=1))
     x, h2, b, u, n = _intersect(xy[p[ia]], xy[p[ib]], d[ia], d[ib])
     # Triangle inequality on measured distances only (placed positions carry their own errors).
@@ -315,12 +315,13 @@ def _place(
         c = cands[int(np.argmax(hint * left))]
     else:
         return None
-    if len(p) >= 3:  # refine on all placed neighbours: a few Gauss-Newton steps
+    if len(p) >= 3:  # refine on (up to 24 of) the placed neighbours: Gauss-Newton steps
+        q, dq, sq = xy[p[:24]], d[:24], s[:24]
         for _ in range(3):
-            diff = c - xy[p]
+            diff = c - q
             dist = np.maximum(np.hypot(diff[:, 0], diff[:, 1]), 1e-12)
-            jac = diff / (dist * s)[:, None]
-            c = c - np.linalg.lstsq(jac, (dist - d) / s, rcond=None)[0]
+            jac = diff / (dist * sq)[:, None]
+            c = c - np.linalg.lstsq(jac.T @ jac, jac.T @ ((dist - dq) / sq), rcond=None)[0]
     return c, int(p[ia[k]]), int(p[ib[k]])
 
 

@@ -32,7 +32,7 @@ class VideoRecorder:
         self.n_frames = 0
         self._renderer = SceneRenderer(sim_model, RenderConfig(width, height, camera, shadows))
         self._writer = iio2.get_writer(str(self.path), fps=fps, codec="libx264", quality=7,
-                                       macro_block_size=8)
+                                       macro_block_size=2)  # yuv420p needs even sizes
         self._stills_dir = Path(stills_dir) if stills_dir is not None else self.path.parent
         self._still_stations = set(still_stations)
         self.stills: list[Path] = []

@@ -169,6 +169,18 @@ RAY_GROUPS = np.array([1 if g in (GROUP_STATIC, GROUP_SCAN_PLANE, 2) else 0 for 
                       dtype=np.uint8)
 
 
+def _refresh_bounds(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Recompute bounding volumes after geoms moved or changed size (collisions use them).
+
+    mj_setConst overwrites qpos (notes section 3): the state is saved and restored around it.
+    """
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, kind))
+    mujoco.mj_getState(model, data, state, kind)
+    mujoco.mj_setConst(model, data)
+    mujoco.mj_setState(model, data, state, kind)
+
+
 class _Binding:
     """Geom ids of the wall chunks and collision boxes inside one compiled model."""
 
@@ -188,6 +200,7 @@ class _Binding:
             self.cols[u.id] = [names[f"wallcol_{u.id}_{i:02d}"] for i in range(len(_segments(u)))
                                if f"wallcol_{u.id}_{i:02d}" in names]
         self.bodies = {u.id: model.body(unit_body_name(u.id)).id for u in world.units}
+        self.col_height: dict[str, float] = {}
 
 
 class WallState:
@@ -220,18 +233,31 @@ class WallState:
         return self._printed_m[unit_id] / self.length_m[unit_id]
 
     def set_progress(self, unit_id: str, printed_m: float) -> None:
-        """Show every chunk the nozzle has completed after ``printed_m`` of path."""
+        """Show every chunk the nozzle has completed after ``printed_m`` of path.
+
+        The unit's collision boxes stand as high as the layers begun so far (the layer
+        under the nozzle counts), so the arm and the base meet the wall as it really is.
+        """
         L = self.length_m[unit_id]
         printed_m = float(np.clip(printed_m, 0.0, L * self.n_layers))
         self._printed_m[unit_id] = printed_m
-        on = printed_m > 1e-9
+        begun = min(self.n_layers, int(np.ceil(printed_m / L - 1e-9)))
+        height = begun * self.world.walls.layer_height_m
         for b in self._bind:
             for gids, ch in b.chunks[unit_id]:
                 done = printed_m >= ch.layer * L + ch.s1_m - 1e-9
                 b.model.geom_rgba[gids, 3] = 1.0 if done else 0.0
+            if not b.cols[unit_id] or b.col_height.get(unit_id) == height:
+                continue
+            b.col_height[unit_id] = height
             for gid in b.cols[unit_id]:
-                b.model.geom_contype[gid] = WALL_CONTYPE if on else 0
-                b.model.geom_conaffinity[gid] = WALL_CONAFFINITY if on else 0
+                b.model.geom_contype[gid] = WALL_CONTYPE if begun else 0
+                b.model.geom_conaffinity[gid] = WALL_CONAFFINITY if begun else 0
+                if begun:
+                    b.model.geom_size[gid, 2] = 0.5 * height
+                    b.model.geom_pos[gid, 2] = 0.5 * height
+            if begun:
+                _refresh_bounds(b.model, b.data)
 
     def set_layers(self, unit_id: str, layers: float) -> None:
         """Print ``layers`` whole (or fractional) layers of a unit."""
@@ -257,11 +283,6 @@ class WallState:
             b.model.body_pos[bid] = (dx, dy, 0.0)
             b.model.body_quat[bid] = (np.cos(dyaw / 2), 0.0, 0.0, np.sin(dyaw / 2))
             if b.cols[unit_id]:
-                # Collisions need new bounding volumes; mj_setConst overwrites qpos (notes 3).
-                kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
-                state = np.empty(mujoco.mj_stateSize(b.model, kind))
-                mujoco.mj_getState(b.model, b.data, state, kind)
-                mujoco.mj_setConst(b.model, b.data)
-                mujoco.mj_setState(b.model, b.data, state, kind)
+                _refresh_bounds(b.model, b.data)
             mujoco.mj_kinematics(b.model, b.data)
         self._offset[unit_id] = np.array([dx, dy, dyaw])
