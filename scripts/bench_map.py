@@ -21,8 +21,9 @@ import tracemalloc
 import numpy as np
 from scipy.spatial import cKDTree
 
+from twin.core.initial_map import initial_map
 from twin.core.mapping import SolverConfig, optimize_map
-from twin.core.survey import Survey, initial_map, simulate_survey
+from twin.core.survey import Survey, simulate_survey
 
 DENSITY_M2 = 37.5
 RANGE_M = 30.0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from twin.core.initial_map import initial_map
 from twin.core.mapping import (
     DistanceGraph,
     SolverConfig,
@@ -12,7 +13,7 @@ from twin.core.mapping import (
     marginal_covariances,
     optimize_map,
 )
-from twin.core.survey import MapError, initial_map, simulate_survey
+from twin.core.survey import MapError, simulate_survey
 
 IDS = ("l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8", "l9")
 XY = np.array([[0.0, 0.0], [2.676, 0.0], [6.249, 1.135], [6.630, 7.979], [6.986, 9.956],

@@ -8,14 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from twin.core.survey import (
-    MapError,
-    Measurement,
-    Survey,
-    initial_map,
-    simulate_survey,
-    unfixable,
-)
+from twin.core.initial_map import initial_map, unfixable
+from twin.core.survey import MapError, Measurement, Survey, simulate_survey
 from twin.errors import InputError
 
 # Table 2 of the paper, optimized columns: the ground truth of the paper world.

@@ -269,6 +269,15 @@
               forcerange="-1200 1200"/>
   </actuator>
 
+  <!-- Four support legs (paper 2.3.1: "to ensure the stability of the robot during printing").
+       Deployed, they hold the platform where it stands: a weld of base_link to the world,
+       inactive by default; the mission sets its relpose to the current pose and activates it
+       while the arm prints (twin/sim/legs.py). solref 0.02 s: stiff, critically damped
+       (assumption: leg pads on concrete do not slip under the arm's reactions). -->
+  <equality>
+    <weld name="support_legs" body1="world" body2="base_link" active="false" solref="0.02 1"/>
+  </equality>
+
   <sensor>
     <gyro name="imu_gyro" site="imu_site"/>
     <accelerometer name="imu_accel" site="imu_site"/>

@@ -40,7 +40,8 @@ from scipy.optimize import least_squares
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 from scipy.sparse.linalg import LinearOperator, cg
 
-from twin.core.survey import InitialMap, MapError, Measurement, Survey, initial_map, unfixable
+from twin.core.initial_map import InitialMap, initial_map, unfixable
+from twin.core.survey import MapError, Measurement, Survey
 
 FloatArray = NDArray[np.float64]
 LAMBDA0 = 1e-9  # initial damping relative to diag(J^T J): the initial map is close

@@ -36,6 +36,7 @@ from twin.mission.planner import (
 from twin.mission.printing import ArmIK, a1_towards, placement_error_m, plan_print, print_offset
 from twin.mission.results import MissionResult, StationResult
 from twin.mission.sensors import OdometrySensor
+from twin.sim import legs
 from twin.sim.simulation import Simulation
 from twin.world.schema import Station, World
 
@@ -443,8 +444,10 @@ def _station(ms: _Mission, st: Station) -> StationResult:
     if not reason:
         ms.est.reset_to(est, ms.sim.time_s)
         ms.hold = est.pose.copy()
+        legs.deploy(ms.sim)  # paper 2.3.1: support legs hold the platform while it prints
         placement, nozzle_rms = ms.print_unit(st, est.pose)
         ms.stow_arm()
+        legs.retract(ms.sim)
         ms.hold = None
     measured = est.status != "lost" and bool(np.all(np.isfinite(est.pose)))
     pos_err = float(np.linalg.norm(est.pose[:2] - truth[:2])) if measured else float("nan")
