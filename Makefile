@@ -7,7 +7,10 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 
-.PHONY: demo test lint bench clean osmesa venv
+WORLD := worlds/paper_workshop.yaml
+TWIN := $(VENV)/bin/twin
+
+.PHONY: demo demo-fast test bench clean osmesa venv
 
 venv: $(STAMP)
 
@@ -23,8 +26,17 @@ osmesa:
 		(apt-get update -qq || true) && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libosmesa6 >/dev/null; \
 	fi
 
+# The main job: survey -> initial and optimized map -> the full-fidelity closed-loop mission
+# with each map (2 x 3600 beams at 50 Hz, real arm printing) -> tables, plots, MP4, stills.
 demo: venv osmesa
-	$(VENV)/bin/twin compare --world worlds/paper_workshop.yaml --seed 1 --out renders/demo
+	$(TWIN) render --world $(WORLD) --camera perspective --printed none --out renders/overview.png
+	$(TWIN) render --world $(WORLD) --camera top --printed all --out renders/top_all_printed.png
+	$(TWIN) compare --world $(WORLD) --seed 1 --video --stills S1,S8,S15 --out renders/demo
+
+# A quick look (about a minute): reduced scans, whole layers at once.
+demo-fast: venv osmesa
+	$(TWIN) compare --world $(WORLD) --seed 1 --fast --samples 720 --scan-rate 10 --video \
+		--out renders/demo-fast
 
 test: venv osmesa
 	$(VENV)/bin/ruff check twin tests scripts

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +11,7 @@ import pytest
 import twin.cli.map as cli_map
 from twin.cli.main import main
 from twin.tools.mapfile import load_map_file
+from twin.world import Reflector, SurveyConfig, World, load_world
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_WORLD = ROOT / "worlds" / "paper_workshop.yaml"
@@ -19,35 +20,13 @@ TABLE2 = {"l1": (0.0, 0.0), "l2": (2.676, 0.0), "l3": (6.249, 1.135), "l4": (6.6
           "l8": (-0.935, 6.823), "l9": (-1.186, 2.822)}
 
 
-@dataclass(frozen=True)
-class _Reflector:
-    id: str
-    xy: tuple[float, float]
-    diameter_m: float = 0.08
-    height_m: float = 1.2
-    reflectivity: float = 1.0
-    side: int = 1
-
-
-@dataclass(frozen=True)
-class _SurveyConfig:
-    sigma_m: float = 0.01
-    sigma_rel: float = 0.0
-    max_range_m: float | None = None
-    pairs: tuple[tuple[str, str], ...] | None = None
-    gauge: tuple[str, str] = ("l1", "l2")
-
-
-@dataclass(frozen=True)
-class _World:
-    source: str
-    reflectors: tuple[_Reflector, ...]
-    survey: _SurveyConfig
-
-
-def _fake_world(xy: dict[str, tuple[float, float]], **survey) -> _World:
-    refl = tuple(_Reflector(i, p, side=0 if i in ("l1", "l2") else 1) for i, p in xy.items())
-    return _World("fake_world.yaml", refl, _SurveyConfig(**survey))
+def _fake_world(xy: dict[str, tuple[float, float]], **survey) -> World:
+    """The paper world with other reflectors and survey settings (not re-validated)."""
+    base = load_world(PAPER_WORLD)
+    refl = tuple(Reflector(i, p, 0.08, 1.2, 1.0, 0 if i in ("l1", "l2") else 1)
+                 for i, p in xy.items())
+    return replace(base, source="fake_world.yaml", reflectors=refl,
+                   survey=SurveyConfig(**survey))
 
 
 def test_paper_world_writes_map_and_prints_table(tmp_path: Path,
