@@ -31,3 +31,17 @@ def test_legs_hold_against_the_arm_reaction_and_release(paper_world):
         x0 = sim.base_pose()[0]
         sim.step(500)
         assert sim.base_pose()[0] - x0 > 0.2
+
+
+def test_wall_growth_keeps_the_legs_where_they_were_put_down(paper_world):
+    """Growing a wall recomputes bounding volumes (mj_setConst); the weld target must stay."""
+    with Simulation(paper_world, threads=False) as sim:
+        st = paper_world.station("S1")
+        sim.set_base_pose((*st.xy, st.yaw_rad))
+        legs.deploy(sim)
+        p0 = sim.base_pose()
+        for k in range(1, 6):
+            sim.walls.set_layers(st.unit, k)
+            sim.step(100)
+        np.testing.assert_allclose(sim.base_pose(), p0, atol=1e-3)
+        assert sim.data.ncon == 0

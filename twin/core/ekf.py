@@ -2,7 +2,8 @@
 
 Prediction with wheel-odometry velocities (vx, vy) and the gyro yaw rate (first-order model of
 ``odometry.integrate_poses``); update with matched reflectors as range/bearing per detection through
-the scanner extrinsics (``trilateration.predict``/``jacobians``), each gated on its NIS.
+the scanner extrinsics (``trilateration.predict``/``jacobians``), each gated on its NIS, then
+all accepted ones in one stacked (iterated) Kalman step.
 """
 
 from __future__ import annotations
@@ -62,29 +63,54 @@ def predict_step(state: EkfState, v_xy_base: FloatArray, wz_rad_s: float, dt_s: 
                     state.t_s + dt_s)
 
 
-def update_reflectors(state: EkfState, obs: Observations,
-                      cfg: EkfConfig) -> tuple[EkfState, NDArray[np.bool_], FloatArray]:
-    """Sequential range/bearing updates; returns the state, the accepted mask and each NIS."""
-    T, P = state.T_map_base.copy(), state.cov.copy()
+def update_reflectors(state: EkfState, obs: Observations, cfg: EkfConfig,
+                      iterations: int = 2) -> tuple[EkfState, NDArray[np.bool_], FloatArray]:
+    """Joint range/bearing update of all observations; returns the state, the accepted mask
+    and each observation's NIS against the prior.
+
+    Each observation is gated on its own NIS with the predicted state (chi2, 2 dof); the
+    accepted ones update the pose together in one stacked Kalman step, relinearized
+    ``iterations`` times (iterated EKF: the bearing model is nonlinear at short range).
+    """
+    T0, P = state.T_map_base, state.cov
     n = len(obs)
-    accepted = np.zeros(n, dtype=bool)
-    nis = np.full(n, np.nan)
-    for i in range(n):
-        Tb, m = obs.T_base_scanner[i:i + 1], obs.landmark_xy_m[i:i + 1]
-        nu = obs.z[i] - predict(T, Tb, m)[0]
-        nu[1] = float(wrap_angle(nu[1]))
-        H = jacobians(T, Tb, m)[0][0]
-        S = H @ P @ H.T + obs.cov_rb[i]
-        nis[i] = float(nu @ np.linalg.solve(S, nu))
-        if nis[i] > cfg.nis_gate_chi2:
-            continue
-        K = P @ H.T @ np.linalg.inv(S)
-        T = T + K @ nu
+    if n == 0:
+        return state, np.zeros(0, dtype=bool), np.zeros(0)
+    R = obs.cov_rb
+    nu = obs.z - predict(T0, obs.T_base_scanner, obs.landmark_xy_m)
+    nu[:, 1] = wrap_angle(nu[:, 1])
+    H = jacobians(T0, obs.T_base_scanner, obs.landmark_xy_m)[0]  # (n, 2, 3)
+    S = H @ P @ np.transpose(H, (0, 2, 1)) + R  # (n, 2, 2)
+    nis = np.einsum("ni,ni->n", nu, np.linalg.solve(S, nu[:, :, None])[:, :, 0])
+    accepted = nis <= cfg.nis_gate_chi2
+    k = int(accepted.sum())
+    if k == 0:
+        return state, accepted, nis
+    Tb, m, z = obs.T_base_scanner[accepted], obs.landmark_xy_m[accepted], obs.z[accepted]
+    Rk = np.zeros((2 * k, 2 * k))
+    for j, r in enumerate(R[accepted]):
+        Rk[2 * j:2 * j + 2, 2 * j:2 * j + 2] = r
+    T = T0.copy()
+    for _ in range(max(1, iterations)):
+        Hk = jacobians(T, Tb, m)[0].reshape(2 * k, 3)
+        res = z - predict(T, Tb, m)
+        res[:, 1] = wrap_angle(res[:, 1])
+        # iterated EKF: linearize at T, innovation referred back to the prior mean T0
+        innov = res.reshape(-1) + Hk @ np.asarray(wrap_angle_pose(T - T0))
+        Sk = Hk @ P @ Hk.T + Rk
+        K = np.linalg.solve(Sk, Hk @ P).T  # P H^T S^-1 (S and P symmetric)
+        T = T0 + K @ innov
         T[2] = float(wrap_angle(T[2]))
-        IKH = np.eye(3) - K @ H
-        P = IKH @ P @ IKH.T + K @ obs.cov_rb[i] @ K.T  # Joseph form
-        accepted[i] = True
-    return EkfState(T, 0.5 * (P + P.T), state.t_s), accepted, nis
+    IKH = np.eye(3) - K @ Hk
+    P_new = IKH @ P @ IKH.T + K @ Rk @ K.T  # Joseph form
+    return EkfState(T, 0.5 * (P_new + P_new.T), state.t_s), accepted, nis
+
+
+def wrap_angle_pose(dT: FloatArray) -> FloatArray:
+    """A pose difference with its heading wrapped to [-pi, pi)."""
+    out = np.array(dT, dtype=float)
+    out[2] = float(wrap_angle(out[2]))
+    return out
 
 
 def reset(T_map_base: FloatArray, cov: FloatArray, t_s: float) -> EkfState:

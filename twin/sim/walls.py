@@ -172,12 +172,16 @@ RAY_GROUPS = np.array([1 if g in (GROUP_STATIC, GROUP_SCAN_PLANE, 2) else 0 for 
 def _refresh_bounds(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     """Recompute bounding volumes after geoms moved or changed size (collisions use them).
 
-    mj_setConst overwrites qpos (notes section 3): the state is saved and restored around it.
+    mj_setConst overwrites qpos (notes section 3) and recomputes the equality constraints'
+    data from qpos0 (it would move the support legs' weld target to the origin): both are
+    saved and restored around it.
     """
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = np.empty(mujoco.mj_stateSize(model, kind))
     mujoco.mj_getState(model, data, state, kind)
+    eq_data = model.eq_data.copy()
     mujoco.mj_setConst(model, data)
+    model.eq_data[:] = eq_data
     mujoco.mj_setState(model, data, state, kind)
 
 
