@@ -89,3 +89,25 @@ def test_base_frame_path_and_placement_error() -> None:
     np.testing.assert_allclose(placement_error_m(poly, off), np.hypot(0.012, 0.005), rtol=1e-9)
     np.testing.assert_allclose(placement_error_m(poly, print_offset(T_est, T_est)), 0.0,
                                atol=1e-12)
+
+
+def test_odometry_sensor_noise_matches_its_model() -> None:
+    """Per-tick odometry noise sigma = frac * |v| + floor; gyro white noise; bias walk grows."""
+    from twin.core.odometry import GyroNoise, OdometryNoise
+    from twin.mission.sensors import OdometrySensor
+
+    odo, gyro = OdometryNoise(), GyroNoise(bias_rw_rad_s_per_sqrt_s=1e-3)
+    n, dt = 20000, 0.02
+    v = np.array([0.5, -0.2, 0.1])
+    errs, biases = [], []
+    sensor = OdometrySensor(odo, gyro, np.random.default_rng(1), np.random.default_rng(2))
+    for _ in range(n):
+        vxy, wz = sensor.measure(v, dt)
+        biases.append(sensor.bias_rad_s)
+        errs.append((vxy[0] - v[0], vxy[1] - v[1]))
+    e = np.array(errs)
+    expect = np.abs(v[:2]) * np.array(odo.sigma_frac[:2]) + np.array(odo.sigma_floor[:2])
+    np.testing.assert_allclose(e.std(axis=0), expect, rtol=0.03)  # 20000 samples: ~0.5 % sd
+    np.testing.assert_allclose(e.mean(axis=0), 0.0, atol=4 * expect.max() / np.sqrt(n))
+    # random-walk bias: variance after n steps = n * (rw * sqrt(dt))^2
+    np.testing.assert_allclose(np.var(np.diff(biases)), (1e-3 * np.sqrt(dt)) ** 2, rtol=0.05)

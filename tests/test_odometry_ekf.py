@@ -150,3 +150,22 @@ def test_ekf_recovers_after_kidnap_with_global_relocalization() -> None:
     assert max(err[:99]) < 0.03
     assert 0 in accepted[9:12]  # the kidnap is noticed: all updates gated out
     assert max(err[120:]) < 0.03 and min(accepted[12:]) > 3
+
+
+@pytest.mark.parametrize("yaw", [0.3, -2.9, 3.1])
+def test_predict_step_equals_the_matrix_form(yaw: float) -> None:
+    """The scalar predict step is P' = F P F^T + G Q G^T with the model's own Jacobians."""
+    from twin.core.ekf import EkfConfig, EkfState, predict_step
+
+    cfg = EkfConfig()
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(3, 3))
+    P = A @ A.T * 1e-4
+    T = np.array([1.0, 2.0, yaw])
+    v, w, dt = np.array([0.4, -0.2]), 0.3, 0.02
+    out = predict_step(EkfState(T, P), v, w, dt, cfg)
+    F, G = motion_jacobians(T, v, dt)
+    sig = np.abs(v) * np.array(cfg.odom_sigma_frac) + np.array(cfg.odom_sigma_floor)
+    Q = np.diag([sig[0] ** 2, sig[1] ** 2, cfg.gyro_sigma_rad_s**2])
+    np.testing.assert_allclose(out.cov, F @ P @ F.T + G @ Q @ G.T, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(out.T_map_base, motion_model(T, v, w, dt), atol=1e-12)

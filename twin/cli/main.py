@@ -37,7 +37,9 @@ def _available() -> dict[str, object]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="twin", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="twin", description="Digital twin of a mobile 3D-printing construction robot that "
+        "localizes against retro-reflective landmarks (MuJoCo, headless).")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, mod in _available().items():
         text = getattr(mod, "HELP", "")

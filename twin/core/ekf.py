@@ -8,13 +8,13 @@ all accepted ones in one stacked (iterated) Kalman step.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import wrap_angle
-from twin.core.odometry import odometry_sigma
 from twin.core.trilateration import Observations, jacobians, predict
 
 FloatArray = NDArray[np.float64]
@@ -54,13 +54,27 @@ def motion_jacobians(T: FloatArray, v_xy: FloatArray, dt: float) -> tuple[FloatA
 
 def predict_step(state: EkfState, v_xy_base: FloatArray, wz_rad_s: float, dt_s: float,
                  cfg: EkfConfig) -> EkfState:
-    v = np.asarray(v_xy_base, float)
-    F, G = motion_jacobians(state.T_map_base, v, dt_s)
-    sig = odometry_sigma(v, cfg.odom_sigma_frac, cfg.odom_sigma_floor)
-    Qv = np.diag([sig[0] ** 2, sig[1] ** 2, cfg.gyro_sigma_rad_s**2])
-    P = F @ state.cov @ F.T + G @ Qv @ G.T
-    return EkfState(motion_model(state.T_map_base, v, wz_rad_s, dt_s), 0.5 * (P + P.T),
-                    state.t_s + dt_s)
+    """``P' = F P F^T + G Q G^T`` with the first-order motion model (scalar arithmetic: this
+    runs at the control rate, where numpy's per-call cost on 3-vectors would dominate)."""
+    vx, vy = float(v_xy_base[0]), float(v_xy_base[1])
+    T = state.T_map_base
+    yaw = float(T[2])
+    c, s = math.cos(yaw), math.sin(yaw)
+    f02 = (-s * vx - c * vy) * dt_s  # F = I + f02 e_02 + f12 e_12
+    f12 = (c * vx - s * vy) * dt_s
+    sx = abs(vx) * cfg.odom_sigma_frac[0] + cfg.odom_sigma_floor[0]
+    sy = abs(vy) * cfg.odom_sigma_frac[1] + cfg.odom_sigma_floor[1]
+    qx, qy, qw = (sx * dt_s) ** 2, (sy * dt_s) ** 2, (cfg.gyro_sigma_rad_s * dt_s) ** 2
+    P = state.cov
+    F = np.array([[1.0, 0.0, f02], [0.0, 1.0, f12], [0.0, 0.0, 1.0]])
+    # G Q G^T for G = diag(R(yaw) dt, dt), Q = diag(sx^2, sy^2, sw^2)
+    GQG = np.array([[c * c * qx + s * s * qy, c * s * (qx - qy), 0.0],
+                    [c * s * (qx - qy), s * s * qx + c * c * qy, 0.0],
+                    [0.0, 0.0, qw]])
+    Pn = F @ P @ F.T + GQG
+    yaw_n = (yaw + wz_rad_s * dt_s + math.pi) % (2.0 * math.pi) - math.pi
+    Tn = np.array([T[0] + (c * vx - s * vy) * dt_s, T[1] + (s * vx + c * vy) * dt_s, yaw_n])
+    return EkfState(Tn, 0.5 * (Pn + Pn.T), state.t_s + dt_s)
 
 
 def update_reflectors(state: EkfState, obs: Observations, cfg: EkfConfig,

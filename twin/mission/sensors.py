@@ -7,18 +7,25 @@ estimator only noisy measurements. Randomness comes from the generators passed i
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.core.odometry import GyroNoise, OdometryNoise, simulate_gyro, simulate_wheel_odometry
+from twin.core.odometry import GyroNoise, OdometryNoise
 
 FloatArray = NDArray[np.float64]
 
 
 class OdometrySensor:
-    """Wheel odometry (vx, vy) and gyro yaw rate, one sample per control tick."""
+    """Wheel odometry (vx, vy) and gyro yaw rate, one sample per control tick.
+
+    The same models as :func:`~twin.core.odometry.simulate_wheel_odometry` and
+    :func:`~twin.core.odometry.simulate_gyro` (per-axis noise proportional to speed, scale
+    error, drift; white gyro noise plus a bias random walk that continues across ticks), in
+    scalar arithmetic with the normal deviates drawn in blocks: this runs at the control rate.
+    """
+
+    BLOCK = 4096
 
     def __init__(self, odometry: OdometryNoise, gyro: GyroNoise,
                  rng_odom: np.random.Generator, rng_gyro: np.random.Generator) -> None:
@@ -27,13 +34,28 @@ class OdometrySensor:
         self.rng_odom = rng_odom
         self.rng_gyro = rng_gyro
         self.bias_rad_s = gyro.bias0_rad_s
+        self._odo = np.empty((0, 2))
+        self._gyr = np.empty((0, 2))
+        self._k = 0
+
+    def _refill(self) -> None:
+        self._odo = self.rng_odom.standard_normal((self.BLOCK, 2))
+        self._gyr = self.rng_gyro.standard_normal((self.BLOCK, 2))
+        self._k = 0
 
     def measure(self, v_true_body: FloatArray, dt_s: float) -> tuple[FloatArray, float]:
         """Measured base-frame (vx, vy) [m/s] and yaw rate [rad/s] for one tick."""
-        odo = simulate_wheel_odometry(v_true_body[None, :], self.odometry, self.rng_odom)[0]
-        g = replace(self.gyro, bias0_rad_s=self.bias_rad_s)
-        wz, _ = simulate_gyro(np.array([v_true_body[2]]), dt_s, g, self.rng_gyro)
-        # the bias random walk continues across ticks (simulate_gyro restarts it per call)
-        self.bias_rad_s += float(self.rng_gyro.normal()) * \
-            self.gyro.bias_rw_rad_s_per_sqrt_s * math.sqrt(dt_s)
-        return odo[:2], float(wz[0])
+        if self._k >= self._odo.shape[0]:
+            self._refill()
+        n_odo, n_gyr = self._odo[self._k], self._gyr[self._k]
+        self._k += 1
+        o = self.odometry
+        vx, vy, wz = float(v_true_body[0]), float(v_true_body[1]), float(v_true_body[2])
+        mx = (vx * (1.0 + o.scale_error[0]) + o.drift[0]
+              + float(n_odo[0]) * (abs(vx) * o.sigma_frac[0] + o.sigma_floor[0]))
+        my = (vy * (1.0 + o.scale_error[1]) + o.drift[1]
+              + float(n_odo[1]) * (abs(vy) * o.sigma_frac[1] + o.sigma_floor[1]))
+        g = self.gyro
+        w = wz + self.bias_rad_s + float(n_gyr[0]) * g.sigma_rad_s
+        self.bias_rad_s += float(n_gyr[1]) * g.bias_rw_rad_s_per_sqrt_s * math.sqrt(dt_s)
+        return np.array([mx, my]), w

@@ -194,13 +194,15 @@ class _Binding:
         self.chunks: dict[str, list[tuple[list[int], Chunk]]] = {}
         self.cols: dict[str, list[int]] = {}
         names = {model.geom(g).name: g for g in range(model.ngeom)}
+        # a chunk is one mesh geom (full model) or its boxes "<chunk>_pNN" (scan model)
+        by_chunk: dict[str, list[int]] = {}
+        for nm, g in names.items():
+            if nm.startswith("wall_"):
+                piece = len(nm) > 4 and nm[-4:-2] == "_p" and nm[-2:].isdigit()
+                by_chunk.setdefault(nm[:-4] if piece else nm, []).append(g)
         for u in world.units:
-            self.chunks[u.id] = []
-            for c in layer_chunks(u, n_layers, chunk_m):
-                gids = [g for nm, g in ((c.name, names.get(c.name)),) if g is not None]
-                gids += [g for nm, g in names.items() if nm.startswith(c.name + "_p")]
-                if gids:
-                    self.chunks[u.id].append((gids, c))
+            self.chunks[u.id] = [(by_chunk[c.name], c)
+                                 for c in layer_chunks(u, n_layers, chunk_m) if c.name in by_chunk]
             self.cols[u.id] = [names[f"wallcol_{u.id}_{i:02d}"] for i in range(len(_segments(u)))
                                if f"wallcol_{u.id}_{i:02d}" in names]
         self.bodies = {u.id: model.body(unit_body_name(u.id)).id for u in world.units}
