@@ -103,23 +103,18 @@ def _clusters(scans: Sequence[Scan], cfg: DetectionConfig
     A cluster ends at a gap of more than ``max_gap_beams`` missing beams, a range jump, or the
     end of its scan; a scan's last and first cluster merge across its 0/2pi seam.
     """
-    if len(scans) == 1:
-        s0 = scans[0]
-        flag, hit, r, a = s0.flag, s0.self_hit, s0.ranges_m, s0.angles_rad
-        inten = s0.intensity
-    else:
-        flag = np.concatenate([s.flag for s in scans])
-        hit = np.concatenate([s.self_hit for s in scans])
-        r = np.concatenate([s.ranges_m for s in scans])
-        a = np.concatenate([s.angles_rad for s in scans])
-        inten = np.concatenate([s.intensity for s in scans])
     lens = [s.angles_rad.shape[0] for s in scans]
     offsets = np.cumsum([0] + lens)
-    idx = np.nonzero(flag & ~hit)[0]
-    rr = r[idx]
+    # gather only the flagged beams of each scan (a few dozen of thousands)
+    per = [np.flatnonzero(s.flag & ~s.self_hit) for s in scans]
+    idx = np.concatenate([p + o for p, o in zip(per, offsets[:-1], strict=True)])
+    a = np.concatenate([s.angles_rad[p] for s, p in zip(scans, per, strict=True)])
+    rr = np.concatenate([s.ranges_m[p] for s, p in zip(scans, per, strict=True)])
+    inten = np.concatenate([s.intensity[p] for s, p in zip(scans, per, strict=True)])
+    # below, a, rr and inten are indexed by position k in idx (not by the beam index)
     inside = (rr >= cfg.min_range_m) & (rr <= cfg.max_range_m)  # NaN (no return) is False
     if not inside.all():
-        idx, rr = idx[inside], rr[inside]
+        idx, rr, a, inten = idx[inside], rr[inside], a[inside], inten[inside]
     m = idx.size
     if m == 0:
         return None
@@ -144,7 +139,7 @@ def _clusters(scans: Sequence[Scan], cfg: DetectionConfig
         if c_last <= c_first:
             continue
         i0, i1 = int(starts[c_first]), int(ends[c_last]) - 1
-        gap = (a[idx[i0]] + _TWO_PI - a[idx[i1]]) / spacing_scan[k]
+        gap = (a[i0] + _TWO_PI - a[i1]) / spacing_scan[k]
         if gap <= cfg.max_gap_beams + 1.01 and abs(rr[i0] - rr[i1]) <= cfg.max_range_jump_m:
             if order is None:
                 order, new_starts = np.arange(m), starts.tolist()
@@ -156,10 +151,10 @@ def _clusters(scans: Sequence[Scan], cfg: DetectionConfig
             new_starts = [s for s in new_starts if not i0 < s <= s_last] + [
                 s + shift for s in starts[c_first + 1:c_last].tolist()]
     if order is not None and new_starts is not None:
-        idx, rr = idx[order], rr[order]
+        idx, rr, a, inten = idx[order], rr[order], a[order], inten[order]
         starts = np.array(sorted(new_starts), dtype=np.intp)
         cscan = np.searchsorted(offsets, idx[starts], side="right") - 1
-    return (starts, cscan, m, a[idx], rr, inten[idx], spacing_scan[cscan])
+    return (starts, cscan, m, a, rr, inten, spacing_scan[cscan])
 
 
 def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:

@@ -24,7 +24,8 @@ def apply_body_twist(sim: Simulation, twist_body: NDArray[np.float64]) -> None:
 
 def true_body_velocity(sim: Simulation) -> NDArray[np.float64]:
     """True base-frame (vx, vy, wz): the input of the wheel-odometry sensor model."""
-    yaw = float(sim.data.qpos[sim.base_qpos[2]])
-    v = sim.data.qvel[sim.base_dof]
+    qpos, qvel = sim.data.qpos, sim.data.qvel
+    yaw = float(qpos[sim.base_qpos[2]])
+    vx, vy, wz = (float(qvel[i]) for i in sim.base_dof)
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])
+    return np.array([c * vx + s * vy, -s * vx + c * vy, wz])

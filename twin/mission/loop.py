@@ -101,6 +101,7 @@ class _Mission:
         self.printed_units: list[str] = []
         self.hold: FloatArray | None = None
         self.n_arm_contact = 0
+        self._v_last, self._v_last_t = np.zeros(3), -1.0
         for uid in config.preprinted_units:
             self.sim.walls.set_layers(uid, world.walls.n_layers)
             self.printed_units.append(uid)
@@ -115,7 +116,10 @@ class _Mission:
         if arm is not None:
             q, dq = arm
             sim.data.ctrl[sim.arm_actuators] = q + SERVO_LEAD_S * dq
-        v0 = true_body_velocity(sim)
+        # the wheels' velocity at the start of this tick is where the last tick left it,
+        # unless the base was placed in between (reset, teleport, legs)
+        t_now = sim.time_s
+        v0 = self._v_last if self._v_last_t == t_now else true_body_velocity(sim)
         mujoco.mj_step(sim.model, sim.data, nstep=self.nstep)
         self.n_steps += self.nstep
         self.n_ticks += 1
@@ -124,7 +128,9 @@ class _Mission:
                 self.n_collide += 1
             else:
                 self.n_arm_contact += 1
-        v = 0.5 * (v0 + true_body_velocity(sim))
+        v1 = true_body_velocity(sim)
+        self._v_last, self._v_last_t = v1, sim.time_s
+        v = 0.5 * (v0 + v1)
         vxy, wz = self.sensor.measure(v, self.dt)
         self.est.predict(vxy, wz, self.dt)
         t = sim.time_s
@@ -257,10 +263,12 @@ class _Mission:
                 printed_shown = printed
             if traj.printing[min(k, len(traj.printing) - 1)] and 0 < k < len(traj.t_s):
                 a = (t - traj.t_s[k - 1]) / (traj.t_s[k] - traj.t_s[k - 1])
-                p = traj.target_world[k - 1] + a * (traj.target_world[k] - traj.target_world[k - 1])
-                real = np.array([c * p[0] - s * p[1] + offset[0], s * p[0] + c * p[1] + offset[1],
-                                 p[2]])
-                err2 += float(np.sum((sim.data.site_xpos[self.nozzle] - real) ** 2))
+                p0, p1 = traj.target_world[k - 1], traj.target_world[k]
+                px, py, pz = (float(p0[i] + a * (p1[i] - p0[i])) for i in range(3))
+                nz = sim.data.site_xpos[self.nozzle]
+                err2 += ((float(nz[0]) - (c * px - s * py + offset[0])) ** 2
+                         + (float(nz[1]) - (s * px + c * py + offset[1])) ** 2
+                         + (float(nz[2]) - pz) ** 2)
                 n_err += 1
             if t >= traj.duration_s + 0.5:
                 break
@@ -366,6 +374,7 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
     if not config.start_at_home:
         first = stations[0]
         sim.set_base_pose((first.xy[0], first.xy[1], first.yaw_rad))
+        ms._v_last_t = -1.0
     try:
         # initial fix at the start pose: global localization on a repeated measurement
         for _ in range(config.repeat_count):
@@ -445,6 +454,7 @@ def _station(ms: _Mission, st: Station) -> StationResult:
         ms.est.reset_to(est, ms.sim.time_s)
         ms.hold = est.pose.copy()
         legs.deploy(ms.sim)  # paper 2.3.1: support legs hold the platform while it prints
+        ms._v_last_t = -1.0  # deploying stopped the base: no cached wheel velocity
         placement, nozzle_rms = ms.print_unit(st, est.pose)
         ms.stow_arm()
         legs.retract(ms.sim)
