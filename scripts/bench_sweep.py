@@ -6,7 +6,7 @@ N layouts that each add one reflector outside the plan (every run a distinct wor
 worker's Simulation cache helps neither case), one seed. Each configuration is repeated and
 the median is printed; "steady" subtracts the pool start-up (time to the first no-op result).
 
-    .venv/bin/python scripts/bench_sweep.py [--runs 8] [--repeats 3] [--noop 200]
+    .venv/bin/python scripts/bench_sweep.py [--runs 16] [--repeats 3] [--noop 200]
 """
 
 from __future__ import annotations
@@ -71,7 +71,8 @@ def noop_overhead(tmp: Path, m: int) -> tuple[float, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=8)
+    # 16 runs = 8 per worker: the last, unevenly long runs weigh less in the ratio
+    ap.add_argument("--runs", type=int, default=16)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--noop", type=int, default=200)
     args = ap.parse_args()
