@@ -6,7 +6,9 @@ Runs the mission (2 x 3600 beams at the world's 50 Hz while driving, 2 Hz while 
 arm motion) and then times, on a fresh Simulation, the same number of ``mj_step`` calls (in
 chunks of the control period) and of ``Simulation.scan`` calls, separately. Prints simulated
 seconds, wall seconds, the real-time factor and the ratio of the mission's wall time to that
-bare cost.
+bare cost. It also prints the time the mission itself spent inside ``mj_step`` and the ray
+casts: the replayed bare run has a static arm and no support-leg constraint, so its physics is
+cheaper than the mission's own steps; both ratios are printed.
 """
 
 from __future__ import annotations
@@ -60,6 +62,10 @@ def main() -> int:
     print(f"physics steps: {r.n_physics_steps} ({t_phys:.2f} s bare), scans: {r.n_scans} "
           f"x {len(sim.scanners)} scanners x {world.scanner.samples} beams ({t_scan:.2f} s bare)")
     print(f"bare cost: {bare:.2f} s; mission / bare: {r.wall_s / bare:.2f}x")
+    inside = r.physics_wall_s + r.scan_wall_s
+    print(f"inside the mission: mj_step {r.physics_wall_s:.2f} s, ray casts {r.scan_wall_s:.2f} s "
+          f"= {inside:.2f} s; mission / (its own physics + casts): {r.wall_s / inside:.2f}x")
+    print("goals: real-time factor >= 10x; overhead <= 1.3x the bare cost")
     st = r.error_stats()
     print(f"mean station error {st['mean_error_m'] * 1e3:.1f} mm, max "
           f"{st['max_error_m'] * 1e3:.1f} mm")

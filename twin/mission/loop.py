@@ -102,6 +102,7 @@ class _Mission:
         self.hold: FloatArray | None = None
         self.n_arm_contact = 0
         self._v_last, self._v_last_t = np.zeros(3), -1.0
+        self.t_physics = self.t_scans = 0.0  # wall time in mj_step and in the ray casts
         for uid in config.preprinted_units:
             self.sim.walls.set_layers(uid, world.walls.n_layers)
             self.printed_units.append(uid)
@@ -120,7 +121,9 @@ class _Mission:
         # unless the base was placed in between (reset, teleport, legs)
         t_now = sim.time_s
         v0 = self._v_last if self._v_last_t == t_now else true_body_velocity(sim)
+        c0 = time.perf_counter()
         mujoco.mj_step(sim.model, sim.data, nstep=self.nstep)
+        self.t_physics += time.perf_counter() - c0
         self.n_steps += self.nstep
         self.n_ticks += 1
         if sim.data.ncon:
@@ -135,7 +138,9 @@ class _Mission:
         self.est.predict(vxy, wz, self.dt)
         t = sim.time_s
         if t + 1e-9 >= self.next_scan:
+            c0 = time.perf_counter()
             scans = sim.scan(self.rng_scan)
+            self.t_scans += time.perf_counter() - c0
             self.n_scans += 1
             self.est.update(scans)
             self.recent = (self.recent + list(scans))[-2 * len(scans) * self.cfg.repeat_count:]
@@ -405,7 +410,8 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
             traj_truth=np.array(ms.traj_truth, float).reshape(-1, 4), sim_s=sim.time_s,
             wall_s=time.perf_counter() - wall0, n_physics_steps=ms.n_steps, n_scans=ms.n_scans,
             n_control_ticks=ms.n_ticks, n_collisions=ms.n_collide,
-            n_arm_contact_ticks=ms.n_arm_contact)
+            n_arm_contact_ticks=ms.n_arm_contact, physics_wall_s=ms.t_physics,
+            scan_wall_s=ms.t_scans)
     finally:
         if own:
             sim.close()

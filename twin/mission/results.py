@@ -54,6 +54,8 @@ class MissionResult:
     n_control_ticks: int
     n_collisions: int  # driving control ticks with a robot-wall/reflector contact
     n_arm_contact_ticks: int = 0  # printing ticks with a contact (arm vs the walls' boxes)
+    physics_wall_s: float = 0.0  # wall time inside mj_step during the mission
+    scan_wall_s: float = 0.0  # wall time inside Simulation.scan (ray casts) during the mission
 
     @property
     def n_printed(self) -> int:
