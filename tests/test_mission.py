@@ -1,10 +1,12 @@
 """Closed-loop mission regression tests (reduced setting for CI: 720 beams at 10 Hz, fast print).
 
 Measured with seed 1 (survey and mission) on the paper world, the world's survey noise
-(sigma 0.01 m): initial map mean 9.5 mm / max 18.4 mm, optimized map mean 2.0 mm / max 6.8 mm
-(15 stations, 12 resp. 13 printed; the skipped ones are occluded by earlier walls). Bounds
-below: about 1.6x the measured mean and max (margin for platform-dependent floating point
-in the physics and ray casts), and the paper's 21 % reduction.
+(sigma 0.01 m), after the support legs and the stacked EKF update went in (`twin compare --seed 1
+--fast --samples 720 --scan-rate 10`): initial map mean 9.5 mm / max 22.1 mm, optimized map mean
+3.0 mm / max 10.4 mm (15 stations, 12 resp. 13 printed; the skipped ones are occluded by earlier
+walls, and the max is a skipped station's estimate from a single reflector). Bounds below:
+1.5x the measured mean and max (margin for platform-dependent floating point in the physics and
+ray casts), and the paper's 21 % reduction.
 """
 
 from __future__ import annotations
@@ -50,10 +52,10 @@ def test_station_errors_within_bounds(missions: dict[str, MissionResult]) -> Non
     for r in missions.values():
         assert len(r.stations) == 15
         assert len(r.errors_m()) >= 14  # at most one station without any estimate
-    assert ini["mean_error_m"] < 0.016  # measured 9.5 mm
-    assert ini["max_error_m"] < 0.030  # measured 18.4 mm
-    assert opt["mean_error_m"] < 0.0035  # measured 2.0 mm
-    assert opt["max_error_m"] < 0.011  # measured 6.8 mm
+    assert ini["mean_error_m"] < 0.0145  # measured 9.5 mm
+    assert ini["max_error_m"] < 0.033  # measured 22.1 mm
+    assert opt["mean_error_m"] < 0.0045  # measured 3.0 mm
+    assert opt["max_error_m"] < 0.016  # measured 10.4 mm
     # the paper's result: the optimized map reduces the mean station error by >= 21 %
     assert opt["mean_error_m"] < (1.0 - 0.21) * ini["mean_error_m"]
     assert missions["optimized"].n_printed >= 12
