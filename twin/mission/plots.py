@@ -39,6 +39,16 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
+def _xyz_error_bars(axes: list[plt.Axes], x: NDArray[np.int_], k: int, name: str,
+                    err_xy_mm: NDArray[np.float64], title: str, with_mean: bool) -> None:
+    """Bars of |error| in x, y and total for series k of two, on three axes."""
+    ex, ey = err_xy_mm[:, 0], err_xy_mm[:, 1]
+    for ax, e, lab in zip(axes, (ex, ey, np.hypot(ex, ey)), ("x", "y", "total"), strict=True):
+        label = f"{name} (mean {np.nanmean(e):.1f} mm)" if with_mean else name
+        ax.bar(x + (k - 0.5) * 0.38, e, width=0.38, color=COLOURS[name], label=label)
+        ax.set_title(f"{title} in {lab} (mm)")
+
+
 def plot_map_errors(compare_dir: Path, world: World, out: Path) -> Path:
     """Fig. 13: per-reflector error of the initial and the optimized map against truth."""
     mf = load_map_file(compare_dir / "map.yaml")
@@ -47,11 +57,7 @@ def plot_map_errors(compare_dir: Path, world: World, out: Path) -> Path:
     x = np.arange(len(mf.ids))
     maps = (("initial", mf.initial_xy_m), ("optimized", mf.optimized_xy_m))
     for k, (name, xy) in enumerate(maps):
-        err = np.abs(xy - truth) * 1e3
-        for ax, e, lab in zip(axes, (err[:, 0], err[:, 1], np.hypot(err[:, 0], err[:, 1])),
-                              ("x", "y", "total"), strict=True):
-            ax.bar(x + (k - 0.5) * 0.38, e, width=0.38, color=COLOURS[name], label=name)
-            ax.set_title(f"map error in {lab} (mm)")
+        _xyz_error_bars(list(axes), x, k, name, np.abs(xy - truth) * 1e3, "map error", False)
     sig = np.sqrt(np.trace(mf.cov_xy, axis1=1, axis2=2)) * 1e3
     axes[2].plot(x, 3 * sig, "k_", markersize=14, label="3 sigma (optimized cov)")
     for ax in axes:
@@ -86,12 +92,9 @@ def plot_absolute_errors(runs: dict[str, list[dict[str, str]]], out: Path) -> Pa
     x = np.arange(len(ids))
     for k, name in enumerate(MAPS):
         rows = runs[name]
-        ex = np.abs(_col(rows, "est_x") - _col(rows, "true_x")) * 1e3
-        ey = np.abs(_col(rows, "est_y") - _col(rows, "true_y")) * 1e3
-        for ax, e, lab in zip(axes, (ex, ey, np.hypot(ex, ey)), ("x", "y", "total"), strict=True):
-            ax.bar(x + (k - 0.5) * 0.38, e, width=0.38, color=COLOURS[name],
-                   label=f"{name} (mean {np.nanmean(e):.1f} mm)")
-            ax.set_title(f"absolute error in {lab} (mm)")
+        err = np.stack([_col(rows, "est_x") - _col(rows, "true_x"),
+                        _col(rows, "est_y") - _col(rows, "true_y")], axis=1)
+        _xyz_error_bars(list(axes), x, k, name, np.abs(err) * 1e3, "absolute error", True)
     for ax in axes:
         ax.set_xticks(x, ids, fontsize=7)
         ax.grid(alpha=0.3)
