@@ -65,16 +65,17 @@ def predict_step(state: EkfState, v_xy_base: FloatArray, wz_rad_s: float, dt_s: 
     sx = abs(vx) * cfg.odom_sigma_frac[0] + cfg.odom_sigma_floor[0]
     sy = abs(vy) * cfg.odom_sigma_frac[1] + cfg.odom_sigma_floor[1]
     qx, qy, qw = (sx * dt_s) ** 2, (sy * dt_s) ** 2, (cfg.gyro_sigma_rad_s * dt_s) ** 2
-    P = state.cov
-    F = np.array([[1.0, 0.0, f02], [0.0, 1.0, f12], [0.0, 0.0, 1.0]])
-    # G Q G^T for G = diag(R(yaw) dt, dt), Q = diag(sx^2, sy^2, sw^2)
-    GQG = np.array([[c * c * qx + s * s * qy, c * s * (qx - qy), 0.0],
-                    [c * s * (qx - qy), s * s * qx + c * c * qy, 0.0],
-                    [0.0, 0.0, qw]])
-    Pn = F @ P @ F.T + GQG
+    (p00, p01, p02), (_, p11, p12), (_, _, p22) = state.cov.tolist()
+    # F P F^T written out for F = I + f02 e_02 + f12 e_12 (P symmetric), plus G Q G^T for
+    # G = diag(R(yaw) dt, dt), Q = diag(sx^2, sy^2, sw^2)
+    a02, a12 = p02 + f02 * p22, p12 + f12 * p22
+    n00 = p00 + 2.0 * f02 * p02 + f02 * f02 * p22 + c * c * qx + s * s * qy
+    n01 = p01 + f02 * p12 + f12 * p02 + f02 * f12 * p22 + c * s * (qx - qy)
+    n11 = p11 + 2.0 * f12 * p12 + f12 * f12 * p22 + s * s * qx + c * c * qy
+    Pn = np.array([[n00, n01, a02], [n01, n11, a12], [a02, a12, p22 + qw]])
     yaw_n = (yaw + wz_rad_s * dt_s + math.pi) % (2.0 * math.pi) - math.pi
     Tn = np.array([T[0] + (c * vx - s * vy) * dt_s, T[1] + (s * vx + c * vy) * dt_s, yaw_n])
-    return EkfState(Tn, 0.5 * (Pn + Pn.T), state.t_s + dt_s)
+    return EkfState(Tn, Pn, state.t_s + dt_s)
 
 
 def update_reflectors(state: EkfState, obs: Observations, cfg: EkfConfig,

@@ -15,9 +15,11 @@ waypoints the joints are interpolated linearly, so no IK runs on the per-step ho
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -138,9 +140,13 @@ class ArmTrajectory:
     def duration_s(self) -> float:
         return float(self.t_s[-1])
 
+    @cached_property
+    def _t_list(self) -> list[float]:
+        return [float(v) for v in self.t_s]  # bisect on a list: no numpy call per tick
+
     def sample(self, t: float) -> tuple[FloatArray, FloatArray, float, int]:
         """Joint reference, its velocity, printed length and the segment index at time t."""
-        k = int(np.searchsorted(self.t_s, t, side="right"))
+        k = bisect.bisect_right(self._t_list, t)
         if k <= 0:
             return self.q[0].copy(), np.zeros(6), float(self.printed_m[0]), 0
         if k >= len(self.t_s):
