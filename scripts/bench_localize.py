@@ -49,9 +49,15 @@ VISIBLE_M = 20.0
 NOISE_M = 0.005
 
 
-def median_time(f: Callable[..., object], n: int, warmup: int = 3) -> float:
-    for _ in range(warmup):
+def median_time(f: Callable[..., object], n: int, warmup: int = 3,
+                warmup_s: float = 0.0) -> float:
+    """Median wall time of ``n`` calls after ``warmup`` calls and at least ``warmup_s`` seconds
+    of calls (on this shared machine the first ~0.1 s of a tight loop run ~1.5x slower)."""
+    t_end = time.perf_counter() + warmup_s
+    k = 0
+    while k < warmup or (time.perf_counter() < t_end and warmup_s > 0):
         f()
+        k += 1
     ts = []
     for _ in range(n):
         t0 = time.perf_counter()
@@ -162,8 +168,9 @@ def main() -> int:
         prior = (T + [0.03, -0.02, 0.005], np.diag([0.1**2, 0.1**2, np.deg2rad(2.0) ** 2]))
         assert loc.localize(scans, prior=prior).method == "tracking"
         assert loc.localize(scans).method == "global"
-        t_track.append(median_time(lambda s=scans, p=prior: loc.localize(s, prior=p), reps))
-        t_glob.append(median_time(lambda s=scans: loc.localize(s), reps // 2))
+        t_track.append(median_time(lambda s=scans, p=prior: loc.localize(s, prior=p), reps,
+                                      warmup_s=0.3))
+        t_glob.append(median_time(lambda s=scans: loc.localize(s), reps // 2, warmup_s=0.3))
     n_det = loc.localize(scans).n_detections
     rows.append(f"| tracking update (2 scans x 3600 beams, 9 reflectors, {n_det} detections) | "
                 f"{np.median(t_track) * 1e3:8.3f} ms | <= 0.5 ms | detection + association + "

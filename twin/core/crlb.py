@@ -8,6 +8,7 @@ per observation, which ignores correlations of a reflector seen by both scanners
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -15,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from twin.core.geometry import compose, inverse, transform_points
 from twin.core.scan import ScannerExtrinsics
+from twin.core.smallmat import eigvalsh_sym2, eigvalsh_sym3_min, inv_sym3
 from twin.core.trilateration import jacobians
 
 FloatArray = NDArray[np.float64]
@@ -68,14 +70,14 @@ def gdop_from_jacobian(J_pose: FloatArray) -> float:
         return float("inf")
     H = J_pose[:, 0, :]
     HtH = H.T @ H
-    ev = np.linalg.eigvalsh(HtH)  # symmetric PSD: rank test on the eigenvalues
-    if ev[0] <= 1e-9:
+    if eigvalsh_sym3_min(HtH) <= 1e-9:  # symmetric PSD: rank test on the eigenvalues
         # position-only GDOP when heading is not observable from ranges alone (one scanner)
-        Hp = HtH[:2, :2]
-        if np.linalg.eigvalsh(Hp)[0] <= 1e-9:
+        if eigvalsh_sym2(HtH)[0] <= 1e-9:
             return float("inf")
-        return float(np.sqrt(np.trace(np.linalg.inv(Hp))))
-    return float(np.sqrt(np.trace(np.linalg.inv(HtH)[:2, :2])))
+        (a, b), (_, d) = HtH[:2, :2].tolist()
+        return math.sqrt((a + d) / (a * d - b * b))  # trace of the 2x2 inverse
+    Ci = inv_sym3(HtH)
+    return math.sqrt(float(Ci[0, 0] + Ci[1, 1]))
 
 
 def _blocked(p0: FloatArray, p1: FloatArray, half: tuple[float, float]) -> bool:

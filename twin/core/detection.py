@@ -93,68 +93,62 @@ def _empty_batch() -> DetectionBatch:
                           np.zeros((0, 2, 2)), z.copy(), np.zeros(0, dtype=np.intp), z.copy())
 
 
-def _clusters(scans: Sequence[Scan], cfg: DetectionConfig
-              ) -> tuple[IntArray, IntArray, int, FloatArray, FloatArray, FloatArray,
-                         FloatArray] | None:
-    """Flagged beams of all scans, grouped into clusters, in one vectorised pass.
+def _scan_clusters(scan: Scan, cfg: DetectionConfig
+                   ) -> tuple[FloatArray, FloatArray, FloatArray, IntArray] | None:
+    """Flagged beams of one scan in cluster order: (angles, ranges, intensities, cluster starts).
 
-    Returns (starts, scan of each cluster, flagged beam count, beam angles, ranges and
-    intensities in cluster order, beam spacing of each cluster), or None without flagged beams.
-    A cluster ends at a gap of more than ``max_gap_beams`` missing beams, a range jump, or the
-    end of its scan; a scan's last and first cluster merge across its 0/2pi seam.
+    A cluster ends at a gap of more than ``max_gap_beams`` missing beams or a range jump; the
+    scan's last cluster continues its first one across the 0/2pi seam (it is moved to the front).
     """
-    lens = [s.angles_rad.shape[0] for s in scans]
-    offsets = np.cumsum([0] + lens)
-    # gather only the flagged beams of each scan (a few dozen of thousands)
-    per = [np.flatnonzero(s.flag & ~s.self_hit) for s in scans]
-    idx = np.concatenate([p + o for p, o in zip(per, offsets[:-1], strict=True)])
-    a = np.concatenate([s.angles_rad[p] for s, p in zip(scans, per, strict=True)])
-    rr = np.concatenate([s.ranges_m[p] for s, p in zip(scans, per, strict=True)])
-    inten = np.concatenate([s.intensity[p] for s, p in zip(scans, per, strict=True)])
-    # below, a, rr and inten are indexed by position k in idx (not by the beam index)
+    idx = np.flatnonzero(scan.flag > scan.self_hit)  # flagged and not the robot itself
+    rr = scan.ranges_m[idx]
     inside = (rr >= cfg.min_range_m) & (rr <= cfg.max_range_m)  # NaN (no return) is False
     if not inside.all():
-        idx, rr, a, inten = idx[inside], rr[inside], a[inside], inten[inside]
+        idx, rr = idx[inside], rr[inside]
     m = idx.size
     if m == 0:
         return None
-    brk = np.nonzero(((idx[1:] - idx[:-1]) > cfg.max_gap_beams + 1)
-                     | (np.abs(rr[1:] - rr[:-1]) > cfg.max_range_jump_m))[0] + 1
-    if len(scans) > 1:  # a cluster never spans two scans
-        bpos = np.searchsorted(idx, offsets[1:-1])
-        bpos = bpos[(bpos > 0) & (bpos < m)]
-        if bpos.size:
-            brk = np.unique(np.concatenate([brk, bpos]))
-    starts = np.zeros(brk.size + 1, dtype=np.intp)
+    a, inten = scan.angles_rad[idx], scan.intensity[idx]
+    brk = np.flatnonzero(((idx[1:] - idx[:-1]) > cfg.max_gap_beams + 1)
+                         | (np.abs(rr[1:] - rr[:-1]) > cfg.max_range_jump_m)) + 1
+    n_beams = scan.angles_rad.shape[0]
+    if brk.size:
+        gap = (a[0] + _TWO_PI - a[-1]) * n_beams / _TWO_PI
+        if gap <= cfg.max_gap_beams + 1.01 and abs(rr[0] - rr[-1]) <= cfg.max_range_jump_m:
+            s_last = int(brk[-1])  # seam: the last cluster goes first and absorbs the first one
+            a, rr, inten = (np.concatenate([v[s_last:], v[:s_last]]) for v in (a, rr, inten))
+            brk = brk[:-1] + (m - s_last)
+    starts = np.empty(brk.size + 1, dtype=np.intp)
+    starts[0] = 0
     starts[1:] = brk
-    cscan = np.searchsorted(offsets, idx[starts], side="right") - 1
-    spacing_scan = np.array([_TWO_PI / n if n > 1 else 1.0 for n in lens])
-    # seams: a scan's last cluster continues its first one across 2 pi
-    bounds = np.searchsorted(cscan, np.arange(len(scans) + 1))  # clusters of scan k
-    order: IntArray | None = None
-    new_starts: list[int] | None = None
-    ends = np.append(starts[1:], m)
-    for k in range(len(scans)):
-        c_first, c_last = int(bounds[k]), int(bounds[k + 1]) - 1
-        if c_last <= c_first:
-            continue
-        i0, i1 = int(starts[c_first]), int(ends[c_last]) - 1
-        gap = (a[i0] + _TWO_PI - a[i1]) / spacing_scan[k]
-        if gap <= cfg.max_gap_beams + 1.01 and abs(rr[i0] - rr[i1]) <= cfg.max_range_jump_m:
-            if order is None:
-                order, new_starts = np.arange(m), starts.tolist()
-            assert new_starts is not None
-            s_last, e_last = int(starts[c_last]), int(ends[c_last])
-            order[i0:e_last] = np.concatenate([np.arange(s_last, e_last), np.arange(i0, s_last)])
-            shift = e_last - s_last
-            # the merged cluster starts at i0, the ones in between move back by ``shift``
-            new_starts = [s for s in new_starts if not i0 < s <= s_last] + [
-                s + shift for s in starts[c_first + 1:c_last].tolist()]
-    if order is not None and new_starts is not None:
-        idx, rr, a, inten = idx[order], rr[order], a[order], inten[order]
-        starts = np.array(sorted(new_starts), dtype=np.intp)
-        cscan = np.searchsorted(offsets, idx[starts], side="right") - 1
-    return (starts, cscan, m, a, rr, inten, spacing_scan[cscan])
+    return a, rr, inten, starts
+
+
+def _clusters(scans: Sequence[Scan], cfg: DetectionConfig
+              ) -> tuple[IntArray, IntArray, int, FloatArray, FloatArray, FloatArray,
+                         FloatArray] | None:
+    """Clusters of all scans (:func:`_scan_clusters`) stacked; a cluster never spans two scans.
+
+    Returns (starts, scan of each cluster, flagged beam count, beam angles, ranges and
+    intensities in cluster order, beam spacing of each cluster), or None without flagged beams.
+    """
+    parts = [(k, c) for k, s in enumerate(scans) if (c := _scan_clusters(s, cfg)) is not None]
+    if not parts:
+        return None
+    if len(parts) == 1:
+        a, rr, inten, starts = parts[0][1]
+    else:
+        a, rr, inten = (np.concatenate([c[j] for _, c in parts]) for j in range(3))
+        shifted, offset = [], 0
+        for _, c in parts:
+            shifted.append(c[3] + offset)
+            offset += c[0].size
+        starts = np.concatenate(shifted)
+    n_cl = [c[3].size for _, c in parts]
+    cscan = np.repeat(np.array([k for k, _ in parts], dtype=np.intp), n_cl)
+    spacing = np.repeat(np.array([_TWO_PI / max(2, scans[k].angles_rad.shape[0])
+                                  for k, _ in parts]), n_cl)
+    return starts, cscan, int(a.size), a, rr, inten, spacing
 
 
 def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
@@ -255,31 +249,31 @@ def _fit_circles(P: CArray, U: CArray, cid: IntArray,
     (then the caller keeps the range model).
     """
     c = c0.copy()
-    X = np.empty((P.size, 4), dtype=complex)
+    X = np.empty((P.size, 3), dtype=complex)
     single = size < 2
     any_single = bool(single.any())
+    half_n = 0.5 * size
     for _ in range(max(1, iters)):
         d = c[cid] - P
         nrm = np.abs(d)
         J = d / nrm
         res = nrm - radius
         q = res / nrm  # Newton term: d^2 |p - c| / dc^2 = (I - J J^T) / |p - c|
-        X[:, 2] = q
-        w1 = 1.0 - q
-        X[:, 0] = w1
-        X[:, 1] = w1 * J * J
-        X[:, 3] = J * res
+        X[:, 0] = q
+        X[:, 1] = (1.0 - q) * (J * J)
+        X[:, 2] = J * res
         s = np.add.reduceat(X, st, axis=0)
-        a = 0.5 * s[:, 0].real + s[:, 2].real  # H = sum (1 - q) J J^T + q I = a I + M(b)
+        # H = sum (1 - q) J J^T + q I = a I + M(b), a = sum (1 - q) / 2 + sum q
+        a = half_n + 0.5 * s[:, 0].real
         b = 0.5 * s[:, 1]
         ab = np.abs(b)
         if not (a > ab).all():  # not positive definite: damp (Levenberg)
-            a = np.where(a > ab, a, ab + 0.5 * size)
-        g = s[:, 3]
+            a = np.where(a > ab, a, ab + half_n)
+        g = s[:, 2]
         step = (b * g.conj() - a * g) / (a * a - ab * ab)  # H step = -g
         if any_single:
             step[single] = 0.0
-        c = c + step
+        c += step
         if np.abs(step).max() < tol_m:
             break
     # sandwich covariance in the (radial, tangential) frame of each centre: a range error sigma

@@ -4,11 +4,14 @@ yields ``"ok"``, whatever the covariance says."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
+
+from twin.core.smallmat import eigvalsh_sym2
 
 Status = Literal["ok", "degraded", "lost", "ambiguous"]
 
@@ -34,7 +37,7 @@ def assess(n_reflectors: int, cov: NDArray[np.float64], gdop: float, mean_nis: f
     if not np.all(np.isfinite(cov)):
         reasons.append("covariance not finite")
     else:
-        if np.sqrt(max(float(np.linalg.eigvalsh(cov[:2, :2]).max()), 0.0)) > cfg.max_pos_sigma_m:
+        if math.sqrt(max(eigvalsh_sym2(cov)[1], 0.0)) > cfg.max_pos_sigma_m:
             reasons.append("position covariance above threshold")
         if np.sqrt(max(float(cov[2, 2]), 0.0)) > cfg.max_yaw_sigma_rad:
             reasons.append("heading covariance above threshold")

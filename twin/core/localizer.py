@@ -94,6 +94,7 @@ class _Dets:
     cov_base: FloatArray  # (n, 2, 2)
     latest: NDArray[np.bool_]  # from the latest scan of its scanner
     scan_id: NDArray[np.intp]  # which scan (association is unique per scan)
+    z: FloatArray  # (n, 2) measured (range_m, bearing_rad) of each centre, scanner frame
 
 
 Pairs = list[tuple[int, int]]
@@ -128,25 +129,27 @@ class Localizer:
         Tbs = Tbs_scan[k]
         phi = Tbs[:, 2] + b.bearing_rad  # bearing of each centre in the base frame
         cph, sph = np.cos(phi), np.sin(phi)
-        pts = Tbs[:, :2] + b.range_m[:, None] * np.stack([cph, sph], axis=1)
-        M = np.empty((len(b), 2, 2))  # d(point_base)/d(range, bearing)
+        n = len(b)
+        pts = np.empty((n, 2))
+        pts[:, 0] = Tbs[:, 0] + b.range_m * cph
+        pts[:, 1] = Tbs[:, 1] + b.range_m * sph
+        M = np.empty((n, 2, 2))  # d(point_base)/d(range, bearing)
         M[:, 0, 0], M[:, 0, 1] = cph, -b.range_m * sph
         M[:, 1, 0], M[:, 1, 1] = sph, b.range_m * cph
         cov = M @ b.cov_rb @ M.transpose(0, 2, 1)
-        names = tuple(chosen[i].scanner for i in k.tolist())
-        counts = {name: 0 for name in by_scanner}
-        for nm in names:
-            counts[nm] += 1
-        return _Dets(b, names, Tbs, pts, cov, np.array(is_latest, bool)[k],
-                     k.astype(np.intp)), counts
+        z = np.empty((n, 2))
+        z[:, 0], z[:, 1] = b.range_m, b.bearing_rad
+        scan_names = [s.scanner for s in chosen]
+        names = tuple(scan_names[i] for i in k.tolist())
+        counts = {name: names.count(name) for name in by_scanner}
+        return _Dets(b, names, Tbs, pts, cov, np.array(is_latest, bool)[k], k.astype(np.intp),
+                     z), counts
 
     def _observations(self, dets: _Dets, pairs: Pairs) -> Observations:
-        pr = np.array(pairs, dtype=np.intp).reshape(-1, 2)
-        di, mi = pr[:, 0], pr[:, 1]
-        b = dets.batch
-        z = np.stack([b.range_m[di], b.bearing_rad[di]], axis=1)
-        return Observations(dets.T_base_scanner[di], self.landmarks.xy_m[mi], z, b.cov_rb[di],
-                            mi, tuple(dets.scanner[i] for i in di.tolist()))
+        di = [d for d, _ in pairs]
+        mi = np.array([m for _, m in pairs], dtype=np.intp)
+        return Observations(dets.T_base_scanner[di], self.landmarks.xy_m[mi], dets.z[di],
+                            dets.batch.cov_rb[di], mi, tuple(dets.scanner[i] for i in di))
 
     def _solve(self, dets: _Dets, pairs: Pairs, T0: FloatArray,
                prior: tuple[FloatArray, FloatArray] | None

@@ -427,10 +427,11 @@ def associate_tracking(points_base: FloatArray, cov_base: FloatArray, T_map_base
     g = np.zeros(n, dtype=np.intp) if groups is None else np.asarray(groups, dtype=np.intp)
     n_gated = gated.sum(axis=1)
     col = np.argmax(gated, axis=1)
-    rows1 = np.flatnonzero(n_gated == 1)
-    key = g[rows1] * k + col[rows1]
-    if not (n_gated > 1).any() and np.unique(key).size == key.size:
-        return [(int(r), int(col[r])) for r in rows1]
+    if int(n_gated.max()) <= 1:
+        rows1 = np.flatnonzero(n_gated)
+        cols1 = col[rows1].tolist()
+        if len(set(zip(g[rows1].tolist(), cols1, strict=True))) == len(cols1):
+            return list(zip(rows1.tolist(), cols1, strict=True))
     out: list[tuple[int, int]] = []
     for grp in np.unique(g):
         rows_g = np.flatnonzero((g == grp) & (n_gated > 0))

@@ -19,9 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import circular_mean, compose, inverse, wrap_angle
+from twin.core.smallmat import inv_sym3, solve_sym3
 
 FloatArray = NDArray[np.float64]
 _S = np.array([[0.0, -1.0], [1.0, 0.0]])  # d rot2(a) / da = S rot2(a)
+_EPS_EYE3 = 1e-12 * np.eye(3)  # keeps a GN step finite when heading is barely observable
 
 
 @dataclass(frozen=True)
@@ -157,7 +159,8 @@ def _linearize(T: FloatArray, B: NDArray[np.complex128], L: NDArray[np.complex12
     n = d.shape[0]
     res = np.empty((n, 2))
     res[:, 0] = z_range - r
-    res[:, 1] = np.angle(E * eth * d.conj())
+    w = E * eth * d.conj()
+    res[:, 1] = np.arctan2(w.imag, w.real)
     J = np.empty((n, 2, 3))
     J[:, 0, 0], J[:, 0, 1] = -u.real, -u.imag
     J[:, 0, 2] = (u.conj() * Rb).imag  # d|d|/dyaw = u . (-i R b)
@@ -251,7 +254,7 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
     n = len(obs)
     B, L, zr, E = _complex_obs(obs)
     same = _shared(obs, map_cov)
-    Pi = None if prior is None else np.linalg.inv(prior[1])
+    Pi = None if prior is None else inv_sym3(np.asarray(prior[1], float))
     M_fixed = _whitener(obs.cov_rb) if map_cov is None else None
     it = 0
     W = M = None
@@ -281,7 +284,7 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
             g = g + Pi @ dp
         if it >= iterations:
             break
-        step = np.linalg.solve(H + 1e-12 * np.eye(3), g)
+        step = solve_sym3(H + _EPS_EYE3, g)
         T = T + step
         T[2] = (T[2] + np.pi) % (2 * np.pi) - np.pi
         it += 1
@@ -290,7 +293,7 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
             break
     if M is not None:
         ew = (M @ res[:, :, None])[:, :, 0]
-        nis = np.einsum("na,na->n", ew, ew)
+        nis = (ew * ew).sum(axis=1)
         chi2 = float(nis.sum())
     else:
         assert W is not None and map_cov is not None
@@ -301,7 +304,7 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         e = res.reshape(2 * n)
         chi2 = float(e @ W @ e)
     try:
-        cov = np.asarray(np.linalg.inv(H), dtype=float)
+        cov = inv_sym3(H)
     except np.linalg.LinAlgError:  # unobservable without a prior: pseudo-inverse
         cov = np.asarray(np.linalg.pinv(H), dtype=float)
     return RefineResult(T_map_base=T, cov=cov, residuals=res, nis=nis, chi2=chi2,
