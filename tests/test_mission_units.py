@@ -7,7 +7,7 @@ import pytest
 
 from twin.core.geometry import compose
 from twin.mission.controller import BaseController, ControllerConfig
-from twin.mission.planner import GridPlanner, PlanningError, polyline_obstacle
+from twin.mission.planner import GridPlanner, PlanningError, dilate, polyline_obstacle, rect_kernel
 from twin.mission.printing import base_frame_paths, placement_error_m, print_offset
 from twin.world.units import distance_to_footprint
 
@@ -38,6 +38,19 @@ def test_planner_path_avoids_walls_with_footprint() -> None:
             p = a + t * (b - a)
             gap = distance_to_footprint(pts, p[0], p[1], 0.0, *FOOT).min() - 0.06
             assert gap >= 0.1 - 0.025 - 1e-9
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 90.0, 33.0, -121.0])
+@pytest.mark.parametrize("clearance_m", [0.0, 0.1])
+def test_fft_dilation_equals_binary_dilation(yaw_deg: float, clearance_m: float) -> None:
+    from scipy import ndimage
+
+    rng = np.random.default_rng(int(abs(yaw_deg)) + 7)
+    occ = rng.random((120, 90)) < 0.01
+    occ[0, :5] = occ[-1, -3:] = True  # obstacles on the border: the kernel leaves the grid
+    k = rect_kernel(2.4, 1.4, np.deg2rad(yaw_deg), clearance_m, 0.05)
+    np.testing.assert_array_equal(dilate(occ, k), ndimage.binary_dilation(occ, structure=k))
+    assert not dilate(np.zeros_like(occ), k).any()
 
 
 def test_planner_fails_cleanly_without_path() -> None:

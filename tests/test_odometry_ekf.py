@@ -169,3 +169,43 @@ def test_predict_step_equals_the_matrix_form(yaw: float) -> None:
     Q = np.diag([sig[0] ** 2, sig[1] ** 2, cfg.gyro_sigma_rad_s**2])
     np.testing.assert_allclose(out.cov, F @ P @ F.T + G @ Q @ G.T, rtol=1e-12, atol=1e-18)
     np.testing.assert_allclose(out.T_map_base, motion_model(T, v, w, dt), atol=1e-12)
+
+
+def _kalman_form_iekf(st: EkfState, obs: Observations, iterations: int) -> tuple[np.ndarray,
+                                                                               np.ndarray]:
+    """Reference: the textbook iterated EKF (Kalman gain, Joseph-form covariance)."""
+    from twin.core.trilateration import jacobians, predict
+
+    T0, P = st.T_map_base, st.cov
+    k = len(obs)
+    Rk = np.zeros((2 * k, 2 * k))
+    for j, r in enumerate(obs.cov_rb):
+        Rk[2 * j:2 * j + 2, 2 * j:2 * j + 2] = r
+    T = T0.copy()
+    for _ in range(iterations):
+        Hk = jacobians(T, obs.T_base_scanner, obs.landmark_xy_m)[0].reshape(2 * k, 3)
+        res = obs.z - predict(T, obs.T_base_scanner, obs.landmark_xy_m)
+        res[:, 1] = wrap_angle(res[:, 1])
+        dT = T - T0
+        dT[2] = float(wrap_angle(dT[2]))
+        innov = res.reshape(-1) + Hk @ dT
+        K = P @ Hk.T @ np.linalg.inv(Hk @ P @ Hk.T + Rk)
+        T = T0 + K @ innov
+    IKH = np.eye(3) - K @ Hk
+    return T, IKH @ P @ IKH.T + K @ Rk @ K.T
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_information_form_update_equals_kalman_form(seed: int) -> None:
+    """The information-form iterated update gives the Kalman-form IEKF's mean and covariance
+    (5 iterations each, so both have converged; 1e-9 m / relative 1e-6 on the covariance)."""
+    rng = np.random.default_rng(seed)
+    T = np.array([3.0, 5.0, 0.4]) + rng.normal(0.0, [0.5, 0.5, 0.3])
+    P = np.diag([0.03, 0.02, 0.01]) ** 2
+    st = EkfState(T + rng.multivariate_normal(np.zeros(3), P), P)
+    o = _observe(T, rng)
+    got, acc, _ = update_reflectors(st, o, EkfConfig(), iterations=5, tol=0.0)
+    assert acc.all()
+    T_ref, P_ref = _kalman_form_iekf(st, o, 5)
+    np.testing.assert_allclose(got.T_map_base, T_ref, atol=1e-9)
+    np.testing.assert_allclose(got.cov, P_ref, rtol=1e-6, atol=1e-14)

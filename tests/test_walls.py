@@ -120,3 +120,24 @@ def test_collision_boxes_stand_as_high_as_the_layers_begun(paper_world, layers, 
         if on:
             np.testing.assert_allclose(2 * sim.model.geom_size[gid, 2], height_m, atol=1e-12)
             np.testing.assert_allclose(sim.model.geom_pos[gid, 2], height_m / 2, atol=1e-12)
+
+
+def test_chunk_mesh_equals_trimesh_boxes(paper_world) -> None:
+    """The numpy-built chunk solid is exactly trimesh's boxes concatenated (outward faces)."""
+    import trimesh
+
+    from twin.sim.walls import chunk_mesh, chunk_pieces
+
+    for unit in paper_world.units[:6]:
+        for ch in layer_chunks(unit, 2, 0.25)[::3]:
+            got = chunk_mesh(unit, ch, 0.1, 0.05, 0.1)
+            parts = []
+            for centre, yaw, length in chunk_pieces(unit, ch, 0.1):
+                T = np.eye(4)
+                T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+                T[:3, 3] = (centre[0], centre[1], 0.075)
+                parts.append(trimesh.creation.box(extents=(length, 0.1, 0.05), transform=T))
+            ref = trimesh.util.concatenate(parts)
+            np.testing.assert_allclose(got.vertices, ref.vertices, atol=1e-12)
+            np.testing.assert_array_equal(got.faces, ref.faces)
+            assert got.volume > 0.0

@@ -2,20 +2,21 @@
 
 Prediction with wheel-odometry velocities (vx, vy) and the gyro yaw rate (first-order model of
 ``odometry.integrate_poses``); update with matched reflectors as range/bearing per detection through
-the scanner extrinsics (``trilateration.predict``/``jacobians``), each gated on its NIS, then
-all accepted ones in one stacked (iterated) Kalman step.
+the scanner extrinsics (the model of ``trilateration``), each gated on its NIS, then all
+accepted ones in one iterated Kalman step (information form).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import wrap_angle
-from twin.core.trilateration import Observations, jacobians, predict
+from twin.core.trilateration import Observations, refine_pose, residuals_and_jacobian
 
 FloatArray = NDArray[np.float64]
 
@@ -52,7 +53,8 @@ def motion_jacobians(T: FloatArray, v_xy: FloatArray, dt: float) -> tuple[FloatA
     return F, G
 
 
-def predict_step(state: EkfState, v_xy_base: FloatArray, wz_rad_s: float, dt_s: float,
+def predict_step(state: EkfState, v_xy_base: Sequence[float] | FloatArray, wz_rad_s: float,
+                 dt_s: float,
                  cfg: EkfConfig) -> EkfState:
     """``P' = F P F^T + G Q G^T`` with the first-order motion model (scalar arithmetic: this
     runs at the control rate, where numpy's per-call cost on 3-vectors would dominate)."""
@@ -78,47 +80,38 @@ def predict_step(state: EkfState, v_xy_base: FloatArray, wz_rad_s: float, dt_s: 
     return EkfState(Tn, Pn, state.t_s + dt_s)
 
 
-def update_reflectors(state: EkfState, obs: Observations, cfg: EkfConfig,
-                      iterations: int = 2) -> tuple[EkfState, NDArray[np.bool_], FloatArray]:
+def update_reflectors(state: EkfState, obs: Observations, cfg: EkfConfig, iterations: int = 2,
+                      tol: float = 1e-4
+                      ) -> tuple[EkfState, NDArray[np.bool_], FloatArray]:
     """Joint range/bearing update of all observations; returns the state, the accepted mask
     and each observation's NIS against the prior.
 
-    Each observation is gated on its own NIS with the predicted state (chi2, 2 dof); the
-    accepted ones update the pose together in one stacked Kalman step, relinearized
-    ``iterations`` times (iterated EKF: the bearing model is nonlinear at short range).
+    Each observation is gated on its own NIS with the predicted state (chi2, 2 dof,
+    ``S = H P H^T + R``); the accepted ones update the pose together in one iterated EKF step,
+    computed in information form: the iterated EKF is Gauss-Newton on
+    ``|z - h(T)|^2_R + |T - T_prior|^2_P`` (Bell & Cathey 1993), which is
+    :func:`trilateration.refine_pose` with the prior, relinearized up to ``iterations`` times
+    (until a step is below ``tol``). Its covariance ``(P^-1 + H^T R^-1 H)^-1`` equals the
+    Joseph-form ``(I - K H) P (I - K H)^T + K R K^T`` of the optimal gain
+    (``tests/test_odometry_ekf.py`` checks both against a Kalman-form reference).
     """
     T0, P = state.T_map_base, state.cov
     n = len(obs)
     if n == 0:
         return state, np.zeros(0, dtype=bool), np.zeros(0)
-    R = obs.cov_rb
-    nu = obs.z - predict(T0, obs.T_base_scanner, obs.landmark_xy_m)
-    nu[:, 1] = wrap_angle(nu[:, 1])
-    H = jacobians(T0, obs.T_base_scanner, obs.landmark_xy_m)[0]  # (n, 2, 3)
-    S = H @ P @ np.transpose(H, (0, 2, 1)) + R  # (n, 2, 2)
-    nis = np.einsum("ni,ni->n", nu, np.linalg.solve(S, nu[:, :, None])[:, :, 0])
+    nu, H = residuals_and_jacobian(T0, obs)  # (n, 2), (n, 2, 3)
+    S = H @ P @ H.transpose(0, 2, 1) + obs.cov_rb  # (n, 2, 2)
+    a, b, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
+    nis = (d * nu[:, 0] ** 2 - 2.0 * b * nu[:, 0] * nu[:, 1] + a * nu[:, 1] ** 2) / (a * d - b * b)
     accepted = nis <= cfg.nis_gate_chi2
-    k = int(accepted.sum())
-    if k == 0:
+    if not accepted.any():
         return state, accepted, nis
-    Tb, m, z = obs.T_base_scanner[accepted], obs.landmark_xy_m[accepted], obs.z[accepted]
-    Rk = np.zeros((2 * k, 2 * k))
-    for j, r in enumerate(R[accepted]):
-        Rk[2 * j:2 * j + 2, 2 * j:2 * j + 2] = r
-    T = T0.copy()
-    for _ in range(max(1, iterations)):
-        Hk = jacobians(T, Tb, m)[0].reshape(2 * k, 3)
-        res = z - predict(T, Tb, m)
-        res[:, 1] = wrap_angle(res[:, 1])
-        # iterated EKF: linearize at T, innovation referred back to the prior mean T0
-        innov = res.reshape(-1) + Hk @ np.asarray(wrap_angle_pose(T - T0))
-        Sk = Hk @ P @ Hk.T + Rk
-        K = np.linalg.solve(Sk, Hk @ P).T  # P H^T S^-1 (S and P symmetric)
-        T = T0 + K @ innov
-        T[2] = float(wrap_angle(T[2]))
-    IKH = np.eye(3) - K @ Hk
-    P_new = IKH @ P @ IKH.T + K @ Rk @ K.T  # Joseph form
-    return EkfState(T, 0.5 * (P_new + P_new.T), state.t_s), accepted, nis
+    sub = obs if accepted.all() else obs.subset(accepted)
+    try:
+        r = refine_pose(sub, T0, prior=(T0, P), iterations=max(1, iterations), tol=tol)
+    except np.linalg.LinAlgError:  # a singular prior: certain already, nothing to update
+        return state, accepted, nis
+    return EkfState(r.T_map_base, 0.5 * (r.cov + r.cov.T), state.t_s), accepted, nis
 
 
 def wrap_angle_pose(dT: FloatArray) -> FloatArray:

@@ -84,8 +84,8 @@ class PoseEstimate:
 
 
 @dataclass(frozen=True)
-class _Dets:
-    """Detections of one localize call as arrays (row i = one detection)."""
+class Detections:
+    """Detections of one set of scans in the base frame, as arrays (row i = one detection)."""
 
     batch: DetectionBatch
     scanner: tuple[str, ...]  # scanner name of each detection
@@ -109,7 +109,9 @@ class Localizer:
         self.index = TriangleIndex(landmarks.xy_m, config.matching)  # built once per map
         self._map_cov = landmarks.cov_xy if config.use_map_cov else None
 
-    def _detect(self, scans: Sequence[Scan]) -> tuple[_Dets, dict[str, int]]:
+    def detections(self, scans: Sequence[Scan]) -> tuple[Detections, dict[str, int]]:
+        """Reflector detections of the latest ``repeat_count`` scans per scanner, with their
+        base-frame centres and covariances; and the number of detections per scanner."""
         by_scanner: dict[str, list[Scan]] = {}
         for s in scans:
             if s.scanner not in self.extrinsics:
@@ -142,25 +144,26 @@ class Localizer:
         scan_names = [s.scanner for s in chosen]
         names = tuple(scan_names[i] for i in k.tolist())
         counts = {name: names.count(name) for name in by_scanner}
-        return _Dets(b, names, Tbs, pts, cov, np.array(is_latest, bool)[k], k.astype(np.intp),
+        return Detections(b, names, Tbs, pts, cov, np.array(is_latest, bool)[k], k.astype(np.intp),
                      z), counts
 
-    def _observations(self, dets: _Dets, pairs: Pairs) -> Observations:
+    def pair_observations(self, dets: Detections, pairs: Pairs) -> Observations:
+        """Range/bearing observations of (detection row, map row) ``pairs``."""
         di = [d for d, _ in pairs]
         mi = np.array([m for _, m in pairs], dtype=np.intp)
         return Observations(dets.T_base_scanner[di], self.landmarks.xy_m[mi], dets.z[di],
                             dets.batch.cov_rb[di], mi, tuple(dets.scanner[i] for i in di))
 
-    def _solve(self, dets: _Dets, pairs: Pairs, T0: FloatArray,
+    def _solve(self, dets: Detections, pairs: Pairs, T0: FloatArray,
                prior: tuple[FloatArray, FloatArray] | None
                ) -> tuple[RefineResult, Pairs, Observations]:
         cfg = self.config
-        obs = self._observations(dets, pairs)
+        obs = self.pair_observations(dets, pairs)
         res = refine_pose(obs, T0, map_cov=self._map_cov, prior=prior,
                           iterations=cfg.refine_iterations, tol=cfg.refine_tol)
         while len(pairs) > 3 and res.nis.max() > cfg.outlier_nis:  # drop the worst, re-solve
             pairs = [p for i, p in enumerate(pairs) if i != int(np.argmax(res.nis))]
-            obs = self._observations(dets, pairs)
+            obs = self.pair_observations(dets, pairs)
             res = refine_pose(obs, res.T_map_base, map_cov=self._map_cov, prior=prior,
                               iterations=cfg.refine_iterations, tol=cfg.refine_tol)
         return res, pairs, obs
@@ -174,7 +177,7 @@ class Localizer:
         matching (Eqs. 14-18). The pose is refined over ranges and bearings (Eqs. 19-23 model).
         """
         cfg = self.config
-        dets, counts = self._detect(scans)
+        dets, counts = self.detections(scans)
         n_det = len(dets.batch)
         method: Literal["global", "tracking", "prior", "none"] = "none"
         result: tuple[RefineResult, Pairs, Observations] | None = None
@@ -236,12 +239,12 @@ class Localizer:
                      cov: FloatArray | None = None) -> Observations:
         """Detections of ``scans`` associated at a known pose (e.g. the truth, for the CRLB):
         gated nearest neighbour around ``T_map_base`` with ``cov`` (default 1 cm, 0.1 deg)."""
-        dets, _ = self._detect(scans)
+        dets, _ = self.detections(scans)
         P = np.diag([1e-4, 1e-4, float(np.deg2rad(0.1)) ** 2]) if cov is None else cov
         pairs = associate_tracking(dets.points_base, dets.cov_base, np.asarray(T_map_base, float),
                                    P, self.landmarks.xy_m, self.config.tracking_gate_chi2,
                                    self._map_cov, dets.scan_id)
-        return self._observations(dets, pairs)
+        return self.pair_observations(dets, pairs)
 
     @staticmethod
     def _reports(counts: dict[str, int], used: dict[str, int]) -> tuple[ScannerReport, ...]:

@@ -169,6 +169,13 @@ def _linearize(T: FloatArray, B: NDArray[np.complex128], L: NDArray[np.complex12
     return res, J, u, v
 
 
+def residuals_and_jacobian(T_map_base: FloatArray, obs: Observations
+                           ) -> tuple[FloatArray, FloatArray]:
+    """(n, 2) residuals z - h(T) (bearing wrapped) and (n, 2, 3) d h / d pose at ``T``."""
+    res, J, _, _ = _linearize(np.asarray(T_map_base, float), *_complex_obs(obs))
+    return res, J
+
+
 def _landmark_jacobian(u: NDArray[np.complex128], v: NDArray[np.complex128]) -> FloatArray:
     """(n, 2, 2) d(range, bearing)/d(landmark xy) from ``_linearize``'s u and v."""
     Jm = np.empty((u.shape[0], 2, 2))

@@ -2,10 +2,11 @@
 
 Frames: the map frame is the frame of the reflector map (``LandmarkMap``); the EKF state is
 ``T_map_base``. Odometry enters as base-frame velocities (``ekf.predict_step``). Each scan
-while driving is reduced to reflector detections (``detect_batch``), associated to the map by
-gated Mahalanobis nearest neighbour around the EKF prior (``associate_tracking``) and fused as
-range/bearing observations (``ekf.update_reflectors``); the map's own covariance (optimized
-map) or ``map_sigma_m`` (a map without covariance) is folded into each observation. If
+while driving is reduced to base-frame reflector detections (``Localizer.detections``),
+associated to the map by gated Mahalanobis nearest neighbour around the EKF prior
+(``associate_tracking``) and fused as range/bearing observations (``ekf.update_reflectors``);
+the map's own covariance (optimized map) or ``map_sigma_m`` (a map without covariance) is
+folded into each observation. If
 tracking fails for ``relocalize_after`` scans in a row the full localizer (global triangle
 matching) re-initialises the filter. At a station the paper's repeated measurement is the
 localizer solving the latest ``repeat_count`` scans per scanner jointly, with the EKF as
@@ -20,14 +21,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.core.detection import DetectionConfig, detect_batch
+from twin.core.detection import DetectionConfig
 from twin.core.ekf import EkfConfig, EkfState, predict_step, reset, update_reflectors
 from twin.core.geometry import transform_points
 from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import Localizer, LocalizerConfig, PoseEstimate
 from twin.core.matching import associate_tracking
 from twin.core.scan import Scan, ScannerExtrinsics
-from twin.core.trilateration import Observations
 
 FloatArray = NDArray[np.float64]
 
@@ -80,37 +80,21 @@ class Estimator:
         self.state = reset(est.pose, est.cov, t_s)
         self.misses = 0
 
-    def predict(self, v_xy_base: FloatArray, wz_rad_s: float, dt_s: float) -> None:
+    def predict(self, v_xy_base: Sequence[float], wz_rad_s: float, dt_s: float) -> None:
         self.state = predict_step(self.state, v_xy_base, wz_rad_s, dt_s, self.config.ekf)
 
     def update(self, scans: Sequence[Scan]) -> int:
         """Fuse one set of scans (one per scanner); returns the accepted observations."""
-        b = detect_batch(scans, self.det_cfg)
+        d, _ = self.single.detections(scans)
         n_acc = 0
-        if len(b) >= self.config.min_update_reflectors:
-            names = [scans[int(i)].scanner for i in b.scan_index]
-            Tbs = np.array([self.extr[nm] for nm in names])
-            c, s = np.cos(Tbs[:, 2]), np.sin(Tbs[:, 2])
-            cx, cy = b.centre_scanner_m[:, 0], b.centre_scanner_m[:, 1]
-            pts = np.stack([Tbs[:, 0] + c * cx - s * cy, Tbs[:, 1] + s * cx + c * cy], 1)
-            cb, sb = np.cos(b.bearing_rad), np.sin(b.bearing_rad)
-            G = np.zeros((len(b), 2, 2))
-            G[:, 0, 0], G[:, 0, 1] = cb, -b.range_m * sb
-            G[:, 1, 0], G[:, 1, 1] = sb, b.range_m * cb
-            Rb = np.zeros((len(b), 2, 2))
-            Rb[:, 0, 0], Rb[:, 0, 1], Rb[:, 1, 0], Rb[:, 1, 1] = c, -s, s, c
-            RG = Rb @ G
-            cov_base = RG @ b.cov_rb @ RG.transpose(0, 2, 1)
-            pairs = associate_tracking(pts, cov_base, self.state.T_map_base, self.state.cov,
-                                       self.landmarks.xy_m, self.config.gate_chi2, self.map_cov,
-                                       b.scan_index)
+        if len(d.batch) >= self.config.min_update_reflectors:
+            pairs = associate_tracking(d.points_base, d.cov_base, self.state.T_map_base,
+                                       self.state.cov, self.landmarks.xy_m,
+                                       self.config.gate_chi2, self.map_cov, d.scan_id)
             if len(pairs) >= self.config.min_update_reflectors:
-                di = np.array([p[0] for p in pairs], dtype=np.intp)
-                mi = np.array([p[1] for p in pairs], dtype=np.intp)
-                cov = b.cov_rb[di] + self._map_cov_rb(Tbs[di], mi)
-                obs = Observations(Tbs[di], self.landmarks.xy_m[mi],
-                                   np.stack([b.range_m[di], b.bearing_rad[di]], 1), cov, mi,
-                                   tuple(names[i] for i in di))
+                obs = self.single.pair_observations(d, pairs)
+                obs = replace(obs, cov_rb=obs.cov_rb + self._map_cov_rb(obs.T_base_scanner,
+                                                                         obs.landmark_index))
                 self.state, acc, _ = update_reflectors(self.state, obs, self.config.ekf)
                 n_acc = int(acc.sum())
         if n_acc:
@@ -131,9 +115,10 @@ class Estimator:
         T = self.state.T_map_base
         p_s = transform_points(T, Tbs[:, :2])  # scanner positions in the map frame
         d = self.landmarks.xy_m[mi] - p_s
-        r = np.maximum(np.linalg.norm(d, axis=1), 1e-6)
-        u = d / r[:, None]
-        J = np.stack([u, np.stack([-u[:, 1], u[:, 0]], 1) / r[:, None]], 1)  # (n, 2, 2)
+        r = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-6)
+        J = np.empty((len(mi), 2, 2))  # d(range, bearing) / d(landmark xy)
+        J[:, 0, 0], J[:, 0, 1] = d[:, 0] / r, d[:, 1] / r
+        J[:, 1, 0], J[:, 1, 1] = -J[:, 0, 1] / r, J[:, 0, 0] / r
         return np.asarray(J @ self.map_cov[mi] @ J.transpose(0, 2, 1))
 
     def measure(self, scans: Sequence[Scan], use_prior: bool = True) -> PoseEstimate:

@@ -101,7 +101,8 @@ class _Mission:
         self.printed_units: list[str] = []
         self.hold: FloatArray | None = None
         self.n_arm_contact = 0
-        self._v_last, self._v_last_t = np.zeros(3), -1.0
+        self._v_last: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._v_last_t = -1.0
         self.t_physics = self.t_scans = 0.0  # wall time in mj_step and in the ray casts
         for uid in config.preprinted_units:
             self.sim.walls.set_layers(uid, world.walls.n_layers)
@@ -119,24 +120,24 @@ class _Mission:
             sim.data.ctrl[sim.arm_actuators] = q + SERVO_LEAD_S * dq
         # the wheels' velocity at the start of this tick is where the last tick left it,
         # unless the base was placed in between (reset, teleport, legs)
-        t_now = sim.time_s
-        v0 = self._v_last if self._v_last_t == t_now else true_body_velocity(sim)
+        data = sim.data
+        v0 = self._v_last if self._v_last_t == float(data.time) else true_body_velocity(sim)
         c0 = time.perf_counter()
-        mujoco.mj_step(sim.model, sim.data, nstep=self.nstep)
+        mujoco.mj_step(sim.model, data, nstep=self.nstep)
         self.t_physics += time.perf_counter() - c0
         self.n_steps += self.nstep
         self.n_ticks += 1
-        if sim.data.ncon:
+        if data.ncon:
             if self.hold is None:
                 self.n_collide += 1
             else:
                 self.n_arm_contact += 1
         v1 = true_body_velocity(sim)
-        self._v_last, self._v_last_t = v1, sim.time_s
-        v = 0.5 * (v0 + v1)
-        vxy, wz = self.sensor.measure(v, self.dt)
+        t = float(data.time)
+        self._v_last, self._v_last_t = v1, t
+        vxy, wz = self.sensor.measure((0.5 * (v0[0] + v1[0]), 0.5 * (v0[1] + v1[1]),
+                                       0.5 * (v0[2] + v1[2])), self.dt)
         self.est.predict(vxy, wz, self.dt)
-        t = sim.time_s
         if t + 1e-9 >= self.next_scan:
             c0 = time.perf_counter()
             scans = sim.scan(self.rng_scan)
@@ -258,6 +259,9 @@ class _Mission:
         step_m = max(0.05, 0.25 * cfg.print_speed_m_s)  # wall refresh granularity
         err2, n_err = 0.0, 0
         c, s = math.cos(offset[2]), math.sin(offset[2])
+        ox, oy = float(offset[0]), float(offset[1])
+        t_k, printing, targets = traj.t_list, traj.printing.tolist(), traj.target_world.tolist()
+        nozzle_xyz = sim.data.site_xpos[self.nozzle]
         while True:
             t = sim.time_s - t0 + self.dt
             q, dq, printed, k = traj.sample(t)
@@ -266,14 +270,13 @@ class _Mission:
                                                      and printed > printed_shown):
                 sim.walls.set_progress(unit.id, printed)
                 printed_shown = printed
-            if traj.printing[min(k, len(traj.printing) - 1)] and 0 < k < len(traj.t_s):
-                a = (t - traj.t_s[k - 1]) / (traj.t_s[k] - traj.t_s[k - 1])
-                p0, p1 = traj.target_world[k - 1], traj.target_world[k]
-                px, py, pz = (float(p0[i] + a * (p1[i] - p0[i])) for i in range(3))
-                nz = sim.data.site_xpos[self.nozzle]
-                err2 += ((float(nz[0]) - (c * px - s * py + offset[0])) ** 2
-                         + (float(nz[1]) - (s * px + c * py + offset[1])) ** 2
-                         + (float(nz[2]) - pz) ** 2)
+            if 0 < k < len(t_k) and printing[k]:  # nozzle against the nominal path, true frame
+                a = (t - t_k[k - 1]) / (t_k[k] - t_k[k - 1])
+                p0, p1 = targets[k - 1], targets[k]
+                px, py, pz = (p0[i] + a * (p1[i] - p0[i]) for i in range(3))
+                nx, ny, nz = nozzle_xyz.tolist()
+                err2 += ((nx - (c * px - s * py + ox)) ** 2 + (ny - (s * px + c * py + oy)) ** 2
+                         + (nz - pz) ** 2)
                 n_err += 1
             if t >= traj.duration_s + 0.5:
                 break
@@ -437,14 +440,7 @@ def _station(ms: _Mission, st: Station) -> StationResult:
     ysig = math.sqrt(float(est.cov[2, 2])) if np.isfinite(est.cov[2, 2]) else float("inf")
     n_sc = len(ms.sim.scanners)
     last = ms.recent[-n_sc:]
-    from twin.core.detection import detect_batch
-    b = detect_batch(last, ms.est.det_cfg)
-    pts = np.array([ms.est.extr[last[int(i)].scanner] for i in b.scan_index]).reshape(-1, 3)
-    cb = np.cos(pts[:, 2]) if len(b) else np.zeros(0)
-    sb = np.sin(pts[:, 2]) if len(b) else np.zeros(0)
-    cen = b.centre_scanner_m
-    pb = np.stack([pts[:, 0] + cb * cen[:, 0] - sb * cen[:, 1],
-                   pts[:, 1] + sb * cen[:, 0] + cb * cen[:, 1]], 1) if len(b) else np.zeros((0, 2))
+    pb = ms.est.single.detections(last)[0].points_base  # base-frame centres, both scanners
     n_visible = _distinct(pb)
     if not reason:
         if est.status != "ok":

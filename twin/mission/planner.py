@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import ndimage
+from scipy import signal
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -78,6 +78,17 @@ def rect_kernel(length_m: float, width_m: float, yaw_rad: float, margin_m: float
     return np.asarray((np.abs(lx) <= hx + half) & (np.abs(ly) <= hy + half))
 
 
+def dilate(occupied: BoolArray, kernel: BoolArray) -> BoolArray:
+    """Binary dilation of ``occupied`` by a point-symmetric odd-sized ``kernel`` (outside the
+    grid counts as free), as an FFT convolution: ``ndimage.binary_dilation`` costs grid x kernel
+    cells (0.12 s for the paper site's 200 x 300 grid and 60 x 60 kernel), this O(n log n)
+    (``tests/test_mission_units.py`` checks both give the same cells)."""
+    if not occupied.any():
+        return np.zeros_like(occupied)
+    counts = signal.fftconvolve(occupied.astype(float), kernel.astype(float), mode="same")
+    return np.asarray(counts > 0.5)  # integer counts; FFT rounding is ~1e-12
+
+
 class GridPlanner:
     """Occupancy grid of a site; plans footprint-aware paths at a fixed heading."""
 
@@ -123,7 +134,7 @@ class GridPlanner:
     def cspace(self, yaw_rad: float, clearance_m: float) -> BoolArray:
         """True where the footprint centred on the cell (at ``yaw_rad``) would hit something."""
         k = rect_kernel(*self.footprint_m, yaw_rad, clearance_m, self.cell_m)
-        blocked = ndimage.binary_dilation(self.occupied, structure=k)
+        blocked = dilate(self.occupied, k)
         # The footprint must stay on the grid: a border of the kernel's half size is blocked.
         hi, hj = (k.shape[0] - 1) // 2, (k.shape[1] - 1) // 2
         ii, jj = np.nonzero(k)

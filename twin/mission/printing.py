@@ -92,19 +92,21 @@ class ArmIK:
         cfg, d, m = self.config, self.data, self.model
         q = np.clip(np.asarray(q0, float), self.lo, self.hi)
         err = math.inf
+        dx, dy, dz = DOWN.tolist()
         for _ in range(cfg.max_iters):
             d.qpos[self.idx.qpos_adr] = q
             mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
             e_pos = target - d.site_xpos[self.site_id]
             z = d.site_xmat[self.site_id].reshape(3, 3)[:, 2]
-            cross = np.cross(z, DOWN)
-            s = float(np.linalg.norm(cross))
-            ang = math.atan2(s, float(z @ DOWN))
+            zx, zy, zz = z.tolist()
+            cross = np.array([zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx])  # z x DOWN
+            s = math.sqrt(float(cross @ cross))
+            ang = math.atan2(s, zx * dx + zy * dy + zz * dz)
             e_rot = cross * (ang / s) if s > 1e-12 else np.zeros(3)
-            err = float(np.linalg.norm(e_pos))
+            err = math.sqrt(float(e_pos @ e_pos))
             if err <= cfg.tol_pos_m and ang <= cfg.tol_rot_rad:
                 return q, True, err
+            mujoco.mj_comPos(m, d)  # cdof for the Jacobian
             mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
             jp = self._jacp[:, self.idx.dof_adr]
             jr = (np.eye(3) - np.outer(z, z)) @ self._jacr[:, self.idx.dof_adr]
@@ -141,21 +143,27 @@ class ArmTrajectory:
         return float(self.t_s[-1])
 
     @cached_property
-    def _t_list(self) -> list[float]:
+    def t_list(self) -> list[float]:
         return [float(v) for v in self.t_s]  # bisect on a list: no numpy call per tick
 
+    @cached_property
+    def _segments(self) -> tuple[FloatArray, list[float], list[float]]:
+        """Per segment: joint velocity (n - 1, 6), printed length at its start and its rate."""
+        dt = np.diff(self.t_s)
+        rate = np.diff(self.printed_m) / dt
+        return np.diff(self.q, axis=0) / dt[:, None], self.printed_m.tolist(), rate.tolist()
+
     def sample(self, t: float) -> tuple[FloatArray, FloatArray, float, int]:
-        """Joint reference, its velocity, printed length and the segment index at time t."""
-        k = bisect.bisect_right(self._t_list, t)
+        """Joint reference, its velocity (read-only), printed length and the segment index at
+        time t."""
+        k = bisect.bisect_right(self.t_list, t)
         if k <= 0:
             return self.q[0].copy(), np.zeros(6), float(self.printed_m[0]), 0
-        if k >= len(self.t_s):
+        if k >= len(self.t_list):
             return self.q[-1].copy(), np.zeros(6), float(self.printed_m[-1]), len(self.t_s) - 1
-        t0, t1 = self.t_s[k - 1], self.t_s[k]
-        a = (t - t0) / (t1 - t0)
-        dq = (self.q[k] - self.q[k - 1]) / (t1 - t0)
-        s = self.printed_m[k - 1] + a * (self.printed_m[k] - self.printed_m[k - 1])
-        return self.q[k - 1] + a * (self.q[k] - self.q[k - 1]), dq, float(s), k
+        dq, s0, rate = self._segments
+        u = t - self.t_list[k - 1]
+        return self.q[k - 1] + u * dq[k - 1], dq[k - 1], s0[k - 1] + u * rate[k - 1], k
 
 
 def _travel_s(qa: FloatArray, qb: FloatArray, speed_rad_s: float, min_s: float = 0.5) -> float:

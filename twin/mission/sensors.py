@@ -7,6 +7,7 @@ estimator only noisy measurements. Randomness comes from the generators passed i
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,7 +44,8 @@ class OdometrySensor:
         self._gyr = self.rng_gyro.standard_normal((self.BLOCK, 2))
         self._k = 0
 
-    def measure(self, v_true_body: FloatArray, dt_s: float) -> tuple[FloatArray, float]:
+    def measure(self, v_true_body: Sequence[float], dt_s: float
+                ) -> tuple[tuple[float, float], float]:
         """Measured base-frame (vx, vy) [m/s] and yaw rate [rad/s] for one tick."""
         if self._k >= self._odo.shape[0]:
             self._refill()
@@ -58,4 +60,4 @@ class OdometrySensor:
         g = self.gyro
         w = wz + self.bias_rad_s + float(n_gyr[0]) * g.sigma_rad_s
         self.bias_rad_s += float(n_gyr[1]) * g.bias_rw_rad_s_per_sqrt_s * math.sqrt(dt_s)
-        return np.array([mx, my]), w
+        return (mx, my), w

@@ -46,7 +46,8 @@ class Simulation:
         self.arm_dof = np.array([self.model.joint(j).dofadr[0] for j in ARM_JOINTS])
         self.base_actuators = np.array([self.model.actuator(j).id for j in BASE_JOINTS])
         self.arm_actuators = np.array([self.model.actuator(j).id for j in ARM_JOINTS])
-        self._pool = ThreadPoolExecutor(max_workers=len(self.scanners)) if threads else None
+        self._pool = (ThreadPoolExecutor(max_workers=len(self.scanners) - 1)
+                      if threads and len(self.scanners) > 1 else None)
         self.reset()
 
     def close(self) -> None:
@@ -123,6 +124,10 @@ class Simulation:
         if self._pool is None:
             return [s.scan(self.scan_model, self.scan_data, t, g)
                     for s, g in zip(self.scanners, gens, strict=True)]
+        # the first scanner on the calling thread, the others on the pool: the caller is
+        # running already, while waking an idle worker costs ~0.5 ms on this VM (measured:
+        # 2.3 ms per double scan in a tight loop, 3.3 ms with 1.4 ms idle between scans)
         futures = [self._pool.submit(s.scan, self.scan_model, self.scan_data, t, g)
-                   for s, g in zip(self.scanners, gens, strict=True)]
-        return [f.result() for f in futures]
+                   for s, g in zip(self.scanners[1:], gens[1:], strict=True)]
+        first = self.scanners[0].scan(self.scan_model, self.scan_data, t, gens[0])
+        return [first] + [f.result() for f in futures]

@@ -90,18 +90,27 @@ def chunk_pieces(unit: Unit, chunk: Chunk, thickness_m: float
     return out
 
 
+_UNIT_BOX = trimesh.creation.box(extents=(1.0, 1.0, 1.0))  # template: outward-wound faces
+_BOX_VERTS = np.asarray(_UNIT_BOX.vertices, float)  # (8, 3) corners of the unit cube
+_BOX_FACES = np.asarray(_UNIT_BOX.faces, np.int64)  # (12, 3)
+
+
 def chunk_mesh(unit: Unit, chunk: Chunk, thickness_m: float, z0_m: float, z1_m: float
                ) -> trimesh.Trimesh:
-    """The solid of one chunk as one trimesh mesh (its boxes concatenated)."""
-    parts = []
-    for centre, yaw, length in chunk_pieces(unit, chunk, thickness_m):
-        T = np.eye(4)
-        T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
-        T[:3, 3] = (centre[0], centre[1], 0.5 * (z0_m + z1_m))
-        parts.append(trimesh.creation.box(extents=(length, thickness_m, z1_m - z0_m), transform=T))
-    mesh = trimesh.util.concatenate(parts)
-    assert isinstance(mesh, trimesh.Trimesh)
-    return mesh
+    """The solid of one chunk as one trimesh mesh (its boxes concatenated).
+
+    Each box is the unit-cube template scaled, turned and moved in numpy: building ~1000
+    chunks through ``trimesh.creation.box`` and ``util.concatenate`` took ~1 s per model.
+    """
+    verts, faces = [], []
+    zc, h = 0.5 * (z0_m + z1_m), z1_m - z0_m
+    for k, (centre, yaw, length) in enumerate(chunk_pieces(unit, chunk, thickness_m)):
+        c, s = np.cos(yaw), np.sin(yaw)
+        v = _BOX_VERTS * (length, thickness_m, h)
+        verts.append(np.stack([c * v[:, 0] - s * v[:, 1] + centre[0],
+                               s * v[:, 0] + c * v[:, 1] + centre[1], v[:, 2] + zc], axis=1))
+        faces.append(_BOX_FACES + 8 * k)
+    return trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False)
 
 
 def _yaw_quat(yaw: float) -> list[float]:
@@ -207,6 +216,14 @@ class _Binding:
                                if f"wallcol_{u.id}_{i:02d}" in names]
         self.bodies = {u.id: model.body(unit_body_name(u.id)).id for u in world.units}
         self.col_height: dict[str, float] = {}
+        # per unit: every chunk geom id and the printed length at which it is complete
+        self.chunk_gids: dict[str, NDArray[np.intp]] = {}
+        self.chunk_done_m: dict[str, NDArray[np.float64]] = {}
+        for u in world.units:
+            L = u.geometry.length_m
+            pairs = [(g, ch.layer * L + ch.s1_m) for gids, ch in self.chunks[u.id] for g in gids]
+            self.chunk_gids[u.id] = np.array([g for g, _ in pairs], dtype=np.intp)
+            self.chunk_done_m[u.id] = np.array([m for _, m in pairs], dtype=float)
 
 
 class WallState:
@@ -250,9 +267,8 @@ class WallState:
         begun = min(self.n_layers, int(np.ceil(printed_m / L - 1e-9)))
         height = begun * self.world.walls.layer_height_m
         for b in self._bind:
-            for gids, ch in b.chunks[unit_id]:
-                done = printed_m >= ch.layer * L + ch.s1_m - 1e-9
-                b.model.geom_rgba[gids, 3] = 1.0 if done else 0.0
+            done = printed_m >= b.chunk_done_m[unit_id] - 1e-9
+            b.model.geom_rgba[b.chunk_gids[unit_id], 3] = done
             if not b.cols[unit_id] or b.col_height.get(unit_id) == height:
                 continue
             b.col_height[unit_id] = height
