@@ -3,30 +3,134 @@
 Usage: .venv/bin/python scripts/bench_mission.py [--stations N] [--fast] [--seed S]
 
 Runs the mission (2 x 3600 beams at the world's 50 Hz while driving, 2 Hz while printing, real
-arm motion) and then times, on a fresh Simulation, the same number of ``mj_step`` calls (in
-chunks of the control period) and of ``Simulation.scan`` calls, separately. Prints simulated
-seconds, wall seconds, the real-time factor and the ratio of the mission's wall time to that
-bare cost. It also prints the time the mission itself spent inside ``mj_step`` and the ray
-casts: the replayed bare run has a static arm and no support-leg constraint, so its physics is
-cheaper than the mission's own steps; both ratios are printed.
+arm motion) and replays exactly the same ``mj_step`` calls and ``Simulation.scan`` calls on a
+second Simulation, timing only those calls ("bare cost"):
+
+* during the mission every control tick's integration state (``mj_getState``) is recorded
+  before its ``mj_step``, with the tick of every scan and of every change the mission makes to
+  the model (wall progress and offsets, support legs);
+* after each station (``station_hook``) the replay catches up: per tick it applies the model
+  changes due, restores the state (untimed) and times ``mj_step`` with the same ``nstep``, and
+  times the scans cast after that tick. The physics is bit-identical to the mission's and the
+  casts see the same robot and walls.
+
+Interleaving keeps both measurements on the same stretch of machine time: this machine is
+shared and its speed drifts by 10-20 % over minutes (a replay after the whole mission moved the
+ratio between 1.31x and 1.51x for the same code). The hook's time and the recording's own cost
+are taken off the mission's wall time (both printed). The time the mission itself spent inside
+``mj_step`` and the casts is printed too, with that ratio.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 
+import twin.mission.loop as loop
+from twin.core.scan import Scan
 from twin.mission.config import MissionConfig
-from twin.mission.loop import mission_world, run_mission
 from twin.mission.maps import landmark_maps, survey_map
+from twin.sim import legs
 from twin.sim.simulation import Simulation
 from twin.world import load_world
 
 ROOT = Path(__file__).resolve().parents[1]
+KIND = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+class Recorder:
+    """Stands in for the ``mujoco`` module inside the mission loop and logs, per control tick,
+    the state before ``mj_step``; model changes and scans are logged with their tick."""
+
+    def __init__(self, sim: Simulation) -> None:
+        self.sim = sim
+        self.size = mujoco.mj_stateSize(sim.model, KIND)
+        self.ticks: list[tuple[np.ndarray, int]] = []  # (state, nstep) not yet replayed
+        self.n_ticks = 0  # ticks recorded so far
+        self.events: list[tuple[int, Callable[[Simulation], None]]] = []  # (tick, change)
+        self.scans: list[int] = []  # ticks after which a scan was cast
+        self.record_s = 0.0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(mujoco, name)
+
+    def mj_step(self, m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
+        if d is self.sim.data:
+            t0 = time.perf_counter()
+            state = np.empty(self.size)
+            mujoco.mj_getState(m, d, state, KIND)
+            self.ticks.append((state, nstep))
+            self.n_ticks += 1
+            self.record_s += time.perf_counter() - t0
+        mujoco.mj_step(m, d, nstep=nstep)
+
+    def watch(self) -> None:
+        """Log the model changes (walls, legs) and the scans of the mission's Simulation."""
+        sim, walls = self.sim, self.sim.walls
+        progress, offset, scan = walls.set_progress, walls.set_offset, sim.scan
+
+        def set_progress(uid: str, printed_m: float) -> None:
+            self.events.append((self.n_ticks, lambda s: s.walls.set_progress(uid, printed_m)))
+            progress(uid, printed_m)
+
+        def set_offset(uid: str, T: np.ndarray) -> None:
+            T = np.array(T, float)
+            self.events.append((self.n_ticks, lambda s: s.walls.set_offset(uid, T)))
+            offset(uid, T)
+
+        def counted_scan(rng: np.random.Generator) -> list[Scan]:
+            self.scans.append(self.n_ticks)
+            return scan(rng)
+
+        walls.set_progress = set_progress  # type: ignore[method-assign]
+        walls.set_offset = set_offset  # type: ignore[method-assign]
+        sim.scan = counted_scan  # type: ignore[method-assign]
+
+
+class Replay:
+    """Replays recorded ticks and scans on its own Simulation, timing only mj_step and scan."""
+
+    def __init__(self, sim: Simulation, rec: Recorder) -> None:
+        self.sim, self.rec = sim, rec
+        self.tick = 0  # next tick to replay
+        self.n_event = self.n_scan = 0
+        self.phys_s = self.scan_s = 0.0
+        self.n_steps = 0
+        self.rng = np.random.default_rng(0)
+        # check: the replayed step lands where the mission's next tick starts (qpos)
+        self._after = np.empty(rec.size)
+        self._nq = sim.model.nq
+        self.n_same = self.n_compared = 0
+
+    def catch_up(self) -> None:
+        rec, m, d = self.rec, self.sim.model, self.sim.data
+        ticks, rec.ticks = rec.ticks, []
+        for state, nstep in ticks:
+            while self.n_event < len(rec.events) and rec.events[self.n_event][0] <= self.tick:
+                rec.events[self.n_event][1](self.sim)
+                self.n_event += 1
+            if self.tick:
+                q = slice(1, 1 + self._nq)  # the state starts with time, then qpos
+                self.n_compared += 1
+                self.n_same += bool(np.array_equal(state[q], self._after[q]))
+            mujoco.mj_setState(m, d, state, KIND)
+            t0 = time.perf_counter()
+            mujoco.mj_step(m, d, nstep=nstep)
+            self.phys_s += time.perf_counter() - t0
+            mujoco.mj_getState(m, d, self._after, KIND)
+            self.n_steps += nstep
+            self.tick += 1
+            while self.n_scan < len(rec.scans) and rec.scans[self.n_scan] <= self.tick:
+                t0 = time.perf_counter()
+                self.sim.scan(self.rng)
+                self.scan_s += time.perf_counter() - t0
+                self.n_scan += 1
 
 
 def main() -> int:
@@ -40,31 +144,50 @@ def main() -> int:
     order = tuple(s.id for s in world.stations)[: args.stations]
     cfg = MissionConfig(fast_print=args.fast, station_order=order)
     maps = landmark_maps(world, survey_map(world, args.seed))
-    r = run_mission(world, maps["optimized"], cfg, args.seed, progress=True)
-    # bare cost: same physics steps and scans, nothing else
-    with Simulation(mission_world(world, cfg)) as sim:
-        sim.reset("print_ready")
-        nstep = max(1, int(round(1.0 / (cfg.control_hz * sim.model.opt.timestep))))
-        t0 = time.perf_counter()
-        for _ in range(r.n_physics_steps // nstep):
-            mujoco.mj_step(sim.model, sim.data, nstep=nstep)
-        t_phys = time.perf_counter() - t0
-        rng = np.random.default_rng(0)
-        sim.walls.set_all(None)
-        t0 = time.perf_counter()
-        for _ in range(r.n_scans):
-            sim.scan(rng)
-        t_scan = time.perf_counter() - t0
-    bare = t_phys + t_scan
+    mworld = loop.mission_world(world, cfg)
+    deploy = legs.deploy
+    with Simulation(mworld) as sim, Simulation(mworld) as bare:
+        rec = Recorder(sim)
+        rec.watch()
+        replay = Replay(bare, rec)
+
+        def logged_deploy(s: Simulation) -> None:  # the weld target is model data
+            rec.events.append((rec.n_ticks, deploy))
+            deploy(s)
+
+        hook_s = [0.0]
+
+        def hook(_s: Simulation, _sid: str) -> object:
+            t0 = time.perf_counter()
+            replay.catch_up()
+            hook_s[0] += time.perf_counter() - t0
+            return None
+
+        loop.mujoco = rec  # type: ignore[assignment]
+        legs.deploy = logged_deploy
+        try:
+            r = loop.run_mission(world, maps["optimized"], cfg, args.seed, progress=True,
+                                 sim=sim, station_hook=hook)
+        finally:
+            loop.mujoco = mujoco
+            legs.deploy = deploy
+        replay.catch_up()  # whatever came after the last station
+    assert replay.n_steps == r.n_physics_steps and replay.n_scan == r.n_scans
+    wall = r.wall_s - hook_s[0] - rec.record_s
+    bare_s = replay.phys_s + replay.scan_s
     print(f"stations: {len(r.stations)} (printed {r.n_printed}), fast print: {args.fast}")
-    print(f"simulated: {r.sim_s:.1f} s; wall: {r.wall_s:.1f} s; real-time factor: "
-          f"{r.sim_s / r.wall_s:.1f}x")
-    print(f"physics steps: {r.n_physics_steps} ({t_phys:.2f} s bare), scans: {r.n_scans} "
-          f"x {len(sim.scanners)} scanners x {world.scanner.samples} beams ({t_scan:.2f} s bare)")
-    print(f"bare cost: {bare:.2f} s; mission / bare: {r.wall_s / bare:.2f}x")
+    print(f"simulated: {r.sim_s:.1f} s; wall: {wall:.1f} s (without the interleaved replay "
+          f"{hook_s[0]:.1f} s and the recording {rec.record_s:.2f} s); real-time factor: "
+          f"{r.sim_s / wall:.1f}x")
+    print(f"physics steps: {r.n_physics_steps} in {r.n_control_ticks} ticks ({replay.phys_s:.2f}"
+          f" s bare), scans: {r.n_scans} x {len(sim.scanners)} scanners x "
+          f"{mworld.scanner.samples} beams ({replay.scan_s:.2f} s bare)")
+    print(f"replayed steps ending where the mission's next tick began (bit-identical qpos): "
+          f"{replay.n_same} of {replay.n_compared} (the rest: base placed or legs set)")
+    print(f"bare cost: {bare_s:.2f} s; mission / bare: {wall / bare_s:.2f}x")
     inside = r.physics_wall_s + r.scan_wall_s
     print(f"inside the mission: mj_step {r.physics_wall_s:.2f} s, ray casts {r.scan_wall_s:.2f} s "
-          f"= {inside:.2f} s; mission / (its own physics + casts): {r.wall_s / inside:.2f}x")
+          f"= {inside:.2f} s; mission / (its own physics + casts): {wall / inside:.2f}x")
     print("goals: real-time factor >= 10x; overhead <= 1.3x the bare cost")
     st = r.error_stats()
     print(f"mean station error {st['mean_error_m'] * 1e3:.1f} mm, max "
