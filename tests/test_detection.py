@@ -107,3 +107,21 @@ def test_detection_fields() -> None:
     np.testing.assert_allclose(det.range_m, 6.0, atol=0.01)
     np.testing.assert_allclose(det.width_rad, 2 * np.arcsin(0.04 / 6.0), atol=2 * np.pi / 1800)
     assert det.mean_intensity > 1000.0 and det.cov_rb.shape == (2, 2)
+
+
+def test_mean_intensity_skips_beams_without_intensity() -> None:
+    """A flagged beam without an intensity value (a real driver may drop it) is left out of
+    the mean; the other detection is unaffected."""
+    rng = np.random.default_rng(6)
+    world = World(reflectors_xy=np.array([[0.0, 6.0], [4.0, 0.0]]))
+    scan = synth_scan(world, np.zeros(3), rng)
+    ref = {round(d.bearing_rad, 2): d.mean_intensity for d in detect_reflectors(scan, CFG)}
+    inten = scan.intensity.copy()
+    beams = np.flatnonzero(scan.flag & (np.abs(scan.angles_rad - np.pi / 2) < 0.05))
+    inten[beams[0]] = np.nan
+    got = {round(d.bearing_rad, 2): d.mean_intensity
+           for d in detect_reflectors(dataclasses.replace(scan, intensity=inten), CFG)}
+    assert got.keys() == ref.keys() and len(got) == 2
+    np.testing.assert_allclose(got[round(np.pi / 2, 2)], np.mean(scan.intensity[beams[1:]]),
+                               rtol=1e-12)
+    np.testing.assert_allclose(got[0.0], ref[0.0], rtol=1e-12)

@@ -45,3 +45,18 @@ def test_wall_growth_keeps_the_legs_where_they_were_put_down(paper_world):
             sim.step(100)
         np.testing.assert_allclose(sim.base_pose(), p0, atol=1e-3)
         assert sim.data.ncon == 0
+
+
+def test_wall_growth_leaves_the_kinematics_at_the_current_state(paper_world):
+    """After a wall grows (mj_setConst inside), positions read off the data (the nozzle the
+    mission compares with its print path) are those of the current joints, not of qpos0."""
+    with Simulation(paper_world, threads=False) as sim:
+        st = paper_world.station("S2")
+        sim.set_base_pose((*st.xy, st.yaw_rad))
+        sim.reset("print_ready")
+        sim.set_base_pose((*st.xy, st.yaw_rad))
+        nozzle = sim.model.site("nozzle_site").id
+        before = sim.data.site_xpos[nozzle].copy()
+        for k in range(1, 4):
+            sim.walls.set_layers(st.unit, k)  # each new layer grows the collision boxes
+            np.testing.assert_allclose(sim.data.site_xpos[nozzle], before, atol=1e-12)

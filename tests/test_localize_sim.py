@@ -183,5 +183,5 @@ def test_printed_walls_hide_reflectors_never_ok(paper_world, walled_sim, loc) ->
                 assert est.status != "ok", (sid, dyaw)
             elif est.status == "ok":
                 assert errors(est, T)[0] < 0.03, (sid, dyaw)
-    # measured: S4 and S15 at their station heading (and 180 deg) see only 2 reflectors
-    assert {("S4", 0.0), ("S15", 0.0)} <= set(few)
+    # the case must occur: S15 at its station heading sees only 2 reflectors (measured)
+    assert ("S15", 0.0) in set(few)

@@ -91,17 +91,17 @@ def test_offset_moves_the_unit_for_scans(paper_world):
         sim.set_base_pose((*st.xy, st.yaw_rad))
         sim.walls.set_all(None)
         sim.sync_scan_model()
-        before = sim.scanners[1].cast(sim.scan_model, sim.scan_data)[0]
+        before = sim.scanners[0].cast(sim.scan_model, sim.scan_data)[0]
         sim.walls.set_offset("U4", np.array([0.0, -0.03, 0.0]))
         sim.sync_scan_model()
-        after = sim.scanners[1].cast(sim.scan_model, sim.scan_data)[0]
-        ids_after = sim.scanners[1].cast(sim.scan_model, sim.scan_data)[1]
+        after = sim.scanners[0].cast(sim.scan_model, sim.scan_data)[0]
+        ids_after = sim.scanners[0].cast(sim.scan_model, sim.scan_data)[1]
         names = [sim.scan_model.geom(int(g)).name if g >= 0 else "" for g in ids_after]
         on_u4 = np.array([n.startswith("wall_U4") for n in names])
         assert on_u4.sum() > 20
         # U4 runs along x: a beam at world angle a travels 0.03 / |sin a| further to the
         # wall moved 3 cm away (only beams that still meet U4 after the move)
-        a = sim.scanners[1].angles_rad + sim.scanners[1].pose_world(sim.scan_data)[2]
+        a = sim.scanners[0].angles_rad + sim.scanners[0].pose_world(sim.scan_data)[2]
         with np.errstate(invalid="ignore"):
             delta = after - before  # inf - inf where a beam meets nothing either time
         still = on_u4 & (np.abs(np.sin(a)) > 0.3) & np.isfinite(delta)

@@ -64,12 +64,12 @@ units:
   - {id: U1, type: straight, start: [2.0, 2.0], end: [2.0, 3.3]}
   - {id: U2, type: arc, center: [4.0, 3.4], radius_m: 1.5, start_deg: -15, end_deg: 50}
   - {id: U3, type: t_shaped, start: [1.3, 3.6], end: [1.3, 5.1], stem_m: -0.8}
-  - {id: U4, type: straight, start: [3.2, 1.49], end: [5.6, 1.49]}
+  - {id: U4, type: straight, start: [2.6, 1.49], end: [4.4, 1.49]}
   - {id: U5, type: i_shaped, start: [1.2, 5.5], end: [1.2, 7.0], flange_m: 0.4}
   - {id: U6, type: triangular, vertices: [[5.0, 4.9], [5.7, 4.9], [5.7, 6.4]]}
   - {id: U7, type: straight, start: [5.6, 8.0], end: [5.6, 9.0]}
   - {id: U8, type: arc, center: [2.6, 8.7], radius_m: 1.45, start_deg: 160, end_deg: 200}
-  - {id: U9, type: straight, start: [1.95, 5.3], end: [1.95, 6.9]}
+  - {id: U9, type: straight, start: [2.2, 5.8], end: [2.2, 6.9]}
   - {id: U10, type: t_shaped, start: [1.2, 9.9], end: [1.2, 11.1], stem_m: -0.6}
   - {id: U11, type: straight, start: [1.3, 11.57], end: [2.7, 11.57]}
   - {id: U12, type: straight, start: [3.4, 11.57], end: [4.6, 11.57]}

@@ -170,21 +170,22 @@ def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
     sigma = cfg.range_sigma_m
 
     U = np.exp(1j * ang)  # beam directions
-    X = np.empty((total, 4), dtype=complex)
+    X = np.empty((total, 3), dtype=complex)
     X[:, 0] = U
-    fin = np.isfinite(inten)
-    X[:, 1] = np.where(fin, inten, 0.0)
-    X[:, 2] = fin
-    X[:, 3] = rr
+    X[:, 1] = inten
+    X[:, 2] = rr
     sums = np.add.reduceat(X, st, axis=0)
-    mean_int = sums[:, 1].real / sums[:, 2].real
+    mean_int = sums[:, 1].real / size
+    if not np.isfinite(mean_int).all():  # a flagged beam without intensity (real data)
+        fin = np.isfinite(inten)
+        mean_int = (np.add.reduceat(np.where(fin, inten, 0.0), st)
+                    / np.add.reduceat(fin.astype(float), st))
     u0 = sums[:, 0] / np.abs(sums[:, 0])  # circular mean of the beam angles
-    bearing0 = np.angle(u0)
     rel = np.angle(U * u0.conj()[cid])
     width = np.maximum.reduceat(rel, st) - np.minimum.reduceat(rel, st) + spacing
     if cfg.method == "circle_fit" and (size >= 2).any():
         # start: mean hit range + pi R / 4 (mean depth of a half circle seen from afar)
-        c_start = (sums[:, 3].real / size + 0.25 * np.pi * R) * u0
+        c_start = (sums[:, 2].real / size + 0.25 * np.pi * R) * u0
         use, centre, cov_rb = _fit_circles(rr * U, U, cid, st, size, c_start, R, sigma,
                                            cfg.fit_iterations, np.minimum.reduceat(rr, st),
                                            cfg.fit_tol_m)
@@ -195,12 +196,12 @@ def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
             c0, rc, cov0 = _range_model(rr, rel, width, spacing, st, cid, size, u0, R, sigma)
             centre = np.where(use, centre, c0)
             rng_c = np.where(use, rng_c, rc)
-            bearing = np.where(use, bearing, bearing0)
+            bearing = np.where(use, bearing, np.angle(u0))
             cov_rb = np.where(use[:, None, None], cov_rb, cov0)
     else:
         centre, rng_c, cov_rb = _range_model(rr, rel, width, spacing, st, cid, size, u0, R,
                                              sigma)
-        bearing = bearing0
+        bearing = np.angle(u0)
 
     expected = 2.0 * np.arcsin(np.minimum(1.0, R / rng_c))
     tol = spacing * (1.0 + cfg.width_tolerance_beams) + cfg.width_tolerance_frac * expected

@@ -183,7 +183,7 @@ def _refresh_bounds(model: mujoco.MjModel, data: mujoco.MjData) -> None:
 
     mj_setConst overwrites qpos (notes section 3) and recomputes the equality constraints'
     data from qpos0 (it would move the support legs' weld target to the origin): both are
-    saved and restored around it.
+    saved and restored around it, and the kinematics recomputed at the restored state.
     """
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = np.empty(mujoco.mj_stateSize(model, kind))
@@ -192,6 +192,9 @@ def _refresh_bounds(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     mujoco.mj_setConst(model, data)
     model.eq_data[:] = eq_data
     mujoco.mj_setState(model, data, state, kind)
+    # mj_setConst left the derived quantities (site_xpos, ...) at qpos0: recompute them for
+    # whoever reads them before the next step (the nozzle error sampled 3 m off once a layer)
+    mujoco.mj_kinematics(model, data)
 
 
 class _Binding:
