@@ -114,13 +114,6 @@ def update_reflectors(state: EkfState, obs: Observations, cfg: EkfConfig, iterat
     return EkfState(r.T_map_base, 0.5 * (r.cov + r.cov.T), state.t_s), accepted, nis
 
 
-def wrap_angle_pose(dT: FloatArray) -> FloatArray:
-    """A pose difference with its heading wrapped to [-pi, pi)."""
-    out = np.array(dT, dtype=float)
-    out[2] = float(wrap_angle(out[2]))
-    return out
-
-
 def reset(T_map_base: FloatArray, cov: FloatArray, t_s: float) -> EkfState:
     """Re-initialise after a global relocalization (kidnap recovery)."""
     return EkfState(np.asarray(T_map_base, float).copy(), np.asarray(cov, float).copy(), t_s)
