@@ -10,15 +10,27 @@ export PYOPENGL_PLATFORM ?= osmesa
 WORLD := worlds/paper_workshop.yaml
 TWIN := $(VENV)/bin/twin
 
-.PHONY: demo demo-fast test bench clean osmesa venv
+.PHONY: demo demo-fast test bench clean osmesa venv lock
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# Installs the exact versions of requirements.lock (hash-checked, no resolver), then the package
+# itself without dependencies; `pip check` proves the lock is complete.
+$(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || python3 -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet --require-hashes --no-deps -r requirements.lock
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(PY) -m pip check
 	touch $(STAMP)
+
+# Regenerates requirements.lock from pyproject.toml (package + dev extra) and requirements-build.in
+# with uv (pinned below); then rerun `make test` and `make demo` and update the README's figures.
+UV_VERSION := 0.13.8
+TOOLS := .venv-tools
+lock:
+	test -x $(TOOLS)/bin/uv || (python3 -m venv $(TOOLS) && $(TOOLS)/bin/pip install --quiet uv==$(UV_VERSION))
+	$(TOOLS)/bin/uv pip compile pyproject.toml requirements-build.in --extra dev --generate-hashes \
+		--universal --python-version 3.11 $(UPGRADE) -o requirements.lock
 
 osmesa:
 	@if ! ldconfig -p | grep -q libOSMesa.so; then \
@@ -47,4 +59,4 @@ bench: venv osmesa
 	for s in scripts/bench_*.py; do $(PY) $$s || exit 1; done
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(TOOLS) .pytest_cache .mypy_cache .ruff_cache
