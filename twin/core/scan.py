@@ -23,6 +23,8 @@ class Scan:
         self_hit: (n,) bool, True where the beam hit the robot's own body or arm.
         pose_world: (3,) ground-truth scanner pose ``(x_m, y_m, yaw_rad)`` in the world;
             NaN when unknown (real data). The estimation core never reads it.
+        beam_time_s: optional (n,) acquisition time of each beam relative to ``t_s`` (the
+            head sweeps 360 deg in 1 / rate s); None: every beam at ``t_s`` (ideal scanner).
     """
 
     scanner: str
@@ -33,12 +35,15 @@ class Scan:
     flag: NDArray[np.bool_]
     self_hit: NDArray[np.bool_]
     pose_world: NDArray[np.float64]
+    beam_time_s: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         n = self.angles_rad.shape[0]
         for name in ("ranges_m", "intensity", "flag", "self_hit"):
             if getattr(self, name).shape != (n,):
                 raise ValueError(f"Scan.{name} must have shape ({n},)")
+        if self.beam_time_s is not None and self.beam_time_s.shape != (n,):
+            raise ValueError(f"Scan.beam_time_s must have shape ({n},)")
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ import numpy as np
 
 from twin.errors import InputError
 from twin.tools.validate import Node, check_vec, load_yaml
+from twin.world.imperfections import parse_imperfections
 from twin.world.schema import (
     IntensityModel,
     Plan,
@@ -31,12 +32,12 @@ from twin.world.schema import (
 from twin.world.units import UNIT_PARAMS, UNIT_TYPES, distance_to_footprint, unit_geometry
 
 TOP_KEYS = ("name", "description", "robot", "scanner", "reflector_defaults", "reflectors",
-            "survey", "plan", "walls", "units", "stations", "home", "objects")
+            "survey", "plan", "walls", "units", "stations", "home", "objects", "imperfections")
 SIDES = {"left": 1, "right": -1, "gauge": 0}
 
 
-def load_world(path: str | Path) -> World:
-    """Read and validate a world file."""
+def load_world(path: str | Path, preset: str | None = None) -> World:
+    """Read and validate a world file; ``preset`` replaces its ``imperfections.preset``."""
     p = Path(path)
     src = str(p)
     root = Node(src, "", load_yaml(p), TOP_KEYS)
@@ -65,10 +66,12 @@ def load_world(path: str | Path) -> World:
     hxy = hn.vec("xy", 2)
     home = (hxy[0], hxy[1], math.radians(hn.num("yaw_deg", 0.0)))
     objects = _objects(root)
+    imperfections = parse_imperfections(root, preset=preset)
     world = World(
         name=root.text("name"), source=src, robot=robot, scanner=scanner,
         reflectors=tuple(reflectors), survey=survey, plan=plan, walls=walls,
         units=tuple(units), stations=tuple(stations), home=home, objects=tuple(objects),
+        imperfections=imperfections,
     )
     _check_layout(world)
     return world

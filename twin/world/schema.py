@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from twin.world.imperfections import Imperfections
 from twin.world.units import UnitGeometry
 
 
@@ -139,6 +140,7 @@ class World:
     stations: tuple[Station, ...]
     home: tuple[float, float, float]
     objects: tuple[WorldObject, ...] = ()
+    imperfections: Imperfections = field(default_factory=Imperfections)  # default: ideal
 
     def reflector(self, rid: str) -> Reflector:
         return next(r for r in self.reflectors if r.id == rid)

@@ -1,0 +1,307 @@
+"""The imperfection model: what makes the twin's sensors, robot and site less than ideal.
+
+One optional ``imperfections:`` section of the world file, read by the world loader::
+
+    imperfections:
+      preset: ideal | datasheet | paper          # default ideal: every term zero
+      scanner: {per_beam_time, motion_chunks, exit_diameter_m, divergence_rad, sub_beams,
+                range_walk_m, range_sigma_per_m, angle_jitter_rad, dropout_prob, spurious_prob}
+      scanner_defaults: {mount_error, mount_tilt_rad, range_offset_m, range_scale,
+                         angle_offset_rad, time_offset_s}      # every scanner, then ...
+      scanners: {<scanner body name>: {same keys as scanner_defaults}}   # ... per scanner
+      robot: {odometry_scale: [sx, sy, syaw], slip_per_m_s2}
+      floor: {slope_rad: [about_x, about_y], unevenness_rad, wavelength_m,
+              regions: [{origin_m: [x, y], size_m: [sx, sy], slope_rad: [ax, ay]}]}
+      site: {pole_tilt_rad, bump_m, bump_fraction, diameter_error_m, survey_sigma_rel, seed}
+
+The keys given override the preset's (per scanner: key by key). Every default, its unit and
+its source ("datasheet: ..." / "assumption: ...") is listed in ``docs/imperfections.md``.
+The terms are grouped into the named :data:`SOURCES` of the error budget; :meth:`restricted`
+keeps some sources and zeroes the others.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+from twin.tools.validate import Node
+
+PRESETS_NAMES = ("ideal", "datasheet", "paper")
+
+
+@dataclass(frozen=True)
+class ScannerModel:
+    """Terms shared by every scanner (the R2000 type)."""
+
+    per_beam_time: bool = False  # each beam leaves at its own instant (motion distortion)
+    motion_chunks: int = 36  # beams cast per common origin when the scanner moves
+    exit_diameter_m: float = 0.0  # beam footprint: exit diameter ...
+    divergence_rad: float = 0.0  # ... plus full-angle divergence x range
+    sub_beams: int = 5  # sub-beams across the footprint, on beams next to an edge
+    range_walk_m: float = 0.0  # range change of a full-scale echo (vs one at 32)
+    range_sigma_per_m: float = 0.0  # range noise sigma grows by this per metre
+    angle_jitter_rad: float = 0.0  # per-beam angular jitter (1 sigma)
+    dropout_prob: float = 0.0  # a return is lost
+    spurious_prob: float = 0.0  # a beam returns a weak echo at a random shorter range
+
+
+@dataclass(frozen=True)
+class ScannerTerms:
+    """Per-scanner terms: TRUE mount = nominal + error (base frame), range and angle biases."""
+
+    mount_error: tuple[float, float, float] = (0.0, 0.0, 0.0)  # dx_m, dy_m, dyaw_rad
+    mount_tilt_rad: tuple[float, float] = (0.0, 0.0)  # roll, pitch of the scan plane
+    range_offset_m: float = 0.0  # r_meas = r (1 + range_scale) + range_offset_m
+    range_scale: float = 0.0
+    angle_offset_rad: float = 0.0  # encoder zero: true beam angle = reported + offset
+    time_offset_s: float = 0.0  # scan stamp minus true acquisition time (odometry clock)
+
+
+@dataclass(frozen=True)
+class RobotTerms:
+    odometry_scale: tuple[float, float, float] = (0.0, 0.0, 0.0)  # per-axis scale error
+    slip_per_m_s2: float = 0.0  # wheels read |a| * this fraction more speed while accelerating
+
+
+@dataclass(frozen=True)
+class FloorRegion:
+    origin_m: tuple[float, float]
+    size_m: tuple[float, float]
+    slope_rad: tuple[float, float]  # platform tilt about world x and y inside the region
+
+
+@dataclass(frozen=True)
+class FloorTerms:
+    slope_rad: tuple[float, float] = (0.0, 0.0)  # everywhere
+    unevenness_rad: float = 0.0  # amplitude of a sinusoidal tilt pattern
+    wavelength_m: float = 2.0
+    regions: tuple[FloorRegion, ...] = ()
+
+
+@dataclass(frozen=True)
+class SiteTerms:
+    pole_tilt_rad: float = 0.0  # every pole leans this much, direction random
+    bump_m: float = 0.0  # a bumped reflector moved this far after the survey, direction random
+    bump_fraction: float = 0.0  # fraction of the reflectors bumped (at least one if > 0)
+    diameter_error_m: float = 0.0  # true minus nominal diameter
+    survey_sigma_rel: float = 0.0  # extra survey sigma per metre of measured distance
+    seed: int = 0  # draws of tilt directions and bumps
+
+
+@dataclass(frozen=True)
+class Imperfections:
+    preset: str = "ideal"
+    scanner: ScannerModel = field(default_factory=ScannerModel)
+    scanner_defaults: ScannerTerms = field(default_factory=ScannerTerms)
+    scanners: tuple[tuple[str, ScannerTerms], ...] = ()
+    robot: RobotTerms = field(default_factory=RobotTerms)
+    floor: FloorTerms = field(default_factory=FloorTerms)
+    site: SiteTerms = field(default_factory=SiteTerms)
+
+    def terms(self, scanner: str) -> ScannerTerms:
+        return dict(self.scanners).get(scanner, self.scanner_defaults)
+
+    @property
+    def is_ideal(self) -> bool:
+        """Every source off: the simulation takes today's exact code paths."""
+        return not active_sources(self)
+
+    @property
+    def scanner_active(self) -> bool:
+        """Any term the scanner emulation has to model (the ideal cast path otherwise)."""
+        scan_sources = set(SOURCES) - {"odometry", "pole_tilt", "bumped", "diameter", "survey"}
+        return bool(scan_sources & set(active_sources(self)))
+
+    def restricted(self, keep: Iterable[str]) -> Imperfections:
+        """A copy with only the sources in ``keep`` (names of :data:`SOURCES`) left on."""
+        keep = set(keep)
+        unknown = keep - set(SOURCES)
+        if unknown:
+            raise ValueError(f"unknown imperfection sources {sorted(unknown)}")
+        out = self
+        for name, zero in SOURCES.items():
+            if name not in keep:
+                out = zero(out)
+        return out
+
+
+def _scanners(imp: Imperfections, **kw: Any) -> Imperfections:
+    return replace(imp, scanner_defaults=replace(imp.scanner_defaults, **kw),
+                   scanners=tuple((n, replace(t, **kw)) for n, t in imp.scanners))
+
+
+def _model(imp: Imperfections, **kw: Any) -> Imperfections:
+    return replace(imp, scanner=replace(imp.scanner, **kw))
+
+
+def _site(imp: Imperfections, **kw: Any) -> Imperfections:
+    return replace(imp, site=replace(imp.site, **kw))
+
+
+#: budget sources: name -> the function that switches that source off
+SOURCES = {
+    "motion_distortion": lambda i: _model(i, per_beam_time=False),
+    "footprint": lambda i: _model(i, exit_diameter_m=0.0, divergence_rad=0.0),
+    "range_bias": lambda i: _scanners(i, range_offset_m=0.0, range_scale=0.0),
+    "range_walk": lambda i: _model(i, range_walk_m=0.0),
+    "range_noise": lambda i: _model(i, range_sigma_per_m=0.0),
+    "angle": lambda i: _model(_scanners(i, angle_offset_rad=0.0), angle_jitter_rad=0.0),
+    "dropouts": lambda i: _model(i, dropout_prob=0.0, spurious_prob=0.0),
+    "mount": lambda i: _scanners(i, mount_error=(0.0, 0.0, 0.0)),
+    "tilt": lambda i: _scanners(i, mount_tilt_rad=(0.0, 0.0)),
+    "time_offset": lambda i: _scanners(i, time_offset_s=0.0),
+    "odometry": lambda i: replace(i, robot=RobotTerms()),
+    "floor": lambda i: replace(i, floor=FloorTerms()),
+    "pole_tilt": lambda i: _site(i, pole_tilt_rad=0.0),
+    "bumped": lambda i: _site(i, bump_m=0.0, bump_fraction=0.0),
+    "diameter": lambda i: _site(i, diameter_error_m=0.0),
+    "survey": lambda i: _site(i, survey_sigma_rel=0.0),
+}
+
+
+def active_sources(imp: Imperfections) -> tuple[str, ...]:
+    """Names of the sources that are not zero in ``imp``."""
+    return tuple(n for n, zero in SOURCES.items() if zero(imp) != imp)
+
+
+# -- presets (same schema as the world file; sources in docs/imperfections.md) ------------------
+_DATASHEET: dict[str, Any] = {
+    "scanner": {"per_beam_time": True, "exit_diameter_m": 0.002, "divergence_rad": 0.0005,
+                "sub_beams": 5, "range_walk_m": -0.005, "range_sigma_per_m": 0.0001,
+                "angle_jitter_rad": 8.7e-5, "dropout_prob": 0.001, "spurious_prob": 0.0002},
+    "scanners": {
+        "scanner_front_left": {"mount_error": [0.002, -0.002, 0.0017],
+                               "mount_tilt_rad": [0.0035, -0.0035], "range_offset_m": 0.005,
+                               "range_scale": 1e-4, "angle_offset_rad": 1.7e-4,
+                               "time_offset_s": 0.002},
+        "scanner_rear_right": {"mount_error": [-0.002, 0.002, -0.0017],
+                               "mount_tilt_rad": [-0.0035, 0.0035], "range_offset_m": -0.005,
+                               "range_scale": -1e-4, "angle_offset_rad": -1.7e-4,
+                               "time_offset_s": 0.002},
+    },
+    "robot": {"odometry_scale": [0.005, -0.005, 0.01], "slip_per_m_s2": 0.02},
+    "floor": {"slope_rad": [0.0015, 0.0], "unevenness_rad": 0.001, "wavelength_m": 2.0},
+    "site": {"pole_tilt_rad": 0.0087, "bump_m": 0.02, "bump_fraction": 0.1,
+             "diameter_error_m": 0.001, "survey_sigma_rel": 0.0002, "seed": 0},
+}
+# placeholder until scripts/fit_paper.py (issue 11 item 4) fits it: the datasheet terms with
+# the mount errors ten times larger
+_PAPER: dict[str, Any] = copy.deepcopy(_DATASHEET)
+for _t in _PAPER["scanners"].values():
+    _t["mount_error"] = [10 * v for v in _t["mount_error"]]
+PRESETS: dict[str, dict[str, Any]] = {"ideal": {}, "datasheet": _DATASHEET, "paper": _PAPER}
+
+_SCANNER_KEYS = tuple(f.name for f in fields(ScannerTerms))
+_MODEL_KEYS = tuple(f.name for f in fields(ScannerModel))
+
+
+def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(dict(base))
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) and k != "regions":
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def parse_imperfections(parent: Node, key: str = "imperfections",
+                        preset: str | None = None) -> Imperfections:
+    """The validated section ``key`` of ``parent`` (absent: the ideal preset); ``preset``
+    replaces the section's own preset (its other keys still override it)."""
+    top = ("preset", "scanner", "scanner_defaults", "scanners", "robot", "floor", "site")
+    user = parent.child(key, top, {})
+    if preset is None:
+        preset = user.text("preset", "ideal", choices=PRESETS_NAMES)
+    elif preset not in PRESETS_NAMES:
+        raise user.error("preset", f"one of {', '.join(PRESETS_NAMES)}, got {preset!r}")
+    raw = _merge(PRESETS[preset], {k: v for k, v in user.value.items() if k != "preset"})
+    n = Node(user.source, user.key, raw, top)
+    d = ScannerTerms()
+    base = _terms(n.child("scanner_defaults", _SCANNER_KEYS, {}), d)
+    sn = n.child("scanners", tuple(dict(n.raw("scanners", {}) or {})), {})
+    scanners = tuple((str(name), _terms(sn.child(str(name), _SCANNER_KEYS), base))
+                     for name in sn.value)
+    return Imperfections(preset=preset, scanner=_model_terms(n.child("scanner", _MODEL_KEYS, {})),
+                         scanner_defaults=base, scanners=scanners, robot=_robot(n),
+                         floor=_floor(n), site=_site_terms(n))
+
+
+def _terms(n: Node, d: ScannerTerms) -> ScannerTerms:
+    me = n.vec("mount_error", 3, list(d.mount_error))
+    if abs(me[0]) > 0.5 or abs(me[1]) > 0.5 or abs(me[2]) > 0.5:
+        raise n.error("mount_error", "[dx_m, dy_m, dyaw_rad] each within +-0.5")
+    tilt = n.vec("mount_tilt_rad", 2, list(d.mount_tilt_rad))
+    if max(abs(t) for t in tilt) > 0.2:
+        raise n.error("mount_tilt_rad", "[roll_rad, pitch_rad] each within +-0.2")
+    return ScannerTerms(
+        mount_error=me,  # type: ignore[arg-type]
+        mount_tilt_rad=tilt,  # type: ignore[arg-type]
+        range_offset_m=n.num("range_offset_m", d.range_offset_m, lo=-1.0, hi=1.0),
+        range_scale=n.num("range_scale", d.range_scale, lo=-0.1, hi=0.1),
+        angle_offset_rad=n.num("angle_offset_rad", d.angle_offset_rad, lo=-0.2, hi=0.2),
+        time_offset_s=n.num("time_offset_s", d.time_offset_s, lo=-0.5, hi=0.5))
+
+
+def _model_terms(n: Node) -> ScannerModel:
+    d = ScannerModel()
+    return ScannerModel(
+        per_beam_time=n.boolean("per_beam_time", d.per_beam_time),
+        motion_chunks=n.integer("motion_chunks", d.motion_chunks, lo=1, hi=3600),
+        exit_diameter_m=n.num("exit_diameter_m", d.exit_diameter_m, lo=0.0, hi=0.1),
+        divergence_rad=n.num("divergence_rad", d.divergence_rad, lo=0.0, hi=0.05),
+        sub_beams=n.integer("sub_beams", d.sub_beams, lo=2, hi=15),
+        range_walk_m=n.num("range_walk_m", d.range_walk_m, lo=-0.2, hi=0.2),
+        range_sigma_per_m=n.num("range_sigma_per_m", d.range_sigma_per_m, lo=0.0, hi=0.01),
+        angle_jitter_rad=n.num("angle_jitter_rad", d.angle_jitter_rad, lo=0.0, hi=0.01),
+        dropout_prob=n.num("dropout_prob", d.dropout_prob, lo=0.0, hi=0.5),
+        spurious_prob=n.num("spurious_prob", d.spurious_prob, lo=0.0, hi=0.5))
+
+
+def _robot(parent: Node) -> RobotTerms:
+    n = parent.child("robot", ("odometry_scale", "slip_per_m_s2"), {})
+    d = RobotTerms()
+    sc = n.vec("odometry_scale", 3, list(d.odometry_scale))
+    if max(abs(v) for v in sc) > 0.2:
+        raise n.error("odometry_scale", "[sx, sy, syaw] each within +-0.2")
+    return RobotTerms(sc, n.num("slip_per_m_s2", d.slip_per_m_s2, lo=0.0, hi=1.0))  # type: ignore[arg-type]
+
+
+def _floor(parent: Node) -> FloorTerms:
+    n = parent.child("floor", ("slope_rad", "unevenness_rad", "wavelength_m", "regions"), {})
+    d = FloorTerms()
+    regions = []
+    for key, raw in n.items("regions", []):
+        rn = Node(n.source, key, raw, ("origin_m", "size_m", "slope_rad"))
+        size = rn.vec("size_m", 2)
+        if min(size) <= 0:
+            raise rn.error("size_m", "two positive lengths")
+        regions.append(FloorRegion(rn.vec("origin_m", 2), size,  # type: ignore[arg-type]
+                                   _slope(rn, (0.0, 0.0))))
+    return FloorTerms(_slope(n, d.slope_rad),
+                      n.num("unevenness_rad", d.unevenness_rad, lo=0.0, hi=0.1),
+                      n.num("wavelength_m", d.wavelength_m, lo=0.1, lo_open=True),
+                      tuple(regions))
+
+
+def _slope(n: Node, default: tuple[float, float]) -> tuple[float, float]:
+    s = n.vec("slope_rad", 2, list(default))
+    if max(abs(v) for v in s) > 0.1:
+        raise n.error("slope_rad", "[about_x_rad, about_y_rad] each within +-0.1")
+    return s  # type: ignore[return-value]
+
+
+def _site_terms(parent: Node) -> SiteTerms:
+    keys = tuple(f.name for f in fields(SiteTerms))
+    n = parent.child("site", keys, {})
+    d = SiteTerms()
+    return SiteTerms(
+        pole_tilt_rad=n.num("pole_tilt_rad", d.pole_tilt_rad, lo=0.0, hi=0.2),
+        bump_m=n.num("bump_m", d.bump_m, lo=0.0, hi=1.0),
+        bump_fraction=n.num("bump_fraction", d.bump_fraction, lo=0.0, hi=1.0),
+        diameter_error_m=n.num("diameter_error_m", d.diameter_error_m, lo=-0.05, hi=0.05),
+        survey_sigma_rel=n.num("survey_sigma_rel", d.survey_sigma_rel, lo=0.0, hi=0.05),
+        seed=n.integer("seed", d.seed, lo=0))
