@@ -12,6 +12,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from twin.sim.site import scan_band_m, true_reflectors
 from twin.sim.walls import GROUP_OFF_PLANE, GROUP_STATIC, add_walls
 from twin.world.schema import World
 
@@ -40,24 +41,31 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
         body.pos = [body.pos[0], body.pos[1], world.scanner.height_m]
     for g in spec.geoms:
         g.userdata = [ROBOT_REFLECTIVITY]
+    band_m = scan_band_m(world)  # 0 unless imperfections tilt the scan planes
     if for_scans:
-        _drop_unscannable_robot_geoms(spec, world.scanner.height_m)
+        _drop_unscannable_robot_geoms(spec, world.scanner.height_m, band_m)
 
     wb = spec.worldbody
     retro = spec.add_material(name="retro_film", rgba=[0.92, 0.92, 0.95, 1.0],
                               specular=1.0, shininess=0.9, reflectance=0.2)
-    for r in world.reflectors:
+    for r in true_reflectors(world):  # as they really stand (imperfections.site)
+        ax = np.asarray(r.axis)
+        tilt = {} if r.axis == (0.0, 0.0, 1.0) else {"quat": _axis_quat(ax)}
         wb.add_geom(name=f"reflector_{r.id}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                     size=[0.5 * r.diameter_m, 0.5 * r.height_m, 0],
-                    pos=[r.xy[0], r.xy[1], 0.5 * r.height_m], material=retro.name,
+                    pos=[r.foot_xy[0] + 0.5 * r.height_m * ax[0],
+                         r.foot_xy[1] + 0.5 * r.height_m * ax[1], 0.5 * r.height_m * ax[2]],
+                    material=retro.name,
                     contype=OBSTACLE_CONTYPE, conaffinity=OBSTACLE_CONAFFINITY,
-                    group=GROUP_STATIC, userdata=[r.reflectivity])
+                    group=GROUP_STATIC, userdata=[r.reflectivity], **tilt)
         if for_scans:
             continue
+        top = (r.height_m + 0.01) * ax
         wb.add_geom(name=f"reflector_{r.id}_cap", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                     size=[0.5 * r.diameter_m + 0.005, 0.01, 0],
-                    pos=[r.xy[0], r.xy[1], r.height_m + 0.01], rgba=[0.8, 0.1, 0.1, 1],
-                    contype=0, conaffinity=0, group=GROUP_OFF_PLANE, userdata=[0.1])
+                    pos=[r.foot_xy[0] + top[0], r.foot_xy[1] + top[1], top[2]],
+                    rgba=[0.8, 0.1, 0.1, 1],
+                    contype=0, conaffinity=0, group=GROUP_OFF_PLANE, userdata=[0.1], **tilt)
     for o in world.objects:
         kind = mujoco.mjtGeom.mjGEOM_BOX if o.shape == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
         size = list(o.size) + [0.0] * (3 - len(o.size))
@@ -67,7 +75,7 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
                     group=GROUP_STATIC, userdata=[o.reflectivity])
     if not for_scans:
         _add_decor(spec, world)
-    add_walls(spec, world, chunk_m, scan_plane_only=for_scans)
+    add_walls(spec, world, chunk_m, scan_plane_only=for_scans, band_m=band_m)
     for g in spec.geoms:
         if len(g.userdata) == 0:
             g.userdata = [world.walls.reflectivity if g.name.startswith("wall") else 0.1]
@@ -83,7 +91,16 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
     return spec
 
 
-def _drop_unscannable_robot_geoms(spec: mujoco.MjSpec, scan_height_m: float) -> None:
+def _axis_quat(axis: np.ndarray) -> list[float]:
+    """Quaternion turning +z onto the unit vector ``axis``."""
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(z, axis)
+    q = np.array([1.0 + float(axis @ z), *v])
+    return (q / np.linalg.norm(q)).tolist()
+
+
+def _drop_unscannable_robot_geoms(spec: mujoco.MjSpec, scan_height_m: float,
+                                  band_m: float = 0.0) -> None:
     """Remove robot geoms no beam can meet: collision-only ones (their visual twins stay),
     and geoms fixed to the base whose height range misses the scan plane (the base only
     moves in the plane, so their height never changes). Arm geoms stay: the arm moves."""
@@ -106,7 +123,8 @@ def _drop_unscannable_robot_geoms(spec: mujoco.MjSpec, scan_height_m: float) -> 
         R = data.geom_xmat[g].reshape(3, 3)
         centre = data.geom_xpos[g] + R @ probe.geom_aabb[g, :3]
         half_z = float(np.abs(R[2]) @ probe.geom_aabb[g, 3:])
-        if not centre[2] - half_z - 1e-3 <= scan_height_m <= centre[2] + half_z + 1e-3:
+        tol = 1e-3 + band_m
+        if not centre[2] - half_z - tol <= scan_height_m <= centre[2] + half_z + tol:
             doomed.append(name)
     for name in doomed:
         spec.delete(spec.geom(name))

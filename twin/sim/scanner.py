@@ -14,7 +14,9 @@ from numpy.typing import NDArray
 
 from twin.core.geometry import wrap_angle
 from twin.core.scan import Scan
+from twin.sim.imperfect_scan import ScanContext, imperfect_scan
 from twin.sim.walls import RAY_GROUPS
+from twin.world.imperfections import ScannerModel, ScannerTerms
 from twin.world.schema import ScannerConfig
 
 AMPLITUDE_MIN, AMPLITUDE_MAX = 32.0, 4095.0  # R2000 echo scale (datasheet)
@@ -24,9 +26,12 @@ class ScannerSim:
     """One scanner: a site on the robot and a body that rays leave out (its housing)."""
 
     def __init__(self, model: mujoco.MjModel, body: str, config: ScannerConfig,
-                 robot_root: str = "base_link") -> None:
+                 robot_root: str = "base_link",
+                 imperfect: tuple[ScannerModel, ScannerTerms] | None = None) -> None:
         self.name = body
         self.config = config
+        self.imperfect = imperfect  # None: the ideal scanner (docs/imperfections.md)
+        self.base_id = model.body(robot_root).id
         self.site_id = model.site(f"{body}_site").id
         self.body_id = model.body(body).id
         n = config.samples
@@ -61,15 +66,48 @@ class ScannerSim:
         cos_inc = np.abs(np.einsum("ij,ij->i", normals, vec))
         return dist, gid, cos_inc
 
+    def cast_from(self, model: mujoco.MjModel, data: mujoco.MjData, origin: NDArray[np.float64],
+                  vec: NDArray[np.float64]
+                  ) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.float64]]:
+        """:meth:`cast` for any origin and (m, 3) world directions."""
+        m = vec.shape[0]
+        gid = np.empty(m, np.int32)
+        dist = np.empty(m)
+        normal = np.empty(3 * m)
+        mujoco.mj_multiRay(model, data, np.ascontiguousarray(origin, float),
+                           np.ascontiguousarray(vec).ravel(), RAY_GROUPS, 1, self.body_id, gid,
+                           dist, normal, m, self.config.range_max_m)
+        dist = np.where(gid >= 0, dist, np.inf)
+        cos_inc = np.abs(np.einsum("ij,ij->i", normal.reshape(m, 3), vec))
+        return dist, gid, cos_inc
+
+    def amplitude(self, gid: NDArray[np.int32], dist: NDArray[np.float64],
+                  cos_inc: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Noise-free, unclipped echo amplitude (IntensityModel) of each beam."""
+        im = self.config.intensity
+        return np.asarray(
+            AMPLITUDE_MAX * self._reflectivity[np.maximum(gid, 0)]
+            * np.clip(cos_inc, 0.0, 1.0) ** im.incidence_exponent
+            * np.minimum(1.0, (im.r_ref_m / np.maximum(dist, 1e-6)) ** im.range_exponent))
+
     def pose_world(self, data: mujoco.MjData) -> NDArray[np.float64]:
         R = data.site_xmat[self.site_id].reshape(3, 3)
         p = data.site_xpos[self.site_id]
         return np.array([p[0], p[1], np.arctan2(R[1, 0], R[0, 0])])
 
     def scan(self, model: mujoco.MjModel, data: mujoco.MjData, t_s: float,
-             rng: np.random.Generator) -> Scan:
-        """One scan with the kinematics of ``data`` (call ``mj_kinematics`` first)."""
+             rng: np.random.Generator, ctx: ScanContext | None = None) -> Scan:
+        """One scan with the kinematics of ``data`` (call ``mj_kinematics`` first); with
+        imperfections, ``ctx`` carries the base twist and the floor tilt."""
         cfg = self.config
+        if self.imperfect is not None:
+            im = cfg.intensity
+            return imperfect_scan(
+                self.name, model, data, self.site_id, self.base_id, self.angles_rad,
+                lambda o, v: self.cast_from(model, data, o, v), self.amplitude,
+                self._geom_is_robot, cfg.range_sigma_m, cfg.rate_hz,
+                (cfg.range_min_m, cfg.range_max_m), im.threshold, im.noise_rel,
+                self.imperfect[0], self.imperfect[1], ctx or ScanContext(), t_s, rng)
         dist, gid, cos_inc = self.cast(model, data)
         hit = np.isfinite(dist) & (dist <= cfg.range_max_m) & (dist >= cfg.range_min_m)
         noisy = dist + rng.normal(0.0, cfg.range_sigma_m, dist.shape)

@@ -14,8 +14,11 @@ from numpy.typing import NDArray
 
 from twin.core.geometry import compose, inverse
 from twin.core.scan import Scan, ScannerExtrinsics
+from twin.errors import InputError
 from twin.sim.builder import DEFAULT_CHUNK_M, ROBOT_ROOT, SCANNER_BODIES, build_model
+from twin.sim.imperfect_scan import ScanContext
 from twin.sim.scanner import ScannerSim
+from twin.sim.site import floor_tilt
 from twin.sim.walls import WallState
 from twin.world.schema import World
 
@@ -38,7 +41,14 @@ class Simulation:
             raise RuntimeError("scan model and simulation model disagree on the robot's joints")
         self.walls = WallState(world, chunk_m, [(self.model, self.data),
                                                 (self.scan_model, self.scan_data)])
-        self.scanners = [ScannerSim(self.scan_model, b, world.scanner, ROBOT_ROOT)
+        imp = world.imperfections
+        for name, _ in imp.scanners:
+            if name not in SCANNER_BODIES:
+                raise InputError(world.source, f"imperfections.scanners.{name}",
+                                 f"a scanner body name (one of {', '.join(SCANNER_BODIES)})")
+        self.imperfect = imp.scanner_active
+        self.scanners = [ScannerSim(self.scan_model, b, world.scanner, ROBOT_ROOT,
+                                    (imp.scanner, imp.terms(b)) if self.imperfect else None)
                          for b in SCANNER_BODIES]
         self.base_qpos = np.array([self.model.joint(j).qposadr[0] for j in BASE_JOINTS])
         self.base_dof = np.array([self.model.joint(j).dofadr[0] for j in BASE_JOINTS])
@@ -115,19 +125,28 @@ class Simulation:
         self.scan_data.time = self.data.time
         mujoco.mj_kinematics(self.scan_model, self.scan_data)
 
+    def scan_context(self) -> ScanContext | None:
+        """Base twist and floor tilt for the imperfect scanners (None when ideal)."""
+        if not self.imperfect:
+            return None
+        x, y, _ = self.base_pose()
+        vx, vy, wz = (float(v) for v in self.base_velocity_world())
+        return ScanContext((vx, vy, wz), floor_tilt(self.world.imperfections.floor, x, y))
+
     def scan(self, rng: np.random.Generator) -> list[Scan]:
         """One scan of every scanner at the current state (kinematics refreshed first)."""
         self.sync_scan_model()
         t = self.time_s
         seeds = rng.integers(0, 2**63 - 1, size=len(self.scanners))
         gens = [np.random.default_rng(int(s)) for s in seeds]
+        ctx = self.scan_context()
         if self._pool is None:
-            return [s.scan(self.scan_model, self.scan_data, t, g)
+            return [s.scan(self.scan_model, self.scan_data, t, g, ctx)
                     for s, g in zip(self.scanners, gens, strict=True)]
         # the first scanner on the calling thread, the others on the pool: the caller is
         # running already, while waking an idle worker costs ~0.5 ms on this VM (measured:
         # 2.3 ms per double scan in a tight loop, 3.3 ms with 1.4 ms idle between scans)
-        futures = [self._pool.submit(s.scan, self.scan_model, self.scan_data, t, g)
+        futures = [self._pool.submit(s.scan, self.scan_model, self.scan_data, t, g, ctx)
                    for s, g in zip(self.scanners[1:], gens[1:], strict=True)]
-        first = self.scanners[0].scan(self.scan_model, self.scan_data, t, gens[0])
+        first = self.scanners[0].scan(self.scan_model, self.scan_data, t, gens[0], ctx)
         return [first] + [f.result() for f in futures]

@@ -118,11 +118,13 @@ def _yaw_quat(yaw: float) -> list[float]:
 
 
 def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
-              scan_plane_only: bool = False) -> None:
+              scan_plane_only: bool = False, band_m: float = 0.0) -> None:
     """Add every unit's chunks (hidden) and collision boxes (disabled) to the spec.
 
     ``scan_plane_only``: only the chunks of the layer that spans the scan height, no
-    collision boxes (the lighter model scans are cast in).
+    collision boxes (the lighter model scans are cast in). ``band_m``: those chunks stand
+    at least +-band_m high around the scan plane (tilted scan planes, docs/imperfections.md;
+    the wall there counts as printed once its scan-height layer is).
     """
     wc = world.walls
     h_scan = world.scanner.height_m
@@ -142,7 +144,8 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
                 for j, (c, yaw, length) in enumerate(chunk_pieces(unit, ch, wc.thickness_m)):
                     body.add_geom(
                         name=f"{ch.name}_p{j:02d}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                        size=[0.5 * length, 0.5 * wc.thickness_m, 0.5 * (z1 - z0)],
+                        size=[0.5 * length, 0.5 * wc.thickness_m,
+                              max(0.5 * (z1 - z0), band_m)],
                         pos=[c[0], c[1], h_scan], quat=_yaw_quat(yaw),
                         rgba=[*WALL_RGBA[:3], 0.0], contype=0, conaffinity=0,
                         group=GROUP_SCAN_PLANE)

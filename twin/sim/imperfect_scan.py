@@ -1,0 +1,177 @@
+"""An R2000 scan with the scanner imperfections of ``docs/imperfections.md``.
+
+:meth:`twin.sim.scanner.ScannerSim.scan` calls :func:`imperfect_scan` only when some scanner
+term is on; the ideal path stays the old one (same numbers, same speed).
+
+Per scan, in this order:
+  1. true beam directions: reported angle + encoder zero + jitter, rotated by the true mount
+     (nominal + ``mount_error``, roll/pitch ``mount_tilt_rad``) and the floor tilt of the
+     platform (about the base origin);
+  2. per-beam time: beam i is acquired at ``tau_i = beam_time_s[i] - time_offset_s`` relative to
+     now (the scan ends now; the stamp is late by ``time_offset_s``); the scanner pose at
+     tau follows the base's current world twist (constant over the 20 ms of a scan). Beams are
+     cast in ``motion_chunks`` groups from the pose at each group's mean time (mj_multiRay has
+     one origin per call);
+  3. footprint: beams next to an edge (another geom or a range jump on either side) are recast
+     as ``sub_beams`` rays across the footprint ``exit_diameter_m + divergence_rad * r``; the
+     return is their echo-weighted mean range and their mean echo (partial cover: weaker);
+  4. range noise sigma ``range_sigma_m + range_sigma_per_m * r``, intensity noise, range walk
+     ``range_walk_m * (amp - 32) / (4095 - 32)``, ``r (1 + range_scale) + range_offset_m``;
+  5. dropouts (no return) and spurious weak echoes in front of the true surface.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.core.scan import Scan
+from twin.world.imperfections import ScannerModel, ScannerTerms
+
+FloatArray = NDArray[np.float64]
+AMP_MIN, AMP_MAX = 32.0, 4095.0
+EDGE_JUMP_M = 0.02  # neighbouring ranges further apart: the footprint may straddle an edge
+
+
+@dataclass(frozen=True)
+class ScanContext:
+    """What the scanner needs from the plant beyond its own kinematics."""
+
+    twist_world: tuple[float, float, float] = (0.0, 0.0, 0.0)  # base (vx, vy, wz), world
+    floor_tilt_rad: tuple[float, float] = (0.0, 0.0)  # platform about world x, y
+
+
+def _rx(a: float) -> FloatArray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _ry(a: float) -> FloatArray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
+
+
+def _rz(a: float) -> FloatArray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+Caster = Callable[[FloatArray, FloatArray], tuple[FloatArray, NDArray[np.int32], FloatArray]]
+
+
+def beam_times(samples: int, rate_hz: float) -> FloatArray:
+    """Acquisition time of each beam relative to the end of the scan (last beam at 0)."""
+    return (np.arange(samples) - (samples - 1)) / (samples * rate_hz)
+
+
+def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_id: int,
+                   base_body: int, angles_rad: FloatArray, cast: Caster,
+                   amplitude: Callable[[NDArray[np.int32], FloatArray, FloatArray], FloatArray],
+                   is_robot: NDArray[np.bool_], cfg_sigma_m: float, rate_hz: float,
+                   range_lim_m: tuple[float, float], threshold: float, noise_rel: float,
+                   mdl: ScannerModel, terms: ScannerTerms, ctx: ScanContext, t_s: float,
+                   rng: np.random.Generator) -> Scan:
+    """One imperfect scan (see the module docstring). ``cast(origin, dirs)`` gives exact
+    distances (inf on miss), geom ids and cos(incidence); ``amplitude(gid, dist, cos_inc)``
+    the noise-free echo."""
+    n = angles_rad.shape[0]
+    r_min, r_max = range_lim_m
+    jitter = rng.normal(0.0, mdl.angle_jitter_rad, n) if mdl.angle_jitter_rad else 0.0
+    a_true = angles_rad + terms.angle_offset_rad + jitter
+    local = np.stack([np.cos(a_true), np.sin(a_true), np.zeros(n)], 1)
+    R_b = data.xmat[base_body].reshape(3, 3)
+    p_b = data.xpos[base_body].copy()
+    dx, dy, dyaw = terms.mount_error
+    roll, pitch = terms.mount_tilt_rad
+    p_s = data.site_xpos[site_id] + R_b @ np.array([dx, dy, 0.0])
+    R_s = data.site_xmat[site_id].reshape(3, 3) @ _rz(dyaw) @ _ry(pitch) @ _rx(roll)
+    fx, fy = ctx.floor_tilt_rad
+    if fx or fy:
+        R_f = _ry(fy) @ _rx(fx)
+        p_s = p_b + R_f @ (p_s - p_b)
+        R_s = R_f @ R_s
+    bt = beam_times(n, rate_hz) if mdl.per_beam_time else np.zeros(n)
+    tau = bt - terms.time_offset_s
+    vx, vy, wz = ctx.twist_world
+    moving = (vx or vy or wz) and (mdl.per_beam_time or terms.time_offset_s)
+    groups = np.array_split(np.arange(n), mdl.motion_chunks if moving else 1)
+
+    def pose_at(t: float) -> tuple[FloatArray, FloatArray]:
+        R_m = _rz(wz * t)
+        return p_b + np.array([vx * t, vy * t, 0.0]) + R_m @ (p_s - p_b), R_m @ R_s
+
+    dist = np.empty(n)
+    gid = np.empty(n, np.int32)
+    cos_inc = np.empty(n)
+    origins = []
+    for g in groups:
+        o, R = pose_at(float(tau[g].mean()) if moving else float(tau[-1]))
+        origins.append((g, o, R))
+        dist[g], gid[g], cos_inc[g] = cast(o, local[g] @ R.T)
+    amp0 = amplitude(gid, dist, cos_inc)
+    width = mdl.exit_diameter_m + mdl.divergence_rad * np.where(np.isfinite(dist), dist, 0.0)
+    if mdl.exit_diameter_m or mdl.divergence_rad:
+        _footprint(dist, gid, amp0, a_true, width, origins, cast, amplitude, mdl.sub_beams)
+    hit = np.isfinite(dist) & (dist <= r_max) & (dist >= r_min)
+    dd = np.where(hit, dist, 0.0)
+    noisy = dd + rng.standard_normal(n) * (cfg_sigma_m + mdl.range_sigma_per_m * dd)
+    amp = np.clip(amp0 * (1.0 + noise_rel * rng.standard_normal(n)), AMP_MIN, AMP_MAX)
+    noisy += mdl.range_walk_m * (amp - AMP_MIN) / (AMP_MAX - AMP_MIN)
+    noisy = noisy * (1.0 + terms.range_scale) + terms.range_offset_m
+    self_hit = hit & is_robot[np.maximum(gid, 0)]
+    if mdl.dropout_prob:
+        hit &= rng.random(n) >= mdl.dropout_prob
+    if mdl.spurious_prob:
+        spur = np.asarray(rng.random(n) < mdl.spurious_prob, bool)
+        far = np.where(hit, dist, r_max)
+        noisy = np.where(spur, rng.random(n) * (far - r_min) + r_min, noisy)
+        amp = np.where(spur, rng.uniform(AMP_MIN, 200.0, n), amp)
+        self_hit = self_hit & ~spur
+        hit = hit | spur
+    o_last, R_last = pose_at(float(tau[-1]))
+    pose = np.array([o_last[0], o_last[1], np.arctan2(R_last[1, 0], R_last[0, 0])])
+    return Scan(scanner=name, t_s=float(t_s), angles_rad=angles_rad.copy(),
+                ranges_m=np.where(hit, noisy, np.nan), intensity=np.where(hit, amp, np.nan),
+                flag=hit & (amp >= threshold), self_hit=self_hit, pose_world=pose,
+                beam_time_s=bt if mdl.per_beam_time else None)
+
+
+def _footprint(dist: FloatArray, gid: NDArray[np.int32], amp: FloatArray, a_true: FloatArray,
+               width: FloatArray, origins: list[tuple[NDArray[np.intp], FloatArray, FloatArray]],
+               cast: Caster,
+               amplitude: Callable[[NDArray[np.int32], FloatArray, FloatArray], FloatArray],
+               k: int) -> None:
+    """Recast the beams next to an edge as ``k`` sub-beams across their footprint and store
+    the mixed return in place (echo-weighted mean range, mean echo, strongest sub-beam's geom)."""
+    fin = np.where(np.isfinite(dist), dist, 1e9)
+    jump = np.abs(np.diff(fin, append=fin[:1])) > EDGE_JUMP_M
+    jump |= gid != np.roll(gid, -1)
+    edge = jump | np.roll(jump, 1)
+    r_ref = np.minimum(fin, np.minimum(np.roll(fin, 1), np.roll(fin, -1)))
+    edge &= r_ref < 1e8
+    u = (np.arange(k) + 0.5) / k - 0.5  # sub-beam positions across the footprint
+    for g, o, R in origins:
+        idx = g[edge[g]]
+        if idx.size == 0:
+            continue
+        half = width[idx] / np.maximum(r_ref[idx], 1e-3)  # angular footprint (full width)
+        a = (a_true[idx, None] + u[None, :] * half[:, None]).ravel()
+        dirs = np.stack([np.cos(a), np.sin(a), np.zeros(a.size)], 1) @ R.T
+        d, gi, ci = cast(o, dirs)
+        am = amplitude(gi, d, ci)
+        am = np.where(np.isfinite(d), am, 0.0).reshape(idx.size, k)
+        d = d.reshape(idx.size, k)
+        tot = am.sum(axis=1)
+        ok = tot > 0
+        best = np.argmax(am, axis=1)
+        sel = idx[ok]
+        dist[sel] = (np.where(np.isfinite(d), d, 0.0) * am).sum(axis=1)[ok] / tot[ok]
+        amp[sel] = tot[ok] / k
+        gid[sel] = gi.reshape(idx.size, k)[np.arange(idx.size), best][ok]
+        lost = idx[~ok]
+        dist[lost] = np.inf
+        gid[lost] = -1
