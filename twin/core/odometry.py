@@ -22,6 +22,9 @@ class OdometryNoise:
     sigma_floor: tuple[float, float, float] = (0.002, 0.002, 0.003)  # m/s, m/s, rad/s
     scale_error: tuple[float, float, float] = (0.0, 0.0, 0.0)  # slip: multiplicative error
     drift: tuple[float, float, float] = (0.0, 0.0, 0.0)  # additive bias, m/s, m/s, rad/s
+    # wheel slip: the wheels read (1 + slip * |a|) of the true speed while the base
+    # accelerates by |a| m/s^2 (per axis; docs/imperfections.md, robot.slip_per_m_s2)
+    slip_per_m_s2: float = 0.0
 
 
 @dataclass(frozen=True)

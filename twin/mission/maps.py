@@ -17,7 +17,9 @@ def survey_map(world: World, seed: int, sigma_m: float | None = None) -> MapResu
     truth = np.array([r.xy for r in world.reflectors], dtype=float)
     survey = simulate_survey(ids, truth, np.random.default_rng(seed), gauge=sv.gauge,
                              sigma_m=sv.sigma_m if sigma_m is None else sigma_m,
-                             sigma_rel=sv.sigma_rel, max_range_m=sv.max_range_m, pairs=sv.pairs,
+                             # survey error growing with distance (imperfections.site)
+                             sigma_rel=sv.sigma_rel + world.imperfections.site.survey_sigma_rel,
+                             max_range_m=sv.max_range_m, pairs=sv.pairs,
                              source=world.source)
     sides = {r.id: r.side for r in world.reflectors if r.side != 0}
     return build_map(survey, sides, source=world.source)

@@ -38,6 +38,7 @@ class OdometrySensor:
         self._odo = np.empty((0, 2))
         self._gyr = np.empty((0, 2))
         self._k = 0
+        self._v_prev: tuple[float, float] | None = None
 
     def _refill(self) -> None:
         self._odo = self.rng_odom.standard_normal((self.BLOCK, 2))
@@ -53,11 +54,17 @@ class OdometrySensor:
         self._k += 1
         o = self.odometry
         vx, vy, wz = float(v_true_body[0]), float(v_true_body[1]), float(v_true_body[2])
-        mx = (vx * (1.0 + o.scale_error[0]) + o.drift[0]
+        sx, sy = 1.0 + o.scale_error[0], 1.0 + o.scale_error[1]
+        if o.slip_per_m_s2 and self._v_prev is not None and dt_s > 0:  # wheels slip
+            sx += o.slip_per_m_s2 * abs(vx - self._v_prev[0]) / dt_s
+            sy += o.slip_per_m_s2 * abs(vy - self._v_prev[1]) / dt_s
+        self._v_prev = (vx, vy)
+        mx = (vx * sx + o.drift[0]
               + float(n_odo[0]) * (abs(vx) * o.sigma_frac[0] + o.sigma_floor[0]))
-        my = (vy * (1.0 + o.scale_error[1]) + o.drift[1]
+        my = (vy * sy + o.drift[1]
               + float(n_odo[1]) * (abs(vy) * o.sigma_frac[1] + o.sigma_floor[1]))
         g = self.gyro
-        w = wz + self.bias_rad_s + float(n_gyr[0]) * g.sigma_rad_s
+        # the yaw-rate scale error (odometry scale, third axis) acts on the gyro
+        w = wz * (1.0 + o.scale_error[2]) + self.bias_rad_s + float(n_gyr[0]) * g.sigma_rad_s
         self.bias_rad_s += float(n_gyr[1]) * g.bias_rw_rad_s_per_sqrt_s * math.sqrt(dt_s)
         return (mx, my), w

@@ -35,7 +35,7 @@ from twin.core.crlb import crlb, gdop
 from twin.core.detection import DetectionConfig
 from twin.core.geometry import wrap_angle
 from twin.core.landmarks import LandmarkMap
-from twin.core.localizer import Localizer, LocalizerConfig
+from twin.core.localizer import Localizer, LocalizerConfig, PoseEstimate
 from twin.core.scan import Scan, ScannerExtrinsics
 from twin.sim.simulation import Simulation
 from twin.world import World
@@ -75,9 +75,11 @@ class StationPhaseRow:
 ROW_FIELDS = tuple(StationPhaseRow.__dataclass_fields__)
 
 
-def localizer_config(world: World) -> LocalizerConfig:
-    """The localizer as the robot would run it on this world (its diameter and range noise)."""
-    d = float(np.median([r.diameter_m for r in world.reflectors]))
+def localizer_config(world: World, landmarks: LandmarkMap | None = None) -> LocalizerConfig:
+    """The localizer as the robot would run it on this world: the reflector diameter of the
+    map (of the world's nominal reflectors without one) and the scanner's range noise."""
+    d = float(np.median(landmarks.diameter_m if landmarks is not None
+                        else [r.diameter_m for r in world.reflectors]))
     return LocalizerConfig(detection=DetectionConfig(diameter_m=d,
                                                      range_sigma_m=world.scanner.range_sigma_m))
 
@@ -132,9 +134,12 @@ def phase_plan(n_stations: int, phases: str) -> list[tuple[int, list[int]]]:
 
 def evaluate_static(sim: Simulation, world: World, landmarks: LandmarkMap,
                     seed_seq: np.random.SeedSequence, phases: str = "arrival",
-                    config: LocalizerConfig | None = None) -> list[StationPhaseRow]:
-    """Rows for every (station, phase) of the plan; ``world.stations`` gives the order."""
-    cfg = config or localizer_config(world)
+                    config: LocalizerConfig | None = None,
+                    estimates: list[tuple[np.ndarray, PoseEstimate]] | None = None
+                    ) -> list[StationPhaseRow]:
+    """Rows for every (station, phase) of the plan; ``world.stations`` gives the order.
+    ``estimates`` (optional) receives (true pose, estimate) of every row, e.g. for NEES."""
+    cfg = config or localizer_config(world, landmarks)
     sim.reset()
     sim.walls.set_all(0)
     extrinsics = sim.extrinsics()
@@ -159,6 +164,8 @@ def evaluate_static(sim: Simulation, world: World, landmarks: LandmarkMap,
                              key=ids.index)
             g_vis, sig = visible_geometry(T, world, extrinsics, vis)
             est = loc.localize(scans)
+            if estimates is not None:
+                estimates.append((T, est))
             have = est.status not in ("lost", "ambiguous") and math.isfinite(est.x)
             pos_err = math.hypot(est.x - T[0], est.y - T[1]) if have else None
             head_err = abs(float(wrap_angle(est.yaw - T[2]))) if have else None
