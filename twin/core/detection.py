@@ -35,6 +35,7 @@ _TWO_PI = 2.0 * np.pi
 class DetectionConfig:
     diameter_m: float = 0.08
     range_sigma_m: float = 0.005  # assumption: R2000 range noise not published (sensors notes)
+    range_sigma_per_m: float = 0.0  # noise sigma grows by this per metre (docs/imperfections.md)
     max_gap_beams: int = 1  # missing beams tolerated inside a cluster
     max_range_jump_m: float = 0.3  # neighbouring beams further apart in range split the cluster
     min_hits: int = 2
@@ -167,7 +168,11 @@ def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
     size[-1] = total - st[-1]
     cid = np.repeat(np.arange(nc), size)
     R = 0.5 * cfg.diameter_m
-    sigma = cfg.range_sigma_m
+    sigma: float | FloatArray = cfg.range_sigma_m
+    sigma_cl: float | FloatArray = sigma
+    if cfg.range_sigma_per_m:  # per beam in the fits, at the cluster's mean range in Eq. 19
+        sigma = cfg.range_sigma_m + cfg.range_sigma_per_m * rr
+        sigma_cl = cfg.range_sigma_m + cfg.range_sigma_per_m * np.add.reduceat(rr, st) / size
 
     U = np.exp(1j * ang)  # beam directions
     X = np.empty((total, 3), dtype=complex)
@@ -193,14 +198,14 @@ def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
         rng_c = np.abs(centre)
         bearing = np.angle(centre)
         if not use.all():  # keep Eq. 19's range model where the fit is not usable
-            c0, rc, cov0 = _range_model(rr, rel, width, spacing, st, cid, size, u0, R, sigma)
+            c0, rc, cov0 = _range_model(rr, rel, width, spacing, st, cid, size, u0, R, sigma_cl)
             centre = np.where(use, centre, c0)
             rng_c = np.where(use, rng_c, rc)
             bearing = np.where(use, bearing, np.angle(u0))
             cov_rb = np.where(use[:, None, None], cov_rb, cov0)
     else:
         centre, rng_c, cov_rb = _range_model(rr, rel, width, spacing, st, cid, size, u0, R,
-                                             sigma)
+                                             sigma_cl)
         bearing = np.angle(u0)
 
     expected = 2.0 * np.arcsin(np.minimum(1.0, R / rng_c))
@@ -217,7 +222,7 @@ def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
 
 def _range_model(rr: FloatArray, rel: FloatArray, width: FloatArray, spacing: FloatArray,
                  st: IntArray, cid: IntArray, size: IntArray, u0: CArray,
-                 R: float, sigma: float
+                 R: float, sigma: float | FloatArray
                  ) -> tuple[CArray, FloatArray, FloatArray]:
     """Eq. 19 model: h = surface range of the central beams, centre at h + D_r / 2 along the
     mean bearing; returns centres, their ranges and (range, bearing) covariances."""
@@ -237,7 +242,7 @@ def _range_model(rr: FloatArray, rel: FloatArray, width: FloatArray, spacing: Fl
 
 def _fit_circles(P: CArray, U: CArray, cid: IntArray,
                  st: IntArray, size: IntArray, c0: CArray, radius: float,
-                 sigma: float, iters: int, min_range: FloatArray, tol_m: float
+                 sigma: float | FloatArray, iters: int, min_range: FloatArray, tol_m: float
                  ) -> tuple[NDArray[np.bool_], CArray, FloatArray]:
     """Known-radius circle fits of all clusters at once, min sum (|p - c| - R)^2 per cluster.
 

@@ -17,7 +17,9 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.core.bias import BiasModel, consider_cov
 from twin.core.crlb import gdop, gdop_from_jacobian
+from twin.core.deskew import deskew
 from twin.core.detection import DetectionBatch, DetectionConfig, detect_batch
 from twin.core.integrity import IntegrityConfig, Status, assess
 from twin.core.landmarks import LandmarkMap
@@ -43,6 +45,8 @@ class LocalizerConfig:
     use_map_cov: bool = True  # fold LandmarkMap.cov_xy into the measurement covariance
     repeat_count: int = 1  # latest scans per scanner solved jointly (paper's repeated measurement)
     global_seed_cov: tuple[float, float, float] = (0.05**2, 0.05**2, float(np.deg2rad(1.0)) ** 2)
+    # systematic errors considered in the covariance (twin.core.bias; zero: the plain one)
+    bias: BiasModel = field(default_factory=BiasModel)
 
 
 @dataclass(frozen=True)
@@ -108,10 +112,18 @@ class Localizer:
         self.config = config
         self.index = TriangleIndex(landmarks.xy_m, config.matching)  # built once per map
         self._map_cov = landmarks.cov_xy if config.use_map_cov else None
+        sl = config.bias.landmark_sigma_m
+        if sl > 0:  # per-reflector errors (pole tilt, bumps): extra landmark variance
+            base = (self._map_cov if self._map_cov is not None
+                    else np.zeros((len(landmarks), 2, 2)))
+            self._map_cov = base + sl**2 * np.eye(2)
 
-    def detections(self, scans: Sequence[Scan]) -> tuple[Detections, dict[str, int]]:
+    def detections(self, scans: Sequence[Scan], twist_base: Sequence[float] | None = None
+                   ) -> tuple[Detections, dict[str, int]]:
         """Reflector detections of the latest ``repeat_count`` scans per scanner, with their
-        base-frame centres and covariances; and the number of detections per scanner."""
+        base-frame centres and covariances; and the number of detections per scanner.
+        ``twist_base`` (odometry vx, vy, wz during the scans) de-skews scans that carry
+        per-beam times (:func:`twin.core.deskew.deskew`)."""
         by_scanner: dict[str, list[Scan]] = {}
         for s in scans:
             if s.scanner not in self.extrinsics:
@@ -125,6 +137,8 @@ class Localizer:
                 group = sorted(group, key=lambda s: s.t_s)[-rc:]
             chosen += group
             is_latest += [False] * (len(group) - 1) + [True]
+        if twist_base is not None:
+            chosen = [deskew(s, twist_base, tuple(self.extrinsics[s.scanner])) for s in chosen]
         b = detect_batch(chosen, self.config.detection)
         Tbs_scan = np.array([self.extrinsics[s.scanner] for s in chosen], float).reshape(-1, 3)
         k = b.scan_index
@@ -169,7 +183,8 @@ class Localizer:
         return res, pairs, obs
 
     def localize(self, scans: Sequence[Scan],
-                 prior: tuple[FloatArray, FloatArray] | None = None) -> PoseEstimate:
+                 prior: tuple[FloatArray, FloatArray] | None = None,
+                 twist_base: Sequence[float] | None = None) -> PoseEstimate:
         """Pose of the base from one set of scans (latest ``repeat_count`` per scanner).
 
         With ``prior = (T_map_base, cov)`` detections are associated by gated Mahalanobis
@@ -177,7 +192,7 @@ class Localizer:
         matching (Eqs. 14-18). The pose is refined over ranges and bearings (Eqs. 19-23 model).
         """
         cfg = self.config
-        dets, counts = self.detections(scans)
+        dets, counts = self.detections(scans, twist_base)
         n_det = len(dets.batch)
         method: Literal["global", "tracking", "prior", "none"] = "none"
         result: tuple[RefineResult, Pairs, Observations] | None = None
@@ -230,8 +245,9 @@ class Localizer:
         g = gdop_from_jacobian(res.J_pose) if res.J_pose is not None else gdop(
             T, obs.T_base_scanner, obs.landmark_xy_m)
         mean_nis = float(res.nis.sum()) / len(res.nis)
-        status, reasons = assess(len(used), res.cov, g, mean_nis, residual, cfg.integrity)
-        return PoseEstimate(float(T[0]), float(T[1]), float(T[2]), res.cov, status, used, residual,
+        cov = consider_cov(obs, T, res.cov, self._map_cov, cfg.bias)
+        status, reasons = assess(len(used), cov, g, mean_nis, residual, cfg.integrity)
+        return PoseEstimate(float(T[0]), float(T[1]), float(T[2]), cov, status, used, residual,
                             n_det, self._reports(counts, reports_used), method, g, mean_nis,
                             reasons)
 

@@ -26,11 +26,12 @@ the key ``(SCAN_STREAM, phase, station index)``, so a row does not depend on eva
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from twin.core.bias import BiasModel
 from twin.core.crlb import crlb, gdop
 from twin.core.detection import DetectionConfig
 from twin.core.geometry import wrap_angle
@@ -39,6 +40,7 @@ from twin.core.localizer import Localizer, LocalizerConfig, PoseEstimate
 from twin.core.scan import Scan, ScannerExtrinsics
 from twin.sim.simulation import Simulation
 from twin.world import World
+from twin.world.imperfections import ScannerTerms
 
 MIN_HITS = 2
 HIT_MARGIN_M = 0.02
@@ -77,11 +79,44 @@ ROW_FIELDS = tuple(StationPhaseRow.__dataclass_fields__)
 
 def localizer_config(world: World, landmarks: LandmarkMap | None = None) -> LocalizerConfig:
     """The localizer as the robot would run it on this world: the reflector diameter of the
-    map (of the world's nominal reflectors without one) and the scanner's range noise."""
+    map (of the world's nominal reflectors without one), the scanner's range noise, and the
+    world's imperfection magnitudes (signs unknown) as the biases it considers."""
     d = float(np.median(landmarks.diameter_m if landmarks is not None
                         else [r.diameter_m for r in world.reflectors]))
-    return LocalizerConfig(detection=DetectionConfig(diameter_m=d,
-                                                     range_sigma_m=world.scanner.range_sigma_m))
+    imp = world.imperfections
+    return LocalizerConfig(detection=DetectionConfig(
+        diameter_m=d, range_sigma_m=world.scanner.range_sigma_m,
+        range_sigma_per_m=imp.scanner.range_sigma_per_m), bias=bias_model(world))
+
+
+def bias_model(world: World) -> BiasModel:
+    """The localizer's bias model from the tolerance class of the world's imperfections.
+
+    Each per-scanner term is read as a tolerance +-a (a = its largest magnitude over the
+    scanners), value unknown within it: uniform, sigma = a / sqrt(3). Per reflector, a pole
+    tilted by t moves the centre at scan height h by h tan(t) in a random direction (sigma
+    per axis h tan(t) / sqrt(2)). A bumped reflector is not a Gaussian error of every reflector
+    but an outlier of one: the localizer's NIS test (``outlier_nis``) is what handles it."""
+    imp = world.imperfections
+    terms = [imp.scanner_defaults, *(t for _, t in imp.scanners)]
+
+    def big(f: Callable[[ScannerTerms], float]) -> float:
+        return max(abs(f(t)) for t in terms)
+
+    site = imp.site
+    h = world.scanner.height_m
+    u = 1.0 / math.sqrt(3.0)
+    return BiasModel(
+        range_offset_sigma_m=u * big(lambda t: t.range_offset_m),
+        range_scale_sigma=u * big(lambda t: t.range_scale),
+        mount_xy_sigma_m=u * max(big(lambda t: t.mount_error[0]),
+                                 big(lambda t: t.mount_error[1])),
+        mount_yaw_sigma_rad=u * math.hypot(big(lambda t: t.mount_error[2]),
+                                           big(lambda t: t.angle_offset_rad)),
+        # film echoes read short by the walk; a thicker pole puts its surface nearer
+        common_range_sigma_m=u * math.hypot(imp.scanner.range_walk_m,
+                                            0.5 * site.diameter_error_m),
+        landmark_sigma_m=h * math.tan(site.pole_tilt_rad) / math.sqrt(2.0))
 
 
 def _finite(v: float) -> float | None:

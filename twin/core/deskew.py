@@ -1,0 +1,53 @@
+"""Motion de-skew of a scan: every beam re-expressed in the scanner frame at the scan's stamp.
+
+A scanner head sweeps 360 deg in 1 / rate s (R2000: 20 ms at 50 Hz) while the base moves, so
+beam i is taken from the pose at ``t_s + beam_time_s[i]`` (minus the scanner's known time
+offset to the odometry clock). With the base twist ``(vx, vy, wz)`` from odometry, constant over
+the scan, the base pose at tau relative to the stamp is the SE(2) exponential
+
+    theta = wz tau,   t(tau) = V(theta) (vx, vy) tau,   V = [[sin th / th, -(1 - cos th) / th],
+                                                             [(1 - cos th) / th, sin th / th]]
+
+and a hit ``p_s`` (scanner frame at tau) maps to the scanner frame at the stamp by
+``T_bs^-1 T_b0_b(tau) T_bs``. Beam order is kept (clusters stay contiguous); the angles become
+the corrected ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from twin.core.geometry import wrap_angle
+from twin.core.scan import Scan
+
+
+def deskew(scan: Scan, twist_base: Sequence[float], T_base_scanner: Sequence[float],
+           time_offset_s: float = 0.0) -> Scan:
+    """The scan as if every beam had been taken at ``t_s`` (see the module docstring)."""
+    vx, vy, wz = (float(v) for v in twist_base)
+    if (scan.beam_time_s is None and time_offset_s == 0.0) or not (vx or vy or wz):
+        return scan
+    tau = (np.zeros_like(scan.ranges_m) if scan.beam_time_s is None
+           else np.asarray(scan.beam_time_s, float)) - time_offset_s
+    th = wz * tau
+    small = np.abs(th) < 1e-9
+    ths = np.where(small, 1.0, th)
+    a = np.where(small, 1.0, np.sin(ths) / ths)
+    b = np.where(small, 0.0, (1.0 - np.cos(ths)) / ths)
+    tx = (a * vx - b * vy) * tau
+    ty = (b * vx + a * vy) * tau
+    bx, by, byaw = (float(v) for v in T_base_scanner)
+    ang = scan.angles_rad + byaw
+    px = bx + scan.ranges_m * np.cos(ang)  # base frame at tau
+    py = by + scan.ranges_m * np.sin(ang)
+    c, s = np.cos(th), np.sin(th)
+    qx = tx + c * px - s * py - bx  # base frame at the stamp, relative to the scanner
+    qy = ty + s * px + c * py - by
+    ranges = np.hypot(qx, qy)
+    angles = np.where(np.isfinite(ranges), wrap_angle(np.arctan2(qy, qx) - byaw),
+                      scan.angles_rad)
+    return replace(scan, angles_rad=np.asarray(angles), ranges_m=np.where(
+        np.isfinite(scan.ranges_m), ranges, np.nan), beam_time_s=None)
