@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.core.detection import DetectionConfig, detect_batch
 from twin.core.deskew import deskew
+from twin.core.detection import DetectionConfig, detect_batch
 from twin.core.geometry import compose, inverse, rot2
 from twin.sim.simulation import Simulation
 from twin.world.imperfections import Imperfections, ScannerModel, ScannerTerms, SiteTerms
