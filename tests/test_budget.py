@@ -176,3 +176,15 @@ def test_cli_rejects_unknown_sources(tmp_path: Path, capsys) -> None:
     assert rc == 2
     assert "--sources: gremlins: one of" in capsys.readouterr().err
     assert not (tmp_path / "b" / "budget.csv").exists()
+
+
+def test_datasheet_nees_within_half_to_twice_its_dimension() -> None:
+    """Issue 11 item 2: with the datasheet preset the mean NEES of the station estimates
+    (x, y, yaw: dimension 3) lies in [1.5, 6]."""
+    from twin.world import load_world
+
+    w = load_world(ROOT / "worlds" / "paper_workshop.yaml", preset="datasheet")
+    nees = station_errors(w, seed=1).nees()
+    nees = nees[np.isfinite(nees)]
+    assert len(nees) >= 12
+    assert 1.5 <= float(np.mean(nees)) <= 6.0
