@@ -1,4 +1,6 @@
-"""Benchmark: one double scan (2 x 3600 beams) in the paper world, and one layer change.
+"""Benchmark: one double scan (2 x 3600 beams) in the paper world, and one layer change;
+the imperfect scanner (datasheet preset) standing and driving, and the cost of its sub-beam
+footprint (the same scans with the footprint switched off).
 
 Prints medians over repeated runs measured in this one process (the machine is shared:
 compare ratios within a run, not figures across runs).
@@ -16,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.sim.simulation import Simulation
-from twin.world import load_world
+from twin.world import SOURCES, load_world
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,6 +31,31 @@ def median_ms(fn, repeats: int) -> float:
         fn()
         ts.append(time.perf_counter() - t0)
     return 1e3 * statistics.median(ts)
+
+
+def imperfect_rows(path: str, st, repeats: int) -> list[tuple[str, float]]:
+    """Datasheet preset, all walls printed, 1 thread: standing, driving, footprint off."""
+    from dataclasses import replace
+
+    rows = []
+    rng = np.random.default_rng(0)
+    full = load_world(path, preset="datasheet")
+    imp = full.imperfections
+    cases = (("datasheet preset", imp),
+             ("datasheet without footprint", imp.restricted(set(SOURCES) - {"footprint"})))
+    for label, im in cases:
+        with Simulation(replace(full, imperfections=im), threads=False) as sim:
+            sim.set_base_pose((*st.xy, st.yaw_rad))
+            sim.walls.set_all(None)
+            rows.append((f"double scan, {label}, standing, 1 thread",
+                         median_ms(lambda s=sim: s.scan(rng), repeats)))
+            sim.data.qvel[sim.base_dof] = [0.5, 0.0, 0.3]  # mission limits: 0.5 m/s, 0.3 rad/s
+            rows.append((f"double scan, {label}, driving 0.5 m/s + 0.3 rad/s, 1 thread",
+                         median_ms(lambda s=sim: s.scan(rng), repeats)))
+    (_, fp_stand), (_, fp_drive), (_, no_stand), (_, no_drive) = rows
+    rows.append(("sub-beam footprint cost, standing (difference)", fp_stand - no_stand))
+    rows.append(("sub-beam footprint cost, driving (difference)", fp_drive - no_drive))
+    return rows
 
 
 def main() -> None:
@@ -68,6 +95,7 @@ def main() -> None:
     rows.append(("unit offset (set_offset incl. mj_setConst)",
                  median_ms(lambda: sim_mt.walls.set_offset(unit, np.array([0.01, 0.0, 0.001])),
                            200)))
+    rows += imperfect_rows(args.world, st, args.repeats)
     print(f"world {world.name}: model {sim_mt.model.ngeom} geoms, scan model "
           f"{sim_mt.scan_model.ngeom} geoms, {world.scanner.samples} beams per scanner; "
           f"build {build_s:.2f} s")

@@ -23,11 +23,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "(fast printing) per case, so distortion, latency and slip act")
     p.add_argument("--sources", default=None,
                    help="comma-separated subset of the active sources (default: all active)")
+    p.add_argument("--samples", type=int, default=None,
+                   help="mission mode: beams per scan (default: the world's)")
+    p.add_argument("--scan-rate", type=float, default=None,
+                   help="mission mode: scans per second while driving (default: the world's)")
+    p.add_argument("--stations", default=None,
+                   help="mission mode: comma-separated station order (default: all)")
     p.add_argument("--out", required=True, help="output directory (budget.csv, budget.png)")
 
 
 def run(args: argparse.Namespace) -> int:
     from twin.budget.run import plot, run_budget, write_csv
+    from twin.mission.config import MissionConfig
 
     world = load_world(args.world, preset=args.preset)
     sources = None
@@ -36,9 +43,20 @@ def run(args: argparse.Namespace) -> int:
         bad = [s for s in sources if s not in SOURCES]
         if bad:
             raise InputError("--sources", bad[0], f"one of {', '.join(SOURCES)}")
+    if args.samples is not None and not 72 <= args.samples <= 25200:
+        raise InputError("--samples", str(args.samples), "72..25200 beams")
+    order = None
+    if args.stations:
+        order = tuple(t.strip() for t in args.stations.split(",") if t.strip())
+        known = {s.id for s in world.stations}
+        bad = [t for t in order if t not in known]
+        if bad:
+            raise InputError("--stations", bad[0], f"a station id of {world.source}")
+    mission = MissionConfig(fast_print=True, samples=args.samples,
+                            scan_hz_driving=args.scan_rate, station_order=order)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = run_budget(world, args.seed, args.mode, sources,
+    rows = run_budget(world, args.seed, args.mode, sources, mission=mission,
                       progress=lambda line: print(line, file=sys.stderr, flush=True))
     write_csv(rows, out / "budget.csv")
     plot(rows, out / "budget.png", f"{world.name}, preset {world.imperfections.preset}, "

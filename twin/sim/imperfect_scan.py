@@ -9,9 +9,10 @@ Per scan, in this order:
      platform (about the base origin);
   2. per-beam time: beam i is acquired at ``tau_i = beam_time_s[i] - time_offset_s`` relative to
      now (the scan ends now; the stamp is late by ``time_offset_s``); the scanner pose at
-     tau follows the base's current world twist (constant over the 20 ms of a scan). Beams are
-     cast in ``motion_chunks`` groups from the pose at each group's mean time (mj_multiRay has
-     one origin per call);
+     tau follows the base's current world twist (constant over the 20 ms of a scan). Each
+     beam's direction turns with the base exactly; the origins are shared by chunks of beams
+     (mj_multiRay has one origin per call), as few as keep every origin within
+     ``ORIGIN_TOL_M`` of the true one, at most ``motion_chunks``;
   3. footprint: beams next to an edge (another geom or a range jump on either side) are recast
      as ``sub_beams`` rays across the footprint ``exit_diameter_m + divergence_rad * r``; the
      return is their echo-weighted mean range and their mean echo (partial cover: weaker);
@@ -22,6 +23,7 @@ Per scan, in this order:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -35,6 +37,10 @@ from twin.world.imperfections import ScannerModel, ScannerTerms
 FloatArray = NDArray[np.float64]
 AMP_MIN, AMP_MAX = 32.0, 4095.0
 EDGE_JUMP_M = 0.02  # neighbouring ranges further apart: the footprint may straddle an edge
+# a moving scanner's beams share an origin per chunk, short enough that the shared origin is
+# within this of each beam's true one; the range is corrected on the hit's tangent plane, so
+# what remains is the hit sliding along the surface (assumption: 2 mm, a 20th of a pole radius)
+ORIGIN_TOL_M = 2e-3
 
 
 @dataclass(frozen=True)
@@ -60,6 +66,7 @@ def _rz(a: float) -> FloatArray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
 
 
+#: cast(origin, directions) -> (distances, geom ids, surface normals (m, 3))
 Caster = Callable[[FloatArray, FloatArray], tuple[FloatArray, NDArray[np.int32], FloatArray]]
 
 
@@ -76,13 +83,12 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
                    mdl: ScannerModel, terms: ScannerTerms, ctx: ScanContext, t_s: float,
                    rng: np.random.Generator) -> Scan:
     """One imperfect scan (see the module docstring). ``cast(origin, dirs)`` gives exact
-    distances (inf on miss), geom ids and cos(incidence); ``amplitude(gid, dist, cos_inc)``
+    distances (inf on miss), geom ids and surface normals; ``amplitude(gid, dist, cos_inc)``
     the noise-free echo."""
     n = angles_rad.shape[0]
     r_min, r_max = range_lim_m
     jitter = rng.normal(0.0, mdl.angle_jitter_rad, n) if mdl.angle_jitter_rad else 0.0
     a_true = angles_rad + terms.angle_offset_rad + jitter
-    local = np.stack([np.cos(a_true), np.sin(a_true), np.zeros(n)], 1)
     R_b = data.xmat[base_body].reshape(3, 3)
     p_b = data.xpos[base_body].copy()
     dx, dy, dyaw = terms.mount_error
@@ -97,25 +103,44 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
     bt = beam_times(n, rate_hz) if mdl.per_beam_time else np.zeros(n)
     tau = bt - terms.time_offset_s
     vx, vy, wz = ctx.twist_world
-    moving = (vx or vy or wz) and (mdl.per_beam_time or terms.time_offset_s)
-    groups = np.array_split(np.arange(n), mdl.motion_chunks if moving else 1)
+    moving = bool((vx or vy or wz) and (mdl.per_beam_time or terms.time_offset_s))
+    lever = p_s - p_b
+    n_groups = 1
+    if moving:  # origins: as many as keep each within ORIGIN_TOL_M of its beams' true one
+        speed = math.hypot(vx - wz * lever[1], vy + wz * lever[0])
+        span = float(tau.max() - tau.min())
+        n_groups = int(min(mdl.motion_chunks, max(1, math.ceil(
+            speed * span / (2.0 * ORIGIN_TOL_M)))))
+    groups = np.array_split(np.arange(n), n_groups)
 
-    def pose_at(t: float) -> tuple[FloatArray, FloatArray]:
-        R_m = _rz(wz * t)
-        return p_b + np.array([vx * t, vy * t, 0.0]) + R_m @ (p_s - p_b), R_m @ R_s
+    def origin_at(t: float) -> FloatArray:
+        return np.asarray(p_b + np.array([vx * t, vy * t, 0.0]) + _rz(wz * t) @ lever)
+
+    def directions(a: FloatArray, t: FloatArray) -> FloatArray:
+        """World directions of beams at true angles ``a`` taken at times ``t``: the head
+        turns with the base, exactly per beam (only the origins are shared per chunk)."""
+        v = np.stack([np.cos(a), np.sin(a), np.zeros(a.size)], 1) @ R_s.T
+        if moving and wz:
+            c, sn = np.cos(wz * t), np.sin(wz * t)
+            v = np.stack([c * v[:, 0] - sn * v[:, 1], sn * v[:, 0] + c * v[:, 1], v[:, 2]], 1)
+        return np.asarray(v)
 
     dist = np.empty(n)
     gid = np.empty(n, np.int32)
     cos_inc = np.empty(n)
     origins = []
+    v_o = np.array([vx - wz * lever[1], vy + wz * lever[0], 0.0])  # origin velocity
     for g in groups:
-        o, R = pose_at(float(tau[g].mean()) if moving else float(tau[-1]))
-        origins.append((g, o, R))
-        dist[g], gid[g], cos_inc[g] = cast(o, local[g] @ R.T)
+        t_g = float(tau[g].mean()) if moving else float(tau[-1])
+        o = origin_at(t_g)
+        origins.append((g, o, t_g))
+        d = directions(a_true[g], tau[g])
+        dist[g], gid[g], cos_inc[g] = _cast_moving(cast, o, d, v_o, tau[g] - t_g, moving)
     amp0 = amplitude(gid, dist, cos_inc)
     width = mdl.exit_diameter_m + mdl.divergence_rad * np.where(np.isfinite(dist), dist, 0.0)
     if mdl.exit_diameter_m or mdl.divergence_rad:
-        _footprint(dist, gid, amp0, a_true, width, origins, cast, amplitude, mdl.sub_beams)
+        _footprint(dist, gid, amp0, a_true, tau, width, origins, cast, directions, amplitude,
+                   mdl.sub_beams, v_o, moving)
     hit = np.isfinite(dist) & (dist <= r_max) & (dist >= r_min)
     dd = np.where(hit, dist, 0.0)
     noisy = dd + rng.standard_normal(n) * (cfg_sigma_m + mdl.range_sigma_per_m * dd)
@@ -132,7 +157,8 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
         amp = np.where(spur, rng.uniform(AMP_MIN, 200.0, n), amp)
         self_hit = self_hit & ~spur
         hit = hit | spur
-    o_last, R_last = pose_at(float(tau[-1]))
+    o_last = origin_at(float(tau[-1]))
+    R_last = _rz(wz * float(tau[-1]) if moving else 0.0) @ R_s
     pose = np.array([o_last[0], o_last[1], np.arctan2(R_last[1, 0], R_last[0, 0])])
     return Scan(scanner=name, t_s=float(t_s), angles_rad=angles_rad.copy(),
                 ranges_m=np.where(hit, noisy, np.nan), intensity=np.where(hit, amp, np.nan),
@@ -140,11 +166,27 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
                 beam_time_s=bt if mdl.per_beam_time else None)
 
 
+def _cast_moving(cast: Caster, o: FloatArray, d: FloatArray, v_o: FloatArray, dt: FloatArray,
+                 moving: bool) -> tuple[FloatArray, NDArray[np.int32], FloatArray]:
+    """Cast from the chunk's shared origin ``o``; beam i truly left from o + v_o dt_i. Its
+    distance is corrected to first order on the hit surface's tangent plane,
+    t' = t - n . (v_o dt) / (n . d) (exact on planes; on a 4 cm pole the origin offset of at
+    most ORIGIN_TOL_M leaves ~1e-5 m), except at grazing incidence."""
+    dist, gid, normal = cast(o, d)
+    nd = np.einsum("ij,ij->i", normal, d)
+    if moving:
+        shift = (normal @ v_o) * dt
+        ok = np.isfinite(dist) & (np.abs(nd) > 0.05)
+        dist = np.where(ok, dist - shift / np.where(ok, nd, 1.0), dist)
+    return dist, gid, np.abs(nd)
+
+
 def _footprint(dist: FloatArray, gid: NDArray[np.int32], amp: FloatArray, a_true: FloatArray,
-               width: FloatArray, origins: list[tuple[NDArray[np.intp], FloatArray, FloatArray]],
-               cast: Caster,
+               tau: FloatArray, width: FloatArray,
+               origins: list[tuple[NDArray[np.intp], FloatArray, float]], cast: Caster,
+               directions: Callable[[FloatArray, FloatArray], FloatArray],
                amplitude: Callable[[NDArray[np.int32], FloatArray, FloatArray], FloatArray],
-               k: int) -> None:
+               k: int, v_o: FloatArray, moving: bool) -> None:
     """Recast the beams next to an edge as ``k`` sub-beams across their footprint and store
     the mixed return in place (echo-weighted mean range, mean echo, strongest sub-beam's geom)."""
     fin = np.where(np.isfinite(dist), dist, 1e9)
@@ -154,14 +196,14 @@ def _footprint(dist: FloatArray, gid: NDArray[np.int32], amp: FloatArray, a_true
     r_ref = np.minimum(fin, np.minimum(np.roll(fin, 1), np.roll(fin, -1)))
     edge &= r_ref < 1e8
     u = (np.arange(k) + 0.5) / k - 0.5  # sub-beam positions across the footprint
-    for g, o, R in origins:
+    for g, o, t_g in origins:
         idx = g[edge[g]]
         if idx.size == 0:
             continue
         half = width[idx] / np.maximum(r_ref[idx], 1e-3)  # angular footprint (full width)
         a = (a_true[idx, None] + u[None, :] * half[:, None]).ravel()
-        dirs = np.stack([np.cos(a), np.sin(a), np.zeros(a.size)], 1) @ R.T
-        d, gi, ci = cast(o, dirs)
+        t_sub = np.repeat(tau[idx], k)
+        d, gi, ci = _cast_moving(cast, o, directions(a, t_sub), v_o, t_sub - t_g, moving)
         am = amplitude(gi, d, ci)
         am = np.where(np.isfinite(d), am, 0.0).reshape(idx.size, k)
         d = d.reshape(idx.size, k)

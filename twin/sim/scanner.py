@@ -69,7 +69,8 @@ class ScannerSim:
     def cast_from(self, model: mujoco.MjModel, data: mujoco.MjData, origin: NDArray[np.float64],
                   vec: NDArray[np.float64]
                   ) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.float64]]:
-        """:meth:`cast` for any origin and (m, 3) world directions."""
+        """Distances (inf on miss), geom ids and surface normals (m, 3) of rays from any
+        origin along (m, 3) world directions."""
         m = vec.shape[0]
         gid = np.empty(m, np.int32)
         dist = np.empty(m)
@@ -77,9 +78,7 @@ class ScannerSim:
         mujoco.mj_multiRay(model, data, np.ascontiguousarray(origin, float),
                            np.ascontiguousarray(vec).ravel(), RAY_GROUPS, 1, self.body_id, gid,
                            dist, normal, m, self.config.range_max_m)
-        dist = np.where(gid >= 0, dist, np.inf)
-        cos_inc = np.abs(np.einsum("ij,ij->i", normal.reshape(m, 3), vec))
-        return dist, gid, cos_inc
+        return np.where(gid >= 0, dist, np.inf), gid, normal.reshape(m, 3)
 
     def amplitude(self, gid: NDArray[np.int32], dist: NDArray[np.float64],
                   cos_inc: NDArray[np.float64]) -> NDArray[np.float64]:
