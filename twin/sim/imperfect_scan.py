@@ -87,6 +87,10 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
     the noise-free echo."""
     n = angles_rad.shape[0]
     r_min, r_max = range_lim_m
+    # the ideal scanner's draws first, in its order (range, then echo noise): every case of the
+    # error budget then sees the same noise, whatever other random terms are on
+    z_range = rng.standard_normal(n)
+    z_amp = rng.standard_normal(n)
     jitter = rng.normal(0.0, mdl.angle_jitter_rad, n) if mdl.angle_jitter_rad else 0.0
     a_true = angles_rad + terms.angle_offset_rad + jitter
     R_b = data.xmat[base_body].reshape(3, 3)
@@ -143,8 +147,8 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
                    mdl.sub_beams, v_o, moving)
     hit = np.isfinite(dist) & (dist <= r_max) & (dist >= r_min)
     dd = np.where(hit, dist, 0.0)
-    noisy = dd + rng.standard_normal(n) * (cfg_sigma_m + mdl.range_sigma_per_m * dd)
-    amp = np.clip(amp0 * (1.0 + noise_rel * rng.standard_normal(n)), AMP_MIN, AMP_MAX)
+    noisy = dd + z_range * (cfg_sigma_m + mdl.range_sigma_per_m * dd)
+    amp = np.clip(amp0 * (1.0 + noise_rel * z_amp), AMP_MIN, AMP_MAX)
     noisy += mdl.range_walk_m * (amp - AMP_MIN) / (AMP_MAX - AMP_MIN)
     noisy = noisy * (1.0 + terms.range_scale) + terms.range_offset_m
     self_hit = hit & is_robot[np.maximum(gid, 0)]
