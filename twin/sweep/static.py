@@ -26,19 +26,21 @@ the key ``(SCAN_STREAM, phase, station index)``, so a row does not depend on eva
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from twin.core.bias import BiasModel
 from twin.core.crlb import crlb, gdop
 from twin.core.detection import DetectionConfig
 from twin.core.geometry import wrap_angle
 from twin.core.landmarks import LandmarkMap
-from twin.core.localizer import Localizer, LocalizerConfig
+from twin.core.localizer import Localizer, LocalizerConfig, PoseEstimate
 from twin.core.scan import Scan, ScannerExtrinsics
 from twin.sim.simulation import Simulation
 from twin.world import World
+from twin.world.imperfections import ScannerTerms
 
 MIN_HITS = 2
 HIT_MARGIN_M = 0.02
@@ -75,11 +77,46 @@ class StationPhaseRow:
 ROW_FIELDS = tuple(StationPhaseRow.__dataclass_fields__)
 
 
-def localizer_config(world: World) -> LocalizerConfig:
-    """The localizer as the robot would run it on this world (its diameter and range noise)."""
-    d = float(np.median([r.diameter_m for r in world.reflectors]))
-    return LocalizerConfig(detection=DetectionConfig(diameter_m=d,
-                                                     range_sigma_m=world.scanner.range_sigma_m))
+def localizer_config(world: World, landmarks: LandmarkMap | None = None) -> LocalizerConfig:
+    """The localizer as the robot would run it on this world: the reflector diameter of the
+    map (of the world's nominal reflectors without one), the scanner's range noise, and the
+    world's imperfection magnitudes (signs unknown) as the biases it considers."""
+    d = float(np.median(landmarks.diameter_m if landmarks is not None
+                        else [r.diameter_m for r in world.reflectors]))
+    imp = world.imperfections
+    return LocalizerConfig(detection=DetectionConfig(
+        diameter_m=d, range_sigma_m=world.scanner.range_sigma_m,
+        range_sigma_per_m=imp.scanner.range_sigma_per_m), bias=bias_model(world))
+
+
+def bias_model(world: World) -> BiasModel:
+    """The localizer's bias model from the tolerance class of the world's imperfections.
+
+    Each per-scanner term is read as a tolerance +-a (a = its largest magnitude over the
+    scanners), value unknown within it: uniform, sigma = a / sqrt(3). Per reflector, a pole
+    tilted by t moves the centre at scan height h by h tan(t) in a random direction (sigma
+    per axis h tan(t) / sqrt(2)). A bumped reflector is not a Gaussian error of every reflector
+    but an outlier of one: the localizer's NIS test (``outlier_nis``) is what handles it."""
+    imp = world.imperfections
+    terms = [imp.scanner_defaults, *(t for _, t in imp.scanners)]
+
+    def big(f: Callable[[ScannerTerms], float]) -> float:
+        return max(abs(f(t)) for t in terms)
+
+    site = imp.site
+    h = world.scanner.height_m
+    u = 1.0 / math.sqrt(3.0)
+    return BiasModel(
+        range_offset_sigma_m=u * big(lambda t: t.range_offset_m),
+        range_scale_sigma=u * big(lambda t: t.range_scale),
+        mount_xy_sigma_m=u * max(big(lambda t: t.mount_error[0]),
+                                 big(lambda t: t.mount_error[1])),
+        mount_yaw_sigma_rad=u * math.hypot(big(lambda t: t.mount_error[2]),
+                                           big(lambda t: t.angle_offset_rad)),
+        # film echoes read short by the walk; a thicker pole puts its surface nearer
+        common_range_sigma_m=u * math.hypot(imp.scanner.range_walk_m,
+                                            0.5 * site.diameter_error_m),
+        landmark_sigma_m=h * math.tan(site.pole_tilt_rad) / math.sqrt(2.0))
 
 
 def _finite(v: float) -> float | None:
@@ -132,9 +169,12 @@ def phase_plan(n_stations: int, phases: str) -> list[tuple[int, list[int]]]:
 
 def evaluate_static(sim: Simulation, world: World, landmarks: LandmarkMap,
                     seed_seq: np.random.SeedSequence, phases: str = "arrival",
-                    config: LocalizerConfig | None = None) -> list[StationPhaseRow]:
-    """Rows for every (station, phase) of the plan; ``world.stations`` gives the order."""
-    cfg = config or localizer_config(world)
+                    config: LocalizerConfig | None = None,
+                    estimates: list[tuple[np.ndarray, PoseEstimate]] | None = None
+                    ) -> list[StationPhaseRow]:
+    """Rows for every (station, phase) of the plan; ``world.stations`` gives the order.
+    ``estimates`` (optional) receives (true pose, estimate) of every row, e.g. for NEES."""
+    cfg = config or localizer_config(world, landmarks)
     sim.reset()
     sim.walls.set_all(0)
     extrinsics = sim.extrinsics()
@@ -159,6 +199,8 @@ def evaluate_static(sim: Simulation, world: World, landmarks: LandmarkMap,
                              key=ids.index)
             g_vis, sig = visible_geometry(T, world, extrinsics, vis)
             est = loc.localize(scans)
+            if estimates is not None:
+                estimates.append((T, est))
             have = est.status not in ("lost", "ambiguous") and math.isfinite(est.x)
             pos_err = math.hypot(est.x - T[0], est.y - T[1]) if have else None
             head_err = abs(float(wrap_angle(est.yaw - T[2]))) if have else None
