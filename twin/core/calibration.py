@@ -1,0 +1,314 @@
+"""Scanner self-calibration: mounts, range offsets and time offsets from reflector detections.
+
+The paper has no calibration; its localizer (Eqs. 19-23) takes the scanners' mounting as given.
+Here every scanner ``s`` has unknowns ``theta_s = (x_m, y_m, yaw_rad, range_offset_m,
+time_offset_s)``: ``T_base_scanner = (x, y, yaw)``, a constant added to every range, and the delay
+of a scan's stamp on the odometry clock (stamp minus true acquisition time: the scan was taken
+at ``stamp - time_offset``, the convention of ``twin.world.imperfections``).
+They are estimated jointly with the base pose ``P_k = T_map_base`` at every epoch ``k`` (the
+odometry clock's time ``t_k``) by sparse Gauss-Newton / Levenberg-Marquardt over
+
+* every detection ``i`` (scanner ``s``, epoch ``k``, landmark ``L`` of the map): base pose at the
+  scan's true time ``B = P_k (+) v_k h`` with ``h = dt_i - tau_s`` (``v_k`` the odometry's body
+  twist, first-order motion as ``odometry.integrate_poses``), scanner pose ``B * T_base_scanner``,
+  predicted ``range = |L - t| + range_offset``, ``bearing = atan2(L - t) - yaw`` (the model of
+  ``trilateration``: ranges to the reflector CENTRE, Eq. 19's ``h_i + D_r / 2``);
+* every odometry increment ``P_k^-1 P_k+1`` against the dead-reckoned one;
+* a weak prior on ``theta_s`` around the nominal values (``CalibrationConfig``).
+
+Identifiability (what the data must contain, checked by :func:`calibrate` from the posterior):
+
+* the base frame is the odometry's frame: without odometry the scanners' poses relative to the
+  base are free (a rigid change of base frame moves all mounts and all poses together). The mount
+  yaw is fixed by TRANSLATIONS (the scanners see the motion along odometry's x rotated by the
+  yaw error), the mount x/y by ROTATIONS of the base (lever arm);
+* a range offset moves every detected centre radially; it separates from the mount x/y only
+  with reflectors at several bearings around each scanner, and it is the same thing as an
+  error of the reflector radius (``D_r / 2`` of Eq. 19, the circle fit's known radius): the
+  estimate is ``range_offset + (true - nominal radius)``. A range SCALE is not estimated: it
+  would need several ranges per reflector direction (near and far) to separate from the offset;
+* the time offset needs motion, and motion that CHANGES (forward and back, turning both ways):
+  at one constant twist ``v`` the offset shifts the scanner by ``v tau``, indistinguishable from
+  a mount shift;
+* the reflector map is held fixed (its errors go into the residuals): the calibration is only as
+  good as the map around the pattern.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+from twin.core.geometry import wrap_angle
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+N_THETA = 5  # x, y, yaw, range offset, time offset per scanner
+_S = np.array([[0.0, -1.0], [1.0, 0.0]])  # d rot2(a) / da = S rot2(a)
+
+
+@dataclass(frozen=True)
+class CalibrationData:
+    """Everything the calibration reads (arrays, row i = one detection / one epoch).
+
+    scanners: names; nominal (S, 3) nominal ``T_base_scanner`` (the starting point).
+    scanner_index, epoch_index (n,); dt_s (n,) scan stamp minus its epoch's time; z (n, 2)
+    measured (range_m, bearing_rad) of each reflector centre; cov_rb (n, 2, 2);
+    landmark_xy_m (n, 2) the associated map centre.
+    twist (K, 3) odometry body twist (vx, vy, wz) at each epoch; poses0 (K, 3) starting
+    ``T_map_base`` per epoch (e.g. the nominal localizer's); odom_delta (K-1, 3) dead-reckoned
+    ``P_k^-1 P_k+1``; odom_cov (K-1, 3, 3) its covariance.
+    """
+
+    scanners: tuple[str, ...]
+    nominal: FloatArray
+    scanner_index: IntArray
+    epoch_index: IntArray
+    dt_s: FloatArray
+    z: FloatArray
+    cov_rb: FloatArray
+    landmark_xy_m: FloatArray
+    twist: FloatArray
+    poses0: FloatArray
+    odom_delta: FloatArray
+    odom_cov: FloatArray
+
+    @property
+    def n_epochs(self) -> int:
+        return int(self.poses0.shape[0])
+
+
+@dataclass(frozen=True)
+class CalibrationConfig:
+    # prior sigmas around the nominal mount (assumption: mechanical tolerance of a bolted bracket
+    # is a few mm to cm and a degree; the prior only keeps unobserved directions finite)
+    prior_sigma: tuple[float, float, float, float, float] = (0.2, 0.2, float(np.deg2rad(10.0)),
+                                                             0.2, 0.5)
+    iterations: int = 30
+    tol: float = 1e-10  # stop when the relative cost decrease is below this
+    # a parameter counts as identified when the data shrink its prior sigma at least this much
+    # (assumption: 10x means the prior carries < 1 % of the information)
+    identified_ratio: float = 0.1
+
+
+@dataclass(frozen=True)
+class ScannerCalibration:
+    name: str
+    mount: tuple[float, float, float]  # T_base_scanner (x_m, y_m, yaw_rad)
+    range_offset_m: float
+    time_offset_s: float
+    cov: FloatArray  # (5, 5) over (x, y, yaw, range offset, time offset)
+    identified: tuple[bool, ...] = (True,) * N_THETA
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    scanners: tuple[ScannerCalibration, ...]
+    poses: FloatArray  # (K, 3) estimated T_map_base per epoch
+    rms_whitened: float  # sqrt(chi2 / residuals): about 1 when the noise model is right
+    iterations: int
+    n_observations: int
+
+
+def _unpack(params: FloatArray, n_epochs: int, n_scanners: int) -> tuple[FloatArray, FloatArray]:
+    poses = params[:3 * n_epochs].reshape(n_epochs, 3)
+    theta = params[3 * n_epochs:].reshape(n_scanners, N_THETA)
+    return poses, theta
+
+
+def _whiteners(cov: FloatArray) -> FloatArray:
+    """(n, m, m) W with W^T W = cov^-1 (upper Cholesky factor of the information)."""
+    info = np.linalg.inv(cov)
+    return np.asarray(np.linalg.cholesky(info).transpose(0, 2, 1))
+
+
+def residuals(params: FloatArray, data: CalibrationData, config: CalibrationConfig
+              ) -> tuple[FloatArray, sp.csr_matrix]:
+    """Whitened residual vector and its sparse Jacobian w.r.t. ``params`` (poses, then theta)."""
+    K, S = data.n_epochs, len(data.scanners)
+    poses, theta = _unpack(params, K, S)
+    n = data.z.shape[0]
+    k, s = data.epoch_index, data.scanner_index
+    th = theta[s]
+    P = poses[k]
+    v = data.twist[k]
+    h = data.dt_s - th[:, 4]  # the scan was taken at stamp - time offset
+    c, sn = np.cos(P[:, 2]), np.sin(P[:, 2])
+    Rv = np.stack([c * v[:, 0] - sn * v[:, 1], sn * v[:, 0] + c * v[:, 1]], axis=1)  # R_k v_xy
+    B_xy = P[:, :2] + Rv * h[:, None]
+    B_yaw = P[:, 2] + v[:, 2] * h
+    cb, sb = np.cos(B_yaw), np.sin(B_yaw)
+    Rm = np.stack([cb * th[:, 0] - sb * th[:, 1], sb * th[:, 0] + cb * th[:, 1]], axis=1)
+    d = data.landmark_xy_m - (B_xy + Rm)
+    r2 = np.sum(d * d, axis=1)
+    r = np.sqrt(r2)
+    pred = np.stack([r + th[:, 3], np.arctan2(d[:, 1], d[:, 0]) - B_yaw - th[:, 2]], axis=1)
+    e = pred - data.z
+    e[:, 1] = wrap_angle(e[:, 1])
+    # d(range, bearing)/d(scanner position t) and /d(scanner yaw)
+    Dt = np.empty((n, 2, 2))
+    Dt[:, 0, :] = -d / r[:, None]
+    Dt[:, 1, 0], Dt[:, 1, 1] = d[:, 1] / r2, -d[:, 0] / r2
+    Dyaw = np.array([0.0, -1.0])
+    SRm = np.stack([-Rm[:, 1], Rm[:, 0]], axis=1)  # d(R(B_yaw) m)/dB_yaw
+    SRvh = np.stack([-Rv[:, 1], Rv[:, 0]], axis=1) * h[:, None]  # d(R_k v h)/dyaw_k
+    Rb = np.stack([np.stack([cb, -sb], 1), np.stack([sb, cb], 1)], axis=1)  # (n, 2, 2)
+    dB_yaw = np.einsum("nij,nj->ni", Dt, SRm) + Dyaw  # d pred / d B_yaw
+    J_pose = np.empty((n, 2, 3))
+    J_pose[:, :, :2] = Dt
+    J_pose[:, :, 2] = np.einsum("nij,nj->ni", Dt, SRvh) + dB_yaw
+    J_th = np.zeros((n, 2, N_THETA))
+    J_th[:, :, :2] = Dt @ Rb
+    J_th[:, :, 2] = Dyaw
+    J_th[:, 0, 3] = 1.0
+    J_th[:, :, 4] = -(np.einsum("nij,nj->ni", Dt, Rv) + dB_yaw * v[:, 2:3])  # dh/dtau = -1
+    W = _whiteners(data.cov_rb)
+    e_w = np.einsum("nij,nj->ni", W, e)
+    J_pose = W @ J_pose
+    J_th = W @ J_th
+    rows = np.arange(2 * n).reshape(n, 2)
+    pose_cols = 3 * k[:, None] + np.arange(3)
+    th_cols = 3 * K + N_THETA * s[:, None] + np.arange(N_THETA)
+    blocks = [(J_pose, rows, pose_cols), (J_th, rows, th_cols)]
+    res = [e_w.ravel()]
+    row0 = 2 * n
+    # odometry increments P_k^-1 P_k+1
+    if data.odom_delta.shape[0]:
+        p0, p1 = poses[:-1], poses[1:]
+        dp = p1[:, :2] - p0[:, :2]
+        c0, s0 = np.cos(p0[:, 2]), np.sin(p0[:, 2])
+        loc = np.stack([c0 * dp[:, 0] + s0 * dp[:, 1], -s0 * dp[:, 0] + c0 * dp[:, 1]], axis=1)
+        eo = np.concatenate([loc, (p1[:, 2] - p0[:, 2])[:, None]], axis=1) - data.odom_delta
+        eo[:, 2] = wrap_angle(eo[:, 2])
+        m = K - 1
+        Jo0 = np.zeros((m, 3, 3))
+        RT = np.stack([np.stack([c0, s0], 1), np.stack([-s0, c0], 1)], axis=1)
+        Jo0[:, :2, :2] = -RT
+        Jo0[:, :2, 2] = np.stack([loc[:, 1], -loc[:, 0]], axis=1)  # -R^T S dp
+        Jo0[:, 2, 2] = -1.0
+        Jo1 = np.zeros((m, 3, 3))
+        Jo1[:, :2, :2] = RT
+        Jo1[:, 2, 2] = 1.0
+        Wo = _whiteners(data.odom_cov)
+        res.append(np.einsum("nij,nj->ni", Wo, eo).ravel())
+        orow = row0 + np.arange(3 * m).reshape(m, 3)
+        ks = np.arange(m)
+        blocks += [(Wo @ Jo0, orow, 3 * ks[:, None] + np.arange(3)),
+                   (Wo @ Jo1, orow, 3 * (ks[:, None] + 1) + np.arange(3))]
+        row0 += 3 * m
+    # weak prior on theta around the nominal mount and zero offsets
+    sig = np.asarray(config.prior_sigma, float)
+    nominal = np.zeros((S, N_THETA))
+    nominal[:, :3] = data.nominal
+    ep = (theta - nominal) / sig
+    ep[:, 2] = wrap_angle(theta[:, 2] - nominal[:, 2]) / sig[2]
+    res.append(ep.ravel())
+    prow = row0 + np.arange(S * N_THETA)
+    vals, ri, ci = [], [], []
+    for Jb, rr, cc in blocks:
+        nb, a, b = Jb.shape
+        vals.append(Jb.ravel())
+        ri.append(np.broadcast_to(rr[:, :, None], (nb, a, b)).ravel())
+        ci.append(np.broadcast_to(cc[:, None, :], (nb, a, b)).ravel())
+    vals.append(np.tile(1.0 / sig, S))
+    ri.append(prow)
+    ci.append(3 * K + np.arange(S * N_THETA))
+    n_rows = row0 + S * N_THETA
+    J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(ri), np.concatenate(ci))),
+                      shape=(n_rows, 3 * K + S * N_THETA))
+    return np.concatenate(res), J
+
+
+def initial_params(data: CalibrationData) -> FloatArray:
+    theta = np.zeros((len(data.scanners), N_THETA))
+    theta[:, :3] = data.nominal
+    return np.concatenate([np.asarray(data.poses0, float).ravel(), theta.ravel()])
+
+
+def calibrate(data: CalibrationData, config: CalibrationConfig | None = None
+              ) -> CalibrationResult:
+    """Levenberg-Marquardt on the sparse normal equations; covariance = (J^T J)^-1 at the optimum
+    (whitened residuals: the measurement covariances are taken as right, see ``rms_whitened``)."""
+    cfg = CalibrationConfig() if config is None else config
+    x = initial_params(data)
+    e, J = residuals(x, data, cfg)
+    cost = float(e @ e)
+    lam = 1e-6
+    it = 0
+    for it in range(1, cfg.iterations + 1):  # noqa: B007 (it is reported)
+        A = (J.T @ J).tocsc()
+        g = J.T @ e
+        diag = A.diagonal()
+        step = spla.spsolve(A + sp.diags(lam * diag + 1e-12), -g)
+        x_new = x + step
+        e_new, J_new = residuals(x_new, data, cfg)
+        cost_new = float(e_new @ e_new)
+        if cost_new < cost:
+            done = (cost - cost_new) < cfg.tol * max(cost, 1.0)
+            x, e, J, cost = x_new, e_new, J_new, cost_new
+            lam = max(lam / 10.0, 1e-12)
+            if done:
+                break
+        else:
+            lam *= 10.0
+            if lam > 1e8:
+                break
+    K, S = data.n_epochs, len(data.scanners)
+    poses, theta = _unpack(x, K, S)
+    cov_th = _theta_covariance(J, K, S)
+    prior_var = np.asarray(cfg.prior_sigma, float) ** 2
+    out = []
+    for i, name in enumerate(data.scanners):
+        C = cov_th[N_THETA * i:N_THETA * (i + 1), N_THETA * i:N_THETA * (i + 1)]
+        ident = tuple(bool(v) for v in np.diag(C) < (cfg.identified_ratio ** 2) * prior_var)
+        t = theta[i]
+        out.append(ScannerCalibration(name, (float(t[0]), float(t[1]),
+                                             float(wrap_angle(t[2]))),
+                                      float(t[3]), float(t[4]), C, ident))
+    n_res = e.shape[0]
+    return CalibrationResult(tuple(out), poses.copy(), float(np.sqrt(cost / n_res)), it,
+                             int(data.z.shape[0]))
+
+
+def _theta_covariance(J: sp.csr_matrix, n_epochs: int, n_scanners: int) -> FloatArray:
+    """Marginal covariance of the calibration parameters: Schur complement of the poses in the
+    information matrix (the pose block is block-tridiagonal, solved sparsely)."""
+    A = (J.T @ J).tocsc()
+    n_p = 3 * n_epochs
+    App = A[:n_p, :n_p].tocsc()
+    Apt = A[:n_p, n_p:].toarray()
+    Att = A[n_p:, n_p:].toarray()
+    X = spla.spsolve(App, Apt) if n_p else np.zeros((0, Att.shape[0]))
+    X = np.asarray(X).reshape(n_p, -1)
+    info = Att - Apt.T @ X
+    return np.asarray(np.linalg.inv(info))
+
+
+def predict_ranges_bearings(poses: FloatArray, mounts: Sequence[Sequence[float]],
+                            data: CalibrationData, theta_extra: FloatArray | None = None
+                            ) -> FloatArray:
+    """Noise-free (range, bearing) of ``data``'s detections for given poses and scanner
+    parameters (``theta_extra`` (S, 2): range and time offsets; zero when None): the same model
+    as :func:`residuals`, used to synthesize test data."""
+    S = len(data.scanners)
+    theta = np.zeros((S, N_THETA))
+    theta[:, :3] = np.asarray(mounts, float)
+    if theta_extra is not None:
+        theta[:, 3:] = theta_extra
+    params = np.concatenate([np.asarray(poses, float).ravel(), theta.ravel()])
+    probe = CalibrationData(data.scanners, data.nominal, data.scanner_index, data.epoch_index,
+                            data.dt_s, np.zeros_like(data.z),
+                            np.broadcast_to(np.eye(2), data.z.shape[:1] + (2, 2)).copy(),
+                            data.landmark_xy_m, data.twist, np.asarray(poses, float),
+                            np.zeros((0, 3)), np.zeros((0, 3, 3)))
+    e, _ = residuals(params, probe, CalibrationConfig(prior_sigma=(1.0, 1.0, 1.0, 1.0, 1.0)))
+    return e[:2 * data.z.shape[0]].reshape(-1, 2)
+
+
+__all__ = ["CalibrationConfig", "CalibrationData", "CalibrationResult", "ScannerCalibration",
+           "calibrate", "residuals", "predict_ranges_bearings"]
