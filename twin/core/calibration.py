@@ -37,7 +37,7 @@ Identifiability (what the data must contain, checked by :func:`calibrate` from t
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -94,6 +94,9 @@ class CalibrationConfig:
     # a parameter counts as identified when the data shrink its prior sigma at least this much
     # (assumption: 10x means the prior carries < 1 % of the information)
     identified_ratio: float = 0.1
+    # a detection is an outlier above this whitened chi2 (2 dof, 99.99 %: about 2 in 10^4 good
+    # detections are lost, a wrong association of reflectors metres apart is thousands)
+    outlier_chi2: float = 18.4
 
 
 @dataclass(frozen=True)
@@ -112,7 +115,8 @@ class CalibrationResult:
     poses: FloatArray  # (K, 3) estimated T_map_base per epoch
     rms_whitened: float  # sqrt(chi2 / residuals): about 1 when the noise model is right
     iterations: int
-    n_observations: int
+    n_observations: int  # detections used
+    n_rejected: int = 0  # detections dropped as outliers
 
 
 def _unpack(params: FloatArray, n_epochs: int, n_scanners: int) -> tuple[FloatArray, FloatArray]:
@@ -230,27 +234,21 @@ def initial_params(data: CalibrationData) -> FloatArray:
     return np.concatenate([np.asarray(data.poses0, float).ravel(), theta.ravel()])
 
 
-def calibrate(data: CalibrationData, config: CalibrationConfig | None = None
-              ) -> CalibrationResult:
-    """Levenberg-Marquardt on the sparse normal equations; covariance = (J^T J)^-1 at the optimum
-    (whitened residuals: the measurement covariances are taken as right, see ``rms_whitened``)."""
-    cfg = CalibrationConfig() if config is None else config
-    x = initial_params(data)
+def _solve(data: CalibrationData, cfg: CalibrationConfig, x: FloatArray
+           ) -> tuple[FloatArray, FloatArray, sp.csr_matrix, int]:
+    """Levenberg-Marquardt on the sparse normal equations from ``x``."""
     e, J = residuals(x, data, cfg)
     cost = float(e @ e)
     lam = 1e-6
     it = 0
     for it in range(1, cfg.iterations + 1):  # noqa: B007 (it is reported)
         A = (J.T @ J).tocsc()
-        g = J.T @ e
-        diag = A.diagonal()
-        step = spla.spsolve(A + sp.diags(lam * diag + 1e-12), -g)
-        x_new = x + step
-        e_new, J_new = residuals(x_new, data, cfg)
+        step = spla.spsolve(A + sp.diags(lam * A.diagonal() + 1e-12), -(J.T @ e))
+        e_new, J_new = residuals(x + step, data, cfg)
         cost_new = float(e_new @ e_new)
         if cost_new < cost:
             done = (cost - cost_new) < cfg.tol * max(cost, 1.0)
-            x, e, J, cost = x_new, e_new, J_new, cost_new
+            x, e, J, cost = x + step, e_new, J_new, cost_new
             lam = max(lam / 10.0, 1e-12)
             if done:
                 break
@@ -258,6 +256,31 @@ def calibrate(data: CalibrationData, config: CalibrationConfig | None = None
             lam *= 10.0
             if lam > 1e8:
                 break
+    return x, e, J, it
+
+
+def subset(data: CalibrationData, keep: NDArray[np.bool_]) -> CalibrationData:
+    """The data with only the detections in ``keep`` (epochs and odometry unchanged)."""
+    return replace(data, scanner_index=data.scanner_index[keep],
+                   epoch_index=data.epoch_index[keep], dt_s=data.dt_s[keep], z=data.z[keep],
+                   cov_rb=data.cov_rb[keep], landmark_xy_m=data.landmark_xy_m[keep])
+
+
+def calibrate(data: CalibrationData, config: CalibrationConfig | None = None
+              ) -> CalibrationResult:
+    """Least squares over all observations; detections whose whitened residual exceeds
+    ``outlier_chi2`` at the optimum (wrong associations, a reflector half hidden) are dropped once
+    and the problem re-solved. Covariance = (J^T J)^-1 at the optimum (whitened residuals: the
+    measurement covariances are taken as right, see ``rms_whitened``)."""
+    cfg = CalibrationConfig() if config is None else config
+    x, e, J, it = _solve(data, cfg, initial_params(data))
+    n = data.z.shape[0]
+    chi2 = np.sum(e[:2 * n].reshape(n, 2) ** 2, axis=1)
+    keep = chi2 <= cfg.outlier_chi2
+    if not np.all(keep):
+        data = subset(data, keep)
+        x, e, J, it2 = _solve(data, cfg, x)
+        it += it2
     K, S = data.n_epochs, len(data.scanners)
     poses, theta = _unpack(x, K, S)
     cov_th = _theta_covariance(J, K, S)
@@ -271,8 +294,8 @@ def calibrate(data: CalibrationData, config: CalibrationConfig | None = None
                                              float(wrap_angle(t[2]))),
                                       float(t[3]), float(t[4]), C, ident))
     n_res = e.shape[0]
-    return CalibrationResult(tuple(out), poses.copy(), float(np.sqrt(cost / n_res)), it,
-                             int(data.z.shape[0]))
+    return CalibrationResult(tuple(out), poses.copy(), float(np.sqrt(float(e @ e) / n_res)), it,
+                             int(data.z.shape[0]), int(n - data.z.shape[0]))
 
 
 def _theta_covariance(J: sp.csr_matrix, n_epochs: int, n_scanners: int) -> FloatArray:

@@ -40,12 +40,17 @@ def scan_to_dict(scan: Scan) -> dict[str, Any]:
 
 def write_json_atomic(path: str | Path, payload: Any) -> None:
     """Write JSON through a temporary file and a rename: never a half-written file."""
+    write_text_atomic(path, json.dumps(payload))
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write text through a temporary file and a rename: never a half-written file."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as f:
-            json.dump(payload, f)
+            f.write(text)
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
