@@ -40,10 +40,13 @@ def odometry_cov(twist: np.ndarray) -> np.ndarray:
 
 
 def synthetic(injected: np.ndarray, offsets: np.ndarray, seed: int, *,
-              segments: list[tuple[float, float, float]] = SEGMENTS
+              segments: list[tuple[float, float, float]] = SEGMENTS,
+              odometry_scale: tuple[float, float, float] = (0.005, -0.005, 0.01)
               ) -> tuple[CalibrationData, np.ndarray, np.ndarray]:
     """Observations of LANDMARKS by two scanners mounted at NOMINAL + ``injected`` (S, 3) with
-    ``offsets`` (S, 2) = (range offset, time offset); returns data, true poses, true mounts."""
+    ``offsets`` (S, 2) = (range offset, time offset) and wheels reading ``1 + odometry_scale``
+    times the true motion (the datasheet preset's scale errors); returns data, true poses, true
+    mounts."""
     rng = np.random.default_rng(seed)
     twist = np.repeat(np.asarray(segments, float), int(4.0 / DT_S), axis=0)
     poses = integrate_poses([5.0, 2.4, 0.3], twist, DT_S)[:-1]
@@ -69,7 +72,7 @@ def synthetic(injected: np.ndarray, offsets: np.ndarray, seed: int, *,
                            LANDMARKS[lm], twist, poses, delta, odom_cov)
     z = predict_ranges_bearings(poses, true_mounts, data, offsets)
     z += rng.normal(0.0, 1.0, z.shape) * np.array([SIGMA_R, SIGMA_B])
-    delta = delta + np.einsum("nij,nj->ni", np.linalg.cholesky(odom_cov),
+    delta = delta * (1.0 + np.asarray(odometry_scale)) + np.einsum("nij,nj->ni", np.linalg.cholesky(odom_cov),
                               rng.normal(0.0, 1.0, delta.shape))
     poses0 = poses + rng.normal(0.0, 1.0, poses.shape) * np.array([0.03, 0.03, 0.01])
     data = dataclasses.replace(data, z=z, odom_delta=delta, poses0=poses0)
@@ -89,13 +92,14 @@ def test_jacobian_matches_finite_differences() -> None:
     theta = np.zeros((2, N_THETA))
     theta[:, :3] = mounts
     theta[:, 3:] = OFFSETS
-    x = np.concatenate([(poses + rng.normal(0, 0.01, poses.shape)).ravel(), theta.ravel()])
+    x = np.concatenate([(poses + rng.normal(0, 0.01, poses.shape)).ravel(), theta.ravel(),
+                        [0.01, -0.02, 0.03]])
     cfg = CalibrationConfig()
     _, J = residuals(x, data, cfg)
     J = J.toarray()
     h = 1e-6
     cols = np.r_[rng.choice(3 * data.n_epochs, 40, replace=False), 3 * data.n_epochs
-                 + np.arange(2 * N_THETA)]
+                 + np.arange(2 * N_THETA + 3)]
     for c in cols:
         xp, xm = x.copy(), x.copy()
         xp[c] += h

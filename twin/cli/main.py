@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "localize": "twin.cli.localize",
     "run": "twin.cli.run",
     "compare": "twin.cli.compare",
+    "calibrate": "twin.cli.calibrate",
     "sweep": "twin.cli.sweep",
     "sweep-report": "twin.cli.sweep_report",
 }

@@ -13,7 +13,9 @@ odometry clock's time ``t_k``) by sparse Gauss-Newton / Levenberg-Marquardt over
   twist, first-order motion as ``odometry.integrate_poses``), scanner pose ``B * T_base_scanner``,
   predicted ``range = |L - t| + range_offset``, ``bearing = atan2(L - t) - yaw`` (the model of
   ``trilateration``: ranges to the reflector CENTRE, Eq. 19's ``h_i + D_r / 2``);
-* every odometry increment ``P_k^-1 P_k+1`` against the dead-reckoned one;
+* every odometry increment ``P_k^-1 P_k+1`` times ``1 + scale`` (the wheels' scale error per
+  axis, a nuisance estimated along: the scanners see the true lengths) against the
+  dead-reckoned one;
 * a weak prior on ``theta_s`` around the nominal values (``CalibrationConfig``).
 
 Identifiability (what the data must contain, checked by :func:`calibrate` from the posterior):
@@ -91,6 +93,9 @@ class CalibrationConfig:
                                                              0.2, 0.5)
     iterations: int = 30
     tol: float = 1e-10  # stop when the relative cost decrease is below this
+    # prior sigma of the odometry's scale error per axis (assumption: wheel radius and roller
+    # slip of an omni platform, a few per cent at most)
+    odometry_scale_sigma: float = 0.05
     # a parameter counts as identified when the data shrink its prior sigma at least this much
     # (assumption: 10x means the prior carries < 1 % of the information)
     identified_ratio: float = 0.1
@@ -117,12 +122,14 @@ class CalibrationResult:
     iterations: int
     n_observations: int  # detections used
     n_rejected: int = 0  # detections dropped as outliers
+    odometry_scale: tuple[float, float, float] = (0.0, 0.0, 0.0)  # estimated, per axis
 
 
-def _unpack(params: FloatArray, n_epochs: int, n_scanners: int) -> tuple[FloatArray, FloatArray]:
+def _unpack(params: FloatArray, n_epochs: int, n_scanners: int
+            ) -> tuple[FloatArray, FloatArray, FloatArray]:
     poses = params[:3 * n_epochs].reshape(n_epochs, 3)
-    theta = params[3 * n_epochs:].reshape(n_scanners, N_THETA)
-    return poses, theta
+    theta = params[3 * n_epochs:3 * n_epochs + N_THETA * n_scanners].reshape(n_scanners, N_THETA)
+    return poses, theta, params[3 * n_epochs + N_THETA * n_scanners:]
 
 
 def _whiteners(cov: FloatArray) -> FloatArray:
@@ -133,9 +140,11 @@ def _whiteners(cov: FloatArray) -> FloatArray:
 
 def residuals(params: FloatArray, data: CalibrationData, config: CalibrationConfig
               ) -> tuple[FloatArray, sp.csr_matrix]:
-    """Whitened residual vector and its sparse Jacobian w.r.t. ``params`` (poses, then theta)."""
+    """Whitened residual vector and its sparse Jacobian w.r.t. ``params`` (poses, theta per
+    scanner, then the odometry's scale errors per axis)."""
     K, S = data.n_epochs, len(data.scanners)
-    poses, theta = _unpack(params, K, S)
+    poses, theta, scale = _unpack(params, K, S)
+    c_scale = 3 * K + N_THETA * S  # column of the first odometry scale
     n = data.z.shape[0]
     k, s = data.epoch_index, data.scanner_index
     th = theta[s]
@@ -187,8 +196,9 @@ def residuals(params: FloatArray, data: CalibrationData, config: CalibrationConf
         dp = p1[:, :2] - p0[:, :2]
         c0, s0 = np.cos(p0[:, 2]), np.sin(p0[:, 2])
         loc = np.stack([c0 * dp[:, 0] + s0 * dp[:, 1], -s0 * dp[:, 0] + c0 * dp[:, 1]], axis=1)
-        eo = np.concatenate([loc, (p1[:, 2] - p0[:, 2])[:, None]], axis=1) - data.odom_delta
-        eo[:, 2] = wrap_angle(eo[:, 2])
+        inc = np.concatenate([loc, wrap_angle(p1[:, 2] - p0[:, 2])[:, None]], axis=1)
+        # the wheels read (1 + scale) times the true motion per axis (OdometryNoise.scale_error)
+        eo = (1.0 + scale) * inc - data.odom_delta
         m = K - 1
         Jo0 = np.zeros((m, 3, 3))
         RT = np.stack([np.stack([c0, s0], 1), np.stack([-s0, c0], 1)], axis=1)
@@ -202,8 +212,11 @@ def residuals(params: FloatArray, data: CalibrationData, config: CalibrationConf
         res.append(np.einsum("nij,nj->ni", Wo, eo).ravel())
         orow = row0 + np.arange(3 * m).reshape(m, 3)
         ks = np.arange(m)
-        blocks += [(Wo @ Jo0, orow, 3 * ks[:, None] + np.arange(3)),
-                   (Wo @ Jo1, orow, 3 * (ks[:, None] + 1) + np.arange(3))]
+        Wos = Wo * (1.0 + scale)[None, None, :]  # W diag(1 + scale)
+        Js = Wo * inc[:, None, :]  # W diag(inc): d/d scale
+        blocks += [(Wos @ Jo0, orow, 3 * ks[:, None] + np.arange(3)),
+                   (Wos @ Jo1, orow, 3 * (ks[:, None] + 1) + np.arange(3)),
+                   (Js, orow, np.broadcast_to(c_scale + np.arange(3), (m, 3)))]
         row0 += 3 * m
     # weak prior on theta around the nominal mount and zero offsets
     sig = np.asarray(config.prior_sigma, float)
@@ -211,27 +224,27 @@ def residuals(params: FloatArray, data: CalibrationData, config: CalibrationConf
     nominal[:, :3] = data.nominal
     ep = (theta - nominal) / sig
     ep[:, 2] = wrap_angle(theta[:, 2] - nominal[:, 2]) / sig[2]
-    res.append(ep.ravel())
-    prow = row0 + np.arange(S * N_THETA)
+    res += [ep.ravel(), scale / config.odometry_scale_sigma]
+    prow = row0 + np.arange(S * N_THETA + 3)
     vals, ri, ci = [], [], []
     for Jb, rr, cc in blocks:
         nb, a, b = Jb.shape
         vals.append(Jb.ravel())
         ri.append(np.broadcast_to(rr[:, :, None], (nb, a, b)).ravel())
         ci.append(np.broadcast_to(cc[:, None, :], (nb, a, b)).ravel())
-    vals.append(np.tile(1.0 / sig, S))
+    vals.append(np.r_[np.tile(1.0 / sig, S), np.full(3, 1.0 / config.odometry_scale_sigma)])
     ri.append(prow)
-    ci.append(3 * K + np.arange(S * N_THETA))
-    n_rows = row0 + S * N_THETA
+    ci.append(3 * K + np.arange(S * N_THETA + 3))
+    n_rows = row0 + S * N_THETA + 3
     J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(ri), np.concatenate(ci))),
-                      shape=(n_rows, 3 * K + S * N_THETA))
+                      shape=(n_rows, c_scale + 3))
     return np.concatenate(res), J
 
 
 def initial_params(data: CalibrationData) -> FloatArray:
     theta = np.zeros((len(data.scanners), N_THETA))
     theta[:, :3] = data.nominal
-    return np.concatenate([np.asarray(data.poses0, float).ravel(), theta.ravel()])
+    return np.concatenate([np.asarray(data.poses0, float).ravel(), theta.ravel(), np.zeros(3)])
 
 
 def _solve(data: CalibrationData, cfg: CalibrationConfig, x: FloatArray
@@ -282,7 +295,7 @@ def calibrate(data: CalibrationData, config: CalibrationConfig | None = None
         x, e, J, it2 = _solve(data, cfg, x)
         it += it2
     K, S = data.n_epochs, len(data.scanners)
-    poses, theta = _unpack(x, K, S)
+    poses, theta, scale = _unpack(x, K, S)
     cov_th = _theta_covariance(J, K, S)
     prior_var = np.asarray(cfg.prior_sigma, float) ** 2
     out = []
@@ -295,7 +308,8 @@ def calibrate(data: CalibrationData, config: CalibrationConfig | None = None
                                       float(t[3]), float(t[4]), C, ident))
     n_res = e.shape[0]
     return CalibrationResult(tuple(out), poses.copy(), float(np.sqrt(float(e @ e) / n_res)), it,
-                             int(data.z.shape[0]), int(n - data.z.shape[0]))
+                             int(data.z.shape[0]), int(n - data.z.shape[0]),
+                             (float(scale[0]), float(scale[1]), float(scale[2])))
 
 
 def _theta_covariance(J: sp.csr_matrix, n_epochs: int, n_scanners: int) -> FloatArray:
@@ -323,7 +337,7 @@ def predict_ranges_bearings(poses: FloatArray, mounts: Sequence[Sequence[float]]
     theta[:, :3] = np.asarray(mounts, float)
     if theta_extra is not None:
         theta[:, 3:] = theta_extra
-    params = np.concatenate([np.asarray(poses, float).ravel(), theta.ravel()])
+    params = np.concatenate([np.asarray(poses, float).ravel(), theta.ravel(), np.zeros(3)])
     probe = CalibrationData(data.scanners, data.nominal, data.scanner_index, data.epoch_index,
                             data.dt_s, np.zeros_like(data.z),
                             np.broadcast_to(np.eye(2), data.z.shape[:1] + (2, 2)).copy(),

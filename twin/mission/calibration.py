@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.calibration import CalibrationData
-from twin.core.geometry import rot2
+from twin.core.geometry import rot2, wrap_angle
 from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import Localizer, LocalizerConfig
 from twin.core.odometry import (
@@ -29,6 +29,7 @@ from twin.core.odometry import (
     odometry_sigma,
     simulate_wheel_odometry,
 )
+from twin.core.scan import Scan
 from twin.sim.simulation import Simulation
 from twin.sweep.static import localizer_config
 from twin.world.schema import World
@@ -73,7 +74,9 @@ def collect(sim: Simulation, world: World, landmarks: LandmarkMap, seed: int,
     ss = np.random.SeedSequence(seed)
     rng_scan, rng_odom = (np.random.default_rng(s) for s in ss.spawn(2))
     twist, poses, dt = true_trajectory(world.home, cfg)
-    measured = simulate_wheel_odometry(twist, cfg.odometry, rng_odom)
+    # the world's wheels (imperfections.robot: scale error per axis); the calibration is not told
+    wheels = replace(cfg.odometry, scale_error=world.imperfections.robot.odometry_scale)
+    measured = simulate_wheel_odometry(twist, wheels, rng_odom)
     stride = max(1, int(round(cfg.odom_hz / cfg.scan_hz)))
     nominal_ext = sim.extrinsics()
     names = tuple(e.name for e in nominal_ext)
@@ -98,14 +101,14 @@ def collect(sim: Simulation, world: World, landmarks: LandmarkMap, seed: int,
         obs = loc.observations(scans, est.pose, gate)
         if len(obs) < 3:
             continue
-        stamp = {s.scanner: s.t_s for s in scans}
+        by_name = {s.scanner: s for s in scans}
         k = len(kept)
         kept.append(j)
         poses0.append(est.pose)
         for i in range(len(obs)):
             rows["s"].append(names.index(obs.scanner[i]))
             rows["k"].append(k)
-            rows["dt"].append(stamp[obs.scanner[i]] - j * dt)
+            rows["dt"].append(_stamp(by_name[obs.scanner[i]], float(obs.z[i, 1])) - j * dt)
         rows["z"].append(obs.z)
         rows["cov"].append(obs.cov_rb)
         rows["lm"].append(obs.landmark_xy_m)
@@ -119,6 +122,14 @@ def collect(sim: Simulation, world: World, landmarks: LandmarkMap, seed: int,
         np.array(rows["s"], np.intp), np.array(rows["k"], np.intp), np.array(rows["dt"], float),
         np.concatenate(rows["z"]), np.concatenate(rows["cov"]), np.concatenate(rows["lm"]),
         epoch_twist, np.array(poses0), delta, dcov)
+
+
+def _stamp(scan: Scan, bearing_rad: float) -> float:
+    """Stamp of the beam at ``bearing_rad`` (the scan's own stamp when beams carry no time)."""
+    if scan.beam_time_s is None:
+        return scan.t_s
+    i = int(np.argmin(np.abs(wrap_angle(scan.angles_rad - bearing_rad))))
+    return scan.t_s + float(scan.beam_time_s[i])
 
 
 def _odometry_increments(measured: FloatArray, kept: list[int], dt: float,
