@@ -2,7 +2,8 @@
 
 Without ``--prior`` it relocalizes globally (triangle matching, Eqs. 14-18); with one it tracks
 (gated nearest neighbour around the prior) and falls back to global matching. Scanner extrinsics
-come from the world's robot model (``Simulation(world).extrinsics()``).
+come from the world's robot model (``Simulation(world).extrinsics()``), or with ``--calibration``
+from CAL.yaml (``twin calibrate``), which also corrects the scans' ranges and stamps.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="prior standard deviations (default 0.1 m, 2 deg)")
     p.add_argument("--repeat", type=int, default=1, metavar="N",
                    help="solve the latest N scans of each scanner jointly (default 1)")
+    p.add_argument("--calibration", default=None, metavar="CAL.yaml",
+                   help="scanner calibration from `twin calibrate` (default: nominal mounts)")
     p.add_argument("--out", required=True, help="pose JSON to write")
 
 
@@ -81,6 +84,13 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(args.scan, f"scanners[{i}].name",
                              f"a scanner of the robot ({', '.join(sorted(known))}), "
                              f"got {s.scanner!r}")
+    if args.calibration is not None:
+        from twin.core.calibrated import by_name, calibrated_extrinsics, correct_scans
+        from twin.tools.calfile import load_calibration_for
+
+        cal = by_name(load_calibration_for(args.calibration, sorted(known)))
+        extrinsics = calibrated_extrinsics(extrinsics, cal)
+        scans = correct_scans(scans, cal)
     sc = world.scanner
     det = DetectionConfig(diameter_m=float(diam[0]), range_sigma_m=sc.range_sigma_m,
                           min_range_m=max(sc.range_min_m, 0.2), max_range_m=sc.range_max_m)

@@ -28,6 +28,9 @@ def add_mission_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stations", default=None,
                    help="comma-separated station order (default: the world's order)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--calibration", default=None, metavar="CAL.yaml",
+                   help="scanner calibration from `twin calibrate`: the localizer uses its "
+                   "mounts, ranges and stamps corrected (default: nominal mounts)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=False,
                    help="record an MP4 of the (optimized) mission under OUT/renders")
@@ -73,6 +76,11 @@ def load_world_checked(args: argparse.Namespace) -> Any:
         if not args.scan_rate > 0:
             raise InputError("--scan-rate", "HZ", "a positive rate")
         world = replace(world, scanner=replace(world.scanner, rate_hz=args.scan_rate))
+    if args.calibration is not None:  # bad file: fail before anything is written
+        from twin.sim.builder import SCANNER_BODIES
+        from twin.tools.calfile import load_calibration_for
+
+        load_calibration_for(args.calibration, SCANNER_BODIES)
     return world
 
 
@@ -109,8 +117,16 @@ def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out:
     hook, rate, still = None, 0.0, None
     with contextlib.ExitStack() as stack:
         sim = None
+        if args.calibration is not None:
+            from twin.sim.builder import SCANNER_BODIES
+            from twin.sim.calibrated import CalibratedSimulation
+            from twin.tools.calfile import load_calibration_for
+
+            cal = load_calibration_for(args.calibration, SCANNER_BODIES)
+            sim = stack.enter_context(CalibratedSimulation(mission_world(world, cfg), cal))
         if video and args.video:
-            sim = stack.enter_context(Simulation(mission_world(world, cfg)))
+            if sim is None:
+                sim = stack.enter_context(Simulation(mission_world(world, cfg)))
             rec = stack.enter_context(recorder(args, sim.model, out))
             if rec is not None:
                 hook, rate, still = rec.frame, float(args.fps) / float(args.speedup), rec.still

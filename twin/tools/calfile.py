@@ -45,7 +45,8 @@ def calibration_doc(scanners: Sequence[ScannerCalibration],
 
 def write_calibration(path: str | Path, scanners: Sequence[ScannerCalibration],
                       solver: Mapping[str, Any] | None = None) -> None:
-    write_text_atomic(path, yaml.safe_dump(calibration_doc(scanners, solver), sort_keys=False))
+    write_text_atomic(path, yaml.safe_dump(calibration_doc(scanners, solver), sort_keys=False,
+                                           default_flow_style=None, width=100))
 
 
 def load_calibration(path: str | Path) -> tuple[ScannerCalibration, ...]:
@@ -80,3 +81,14 @@ def load_calibration(path: str | Path) -> tuple[ScannerCalibration, ...]:
     if not out:
         raise InputError(src, "scanners", "at least one scanner")
     return tuple(out)
+
+
+def load_calibration_for(path: str | Path, scanner_names: Sequence[str]
+                         ) -> tuple[ScannerCalibration, ...]:
+    """:func:`load_calibration`, every scanner also a scanner of the robot."""
+    cal = load_calibration(path)
+    for i, c in enumerate(cal):
+        if c.name not in scanner_names:
+            raise InputError(str(path), f"scanners[{i}].name", "a scanner of the robot "
+                             f"({', '.join(scanner_names)}), got {c.name!r}")
+    return cal

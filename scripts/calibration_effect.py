@@ -1,0 +1,73 @@
+"""Station errors before and after the scanner calibration (issue 11 item 5).
+
+Static evaluation (``twin.sweep.static``: the robot placed at every station when it arrives,
+walls of the earlier stations standing, global localization without a prior) of one world,
+once with the nominal mounts (what the localizer believes without calibration) and once with
+CAL.yaml applied (``CalibratedSimulation``). Same seed, same scans' noise streams.
+
+    .venv/bin/python scripts/calibration_effect.py --world W --map M --calibration CAL.yaml
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import replace
+
+import numpy as np
+
+from twin.errors import InputError
+from twin.sim.builder import SCANNER_BODIES
+from twin.sim.calibrated import CalibratedSimulation
+from twin.sim.simulation import Simulation
+from twin.sweep.static import evaluate_static
+from twin.tools.calfile import load_calibration_for
+from twin.tools.mapfile import load_map
+from twin.world import load_world
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--world", required=True)
+    p.add_argument("--map", required=True)
+    p.add_argument("--map-source", default="optimized", choices=("initial", "optimized"))
+    p.add_argument("--calibration", required=True)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--samples", type=int, default=None, help="beams per scan (default: world's)")
+    args = p.parse_args(argv)
+    try:
+        world = load_world(args.world)
+        if args.samples is not None:
+            world = replace(world, scanner=replace(world.scanner, samples=args.samples))
+        lmap = load_map(args.map, args.map_source)
+        cal = load_calibration_for(args.calibration, SCANNER_BODIES)
+    except InputError as err:
+        print(f"calibration_effect: error: {err}", file=sys.stderr)
+        return 2
+    ss = np.random.SeedSequence(args.seed)
+    errs = {}
+    for name, make in (("nominal mounts", lambda: Simulation(world)),
+                       ("calibrated", lambda: CalibratedSimulation(world, cal))):
+        with make() as sim:
+            rows = evaluate_static(sim, world, lmap, ss)
+        errs[name] = [r.pos_error_m for r in rows]
+        ids = [r.station for r in rows]
+    print(f"{'station':<8}" + "".join(f"{n:>16}" for n in errs) + "   [mm]")
+    for i, sid in enumerate(ids):
+        print(f"{sid:<8}" + "".join(f"{_mm(e[i]):>16}" for e in errs.values()))
+    for stat, fn in (("mean", np.mean), ("max", np.max)):
+        vals = [f"{fn(np.array([v for v in e if v is not None])) * 1e3:.1f}" for e in errs.values()]
+        print(f"{stat:<8}" + "".join(f"{v:>16}" for v in vals))
+    n_loc = [sum(v is not None for v in e) for e in errs.values()]
+    print("localized" + "".join(f"{f'{n} / {len(ids)}':>15}" for n in n_loc)
+          + "   (mean and max over the localized stations)")
+    return 0
+
+
+def _mm(v: float | None) -> str:
+    return "lost" if v is None or not math.isfinite(v) else f"{v * 1e3:.1f}"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
