@@ -72,8 +72,8 @@ def synthetic(injected: np.ndarray, offsets: np.ndarray, seed: int, *,
                            LANDMARKS[lm], twist, poses, delta, odom_cov)
     z = predict_ranges_bearings(poses, true_mounts, data, offsets)
     z += rng.normal(0.0, 1.0, z.shape) * np.array([SIGMA_R, SIGMA_B])
-    delta = delta * (1.0 + np.asarray(odometry_scale)) + np.einsum("nij,nj->ni", np.linalg.cholesky(odom_cov),
-                              rng.normal(0.0, 1.0, delta.shape))
+    noise = np.einsum("nij,nj->ni", np.linalg.cholesky(odom_cov), rng.normal(0.0, 1.0, delta.shape))
+    delta = delta * (1.0 + np.asarray(odometry_scale)) + noise
     poses0 = poses + rng.normal(0.0, 1.0, poses.shape) * np.array([0.03, 0.03, 0.01])
     data = dataclasses.replace(data, z=z, odom_delta=delta, poses0=poses0)
     return data, poses, true_mounts
