@@ -11,6 +11,7 @@ from twin.core.calibration import (
     N_THETA,
     CalibrationConfig,
     CalibrationData,
+    CalibrationResult,
     calibrate,
     predict_ranges_bearings,
     residuals,
@@ -126,6 +127,32 @@ def test_recovers_injected_mounts_and_offsets(seed: int) -> None:
         assert np.all(np.abs(err) <= 4.0 * np.sqrt(np.diag(sc.cov))), (sc.name, err)
         assert all(sc.identified)
     assert 0.8 < res.rms_whitened < 1.2  # residuals match the noise that was put in
+
+
+def _worst_mount_error(res: CalibrationResult, true_mounts: np.ndarray) -> float:
+    """Largest |recovered - true| / |injected| over the mounts' x and y."""
+    return max(float(np.max(np.abs((np.array(sc.mount[:2]) - true_mounts[i, :2])
+                                   / INJECTED[i, :2]))) for i, sc in enumerate(res.scanners))
+
+
+def test_bumped_reflector_absorbed_when_the_map_is_refined() -> None:
+    """One pole moved 3 cm after the survey (the map does not know): held fixed, the map pulls
+    the mounts; refined within 2 cm (1.5 sigma of the move), the mounts are recovered again."""
+    data, poses, true_mounts = synthetic(INJECTED, OFFSETS, seed=6)
+    moved = data.landmark_xy_m.copy()
+    moved[np.all(moved == LANDMARKS[2], axis=1)] += (0.03, 0.0)
+    shift = (predict_ranges_bearings(poses, true_mounts,
+                                     dataclasses.replace(data, landmark_xy_m=moved), OFFSETS)
+             - predict_ranges_bearings(poses, true_mounts, data, OFFSETS))
+    data = dataclasses.replace(data, z=data.z + shift)  # seen where it stands, mapped where not
+    index = np.array([int(np.flatnonzero(np.all(LANDMARKS == xy, axis=1))[0])
+                      for xy in data.landmark_xy_m])
+    cfg = CalibrationConfig(outlier_chi2=np.inf)  # no rejection: the map refinement alone
+    fixed = calibrate(data, cfg)
+    refined = calibrate(dataclasses.replace(data, landmark_index=index,
+                                            landmark_count=len(LANDMARKS)), cfg)
+    assert _worst_mount_error(refined, true_mounts) <= 0.1  # the issue's 10 %
+    assert _worst_mount_error(refined, true_mounts) < _worst_mount_error(fixed, true_mounts)
 
 
 def test_time_offset_not_identified_without_motion() -> None:

@@ -32,8 +32,12 @@ Identifiability (what the data must contain, checked by :func:`calibrate` from t
 * the time offset needs motion, and motion that CHANGES (forward and back, turning both ways):
   at one constant twist ``v`` the offset shifts the scanner by ``v tau``, indistinguishable from
   a mount shift;
-* the reflector map is held fixed (its errors go into the residuals): the calibration is only as
-  good as the map around the pattern.
+* the reflector map is held fixed (its errors go into the residuals and pull the mounts), or,
+  with ``CalibrationData.landmark_index``, refined within ``landmark_sigma_m``: the map's gauge
+  (a common shift / rotation of all reflectors) stays with the prior and the poses, a single
+  bumped pole is absorbed. A COMMON range offset and all reflectors moved radially away from the
+  pattern are alike from a pattern small against the reflector distances: the range offset's
+  sigma grows with the refinement.
 """
 
 from __future__ import annotations
@@ -64,7 +68,10 @@ class CalibrationData:
     landmark_xy_m (n, 2) the associated map centre.
     twist (K, 3) odometry body twist (vx, vy, wz) at each epoch; poses0 (K, 3) starting
     ``T_map_base`` per epoch (e.g. the nominal localizer's); odom_delta (K-1, 3) dead-reckoned
-    ``P_k^-1 P_k+1``; odom_cov (K-1, 3, 3) its covariance.
+    ``P_k^-1 P_k+1``; odom_cov (K-1, 3, 3) its covariance; landmark_index (n,) optional map
+    row of each detection (``landmark_count`` rows): with it every reflector's position is
+    refined within ``CalibrationConfig.landmark_sigma_m`` of the map (a pole bumped since the
+    survey).
     """
 
     scanners: tuple[str, ...]
@@ -79,10 +86,17 @@ class CalibrationData:
     poses0: FloatArray
     odom_delta: FloatArray
     odom_cov: FloatArray
+    landmark_index: IntArray | None = None  # (n,) map row of each detection: map refined
+    landmark_count: int = 0  # rows of the map (with landmark_index)
 
     @property
     def n_epochs(self) -> int:
         return int(self.poses0.shape[0])
+
+    @property
+    def n_landmarks(self) -> int:
+        """Landmarks whose position is refined (0: the map is held fixed)."""
+        return 0 if self.landmark_index is None else self.landmark_count
 
 
 @dataclass(frozen=True)
@@ -96,6 +110,9 @@ class CalibrationConfig:
     # prior sigma of the odometry's scale error per axis (assumption: wheel radius and roller
     # slip of an omni platform, a few per cent at most)
     odometry_scale_sigma: float = 0.05
+    # prior sigma of a reflector's position around the map when ``landmark_index`` is given
+    # (assumption: survey error of a few mm plus a pole bumped by a couple of cm)
+    landmark_sigma_m: float = 0.02
     # a parameter counts as identified when the data shrink its prior sigma at least this much
     # (assumption: 10x means the prior carries < 1 % of the information)
     identified_ratio: float = 0.1
@@ -126,10 +143,12 @@ class CalibrationResult:
 
 
 def _unpack(params: FloatArray, n_epochs: int, n_scanners: int
-            ) -> tuple[FloatArray, FloatArray, FloatArray]:
+            ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Poses (K, 3), theta (S, 5), odometry scale (3,), landmark offsets (M, 2)."""
     poses = params[:3 * n_epochs].reshape(n_epochs, 3)
-    theta = params[3 * n_epochs:3 * n_epochs + N_THETA * n_scanners].reshape(n_scanners, N_THETA)
-    return poses, theta, params[3 * n_epochs + N_THETA * n_scanners:]
+    c = 3 * n_epochs + N_THETA * n_scanners
+    theta = params[3 * n_epochs:c].reshape(n_scanners, N_THETA)
+    return poses, theta, params[c:c + 3], params[c + 3:].reshape(-1, 2)
 
 
 def _whiteners(cov: FloatArray) -> FloatArray:
@@ -143,8 +162,10 @@ def residuals(params: FloatArray, data: CalibrationData, config: CalibrationConf
     """Whitened residual vector and its sparse Jacobian w.r.t. ``params`` (poses, theta per
     scanner, then the odometry's scale errors per axis)."""
     K, S = data.n_epochs, len(data.scanners)
-    poses, theta, scale = _unpack(params, K, S)
+    poses, theta, scale, lm_off = _unpack(params, K, S)
     c_scale = 3 * K + N_THETA * S  # column of the first odometry scale
+    M = lm_off.shape[0]
+    li = data.landmark_index if M else None
     n = data.z.shape[0]
     k, s = data.epoch_index, data.scanner_index
     th = theta[s]
@@ -157,7 +178,8 @@ def residuals(params: FloatArray, data: CalibrationData, config: CalibrationConf
     B_yaw = P[:, 2] + v[:, 2] * h
     cb, sb = np.cos(B_yaw), np.sin(B_yaw)
     Rm = np.stack([cb * th[:, 0] - sb * th[:, 1], sb * th[:, 0] + cb * th[:, 1]], axis=1)
-    d = data.landmark_xy_m - (B_xy + Rm)
+    L = data.landmark_xy_m if li is None else data.landmark_xy_m + lm_off[li]
+    d = L - (B_xy + Rm)
     r2 = np.sum(d * d, axis=1)
     r = np.sqrt(r2)
     pred = np.stack([r + th[:, 3], np.arctan2(d[:, 1], d[:, 0]) - B_yaw - th[:, 2]], axis=1)
@@ -188,6 +210,8 @@ def residuals(params: FloatArray, data: CalibrationData, config: CalibrationConf
     pose_cols = 3 * k[:, None] + np.arange(3)
     th_cols = 3 * K + N_THETA * s[:, None] + np.arange(N_THETA)
     blocks = [(J_pose, rows, pose_cols), (J_th, rows, th_cols)]
+    if li is not None:  # d pred / d landmark = -d pred / d scanner position
+        blocks.append((-(W @ Dt), rows, c_scale + 3 + 2 * li[:, None] + np.arange(2)))
     res = [e_w.ravel()]
     row0 = 2 * n
     # odometry increments P_k^-1 P_k+1
@@ -224,27 +248,30 @@ def residuals(params: FloatArray, data: CalibrationData, config: CalibrationConf
     nominal[:, :3] = data.nominal
     ep = (theta - nominal) / sig
     ep[:, 2] = wrap_angle(theta[:, 2] - nominal[:, 2]) / sig[2]
-    res += [ep.ravel(), scale / config.odometry_scale_sigma]
-    prow = row0 + np.arange(S * N_THETA + 3)
+    lm_sig = max(config.landmark_sigma_m, 1e-9)
+    res += [ep.ravel(), scale / config.odometry_scale_sigma, lm_off.ravel() / lm_sig]
+    n_extra = S * N_THETA + 3 + 2 * M
+    prow = row0 + np.arange(n_extra)
     vals, ri, ci = [], [], []
     for Jb, rr, cc in blocks:
         nb, a, b = Jb.shape
         vals.append(Jb.ravel())
         ri.append(np.broadcast_to(rr[:, :, None], (nb, a, b)).ravel())
         ci.append(np.broadcast_to(cc[:, None, :], (nb, a, b)).ravel())
-    vals.append(np.r_[np.tile(1.0 / sig, S), np.full(3, 1.0 / config.odometry_scale_sigma)])
+    vals.append(np.r_[np.tile(1.0 / sig, S), np.full(3, 1.0 / config.odometry_scale_sigma),
+                      np.full(2 * M, 1.0 / lm_sig)])
     ri.append(prow)
-    ci.append(3 * K + np.arange(S * N_THETA + 3))
-    n_rows = row0 + S * N_THETA + 3
+    ci.append(3 * K + np.arange(n_extra))
     J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(ri), np.concatenate(ci))),
-                      shape=(n_rows, c_scale + 3))
+                      shape=(row0 + n_extra, 3 * K + n_extra))
     return np.concatenate(res), J
 
 
 def initial_params(data: CalibrationData) -> FloatArray:
     theta = np.zeros((len(data.scanners), N_THETA))
     theta[:, :3] = data.nominal
-    return np.concatenate([np.asarray(data.poses0, float).ravel(), theta.ravel(), np.zeros(3)])
+    return np.concatenate([np.asarray(data.poses0, float).ravel(), theta.ravel(), np.zeros(3),
+                           np.zeros(2 * data.n_landmarks)])
 
 
 def _solve(data: CalibrationData, cfg: CalibrationConfig, x: FloatArray
@@ -276,26 +303,35 @@ def subset(data: CalibrationData, keep: NDArray[np.bool_]) -> CalibrationData:
     """The data with only the detections in ``keep`` (epochs and odometry unchanged)."""
     return replace(data, scanner_index=data.scanner_index[keep],
                    epoch_index=data.epoch_index[keep], dt_s=data.dt_s[keep], z=data.z[keep],
-                   cov_rb=data.cov_rb[keep], landmark_xy_m=data.landmark_xy_m[keep])
+                   cov_rb=data.cov_rb[keep], landmark_xy_m=data.landmark_xy_m[keep],
+                   landmark_index=None if data.landmark_index is None
+                   else data.landmark_index[keep])
 
 
 def calibrate(data: CalibrationData, config: CalibrationConfig | None = None
               ) -> CalibrationResult:
-    """Least squares over all observations; detections whose whitened residual exceeds
-    ``outlier_chi2`` at the optimum (wrong associations, a reflector half hidden) are dropped once
-    and the problem re-solved. Covariance = (J^T J)^-1 at the optimum (whitened residuals: the
-    measurement covariances are taken as right, see ``rms_whitened``)."""
+    """Least squares over all observations, then once more with honest weights: each scanner's
+    detection covariances are scaled up by its robust variance factor (median chi2 over the
+    median of chi2 with 2 dof, 1.386; never scaled down) and detections whose chi2 still exceeds
+    ``outlier_chi2`` (wrong associations, a reflector half hidden, a bumped pole) are dropped.
+    Covariance = (J^T J)^-1 at the optimum; ``rms_whitened`` shows how well the weights fit."""
     cfg = CalibrationConfig() if config is None else config
     x, e, J, it = _solve(data, cfg, initial_params(data))
     n = data.z.shape[0]
     chi2 = np.sum(e[:2 * n].reshape(n, 2) ** 2, axis=1)
-    keep = chi2 <= cfg.outlier_chi2
-    if not np.all(keep):
-        data = subset(data, keep)
+    factor = np.ones(len(data.scanners))
+    for i in range(len(data.scanners)):
+        mine = data.scanner_index == i
+        if np.any(mine):
+            factor[i] = max(1.0, float(np.median(chi2[mine])) / 1.386)
+    f = factor[data.scanner_index]
+    keep = chi2 / f <= cfg.outlier_chi2
+    if not np.all(keep) or np.any(factor > 1.0):
+        data = subset(replace(data, cov_rb=data.cov_rb * f[:, None, None]), keep)
         x, e, J, it2 = _solve(data, cfg, x)
         it += it2
     K, S = data.n_epochs, len(data.scanners)
-    poses, theta, scale = _unpack(x, K, S)
+    poses, theta, scale, _ = _unpack(x, K, S)
     cov_th = _theta_covariance(J, K, S)
     prior_var = np.asarray(cfg.prior_sigma, float) ** 2
     out = []

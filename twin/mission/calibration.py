@@ -49,6 +49,9 @@ class PatternConfig:
     # errors (a 1.5 degree yaw error moves a reflector 10 m away by 26 cm; the paper world's
     # reflectors are metres apart)
     gate_sigma: tuple[float, float, float] = (0.05, 0.05, math.radians(1.5))
+    # refine the reflectors' positions within CalibrationConfig.landmark_sigma_m of the map: a
+    # pole bumped after the survey otherwise pulls the mounts (tests/test_calibration.py)
+    refine_map: bool = True
 
     def segments(self) -> list[tuple[float, float, float]]:
         v, w = self.speed_m_s, self.yaw_rate_rad_s
@@ -82,7 +85,7 @@ def collect(sim: Simulation, world: World, landmarks: LandmarkMap, seed: int,
     names = tuple(e.name for e in nominal_ext)
     loc = Localizer(landmarks, nominal_ext, replace(lcfg, repeat_count=1))
     gate = np.diag(np.square(cfg.gate_sigma))
-    rows: dict[str, list] = {k: [] for k in ("s", "k", "dt", "z", "cov", "lm")}
+    rows: dict[str, list] = {k: [] for k in ("s", "k", "dt", "z", "cov", "lm", "li")}
     kept: list[int] = []  # odometry sample index of each kept epoch
     poses0: list[FloatArray] = []
     prior = None
@@ -112,6 +115,7 @@ def collect(sim: Simulation, world: World, landmarks: LandmarkMap, seed: int,
         rows["z"].append(obs.z)
         rows["cov"].append(obs.cov_rb)
         rows["lm"].append(obs.landmark_xy_m)
+        rows["li"].append(obs.landmark_index)
     if len(kept) < 2:
         raise RuntimeError("calibration pattern: fewer than two epochs localized")
     delta, dcov = _odometry_increments(measured, kept, dt, cfg.odometry)
@@ -121,7 +125,8 @@ def collect(sim: Simulation, world: World, landmarks: LandmarkMap, seed: int,
         names, np.array([e.T_base_scanner for e in nominal_ext], float),
         np.array(rows["s"], np.intp), np.array(rows["k"], np.intp), np.array(rows["dt"], float),
         np.concatenate(rows["z"]), np.concatenate(rows["cov"]), np.concatenate(rows["lm"]),
-        epoch_twist, np.array(poses0), delta, dcov)
+        epoch_twist, np.array(poses0), delta, dcov,
+        np.concatenate(rows["li"]).astype(np.intp) if cfg.refine_map else None, len(landmarks))
 
 
 def _stamp(scan: Scan, bearing_rad: float) -> float:
