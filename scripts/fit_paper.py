@@ -39,10 +39,12 @@ Three fits on the same linearized twin, each re-verified with the full twin:
   B "frame": A with the frame offset free (+-0.5 m): what a frame mismatch explains;
   C "needed": the robot's terms (mounts, ranges, bump, tilt) x 20, alpha 0..1, the frame offset
     within its plausible +-3 cm: what the table would need from the robot itself.
-Bounded least squares (scipy trust-region reflective) directly on the full twin, Jacobian by
-forward differences with the absolute steps STEP, common random numbers (one seed for every
-run), a weak pull towards zero (REG) so that the smallest terms that match are chosen; a lost
-station costs as much as a 10 cm miss of a target.
+Sequential linear surrogate (see ``fit``): forward differences of the full twin with the
+absolute steps STEP, common random numbers (one seed for every run), the statistics fitted by
+bounded least squares on the linearized station errors, re-evaluated and re-linearized; a weak
+pull towards zero (REG) picks the smallest terms that match; a lost station costs as much as a
+10 cm miss of a target. (A trust region directly on the twin stalls: the mean of norms is not
+smooth near zero and the localizer's outlier rejection makes the twin piecewise.)
 """
 
 from __future__ import annotations
@@ -128,7 +130,9 @@ def n_lost(err: dict[str, np.ndarray]) -> int:
 
 
 def rigid_residual(est: np.ndarray, truth: np.ndarray) -> float:
-    """Mean error after the best rigid transform est -> truth (Kabsch)."""
+    """Mean error after the best rigid transform est -> truth (Kabsch; lost rows left out)."""
+    ok = np.all(np.isfinite(est), axis=1)
+    est, truth = est[ok], truth[ok]
     me, mt = est.mean(0), truth.mean(0)
     U, _, Vt = np.linalg.svd((est - me).T @ (truth - mt))
     D = np.diag([1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
@@ -188,35 +192,69 @@ class Twin:
         return out
 
 
+def flat(e: dict[str, np.ndarray]) -> np.ndarray:
+    return np.concatenate([e["original"].ravel(), e["optimized"].ravel()])
+
+
+def unflat(v: np.ndarray) -> dict[str, np.ndarray]:
+    n = v.size // 4
+    return {"original": v[:2 * n].reshape(n, 2), "optimized": v[2 * n:].reshape(n, 2)}
+
+
+def linearize(twin: Twin, p0: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked station error vectors at p0 and their Jacobian (forward differences, STEP)."""
+    e0 = flat(twin.errors(p0))
+    J = np.zeros((e0.size, p0.size))
+    for k in range(p0.size):
+        h = STEP[k] if p0[k] + STEP[k] <= hi[k] else -STEP[k]
+        q = p0.copy()
+        q[k] += h
+        J[:, k] = (flat(twin.errors(q)) - e0) / h
+    return np.nan_to_num(e0), np.nan_to_num(J)
+
+
+def cost(s: np.ndarray, lost: int, p: np.ndarray, target: np.ndarray, scale: np.ndarray) -> float:
+    r = np.r_[(s - target) / TOL, 10.0 * lost, REG * p / scale]
+    return float(r @ r)
+
+
 def fit(twin: Twin, target: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-        max_nfev: int) -> np.ndarray:
-    """Bounded least squares on the full twin from zero (see the module docstring)."""
+        rounds: int) -> tuple[np.ndarray, list[str]]:
+    """Sequential linear surrogate: the station error VECTORS are linearized in the parameters
+    (nearly linear: mounts, offsets, the truth's alpha, the frame), the Table 3 statistics
+    (means of norms, offsets, reduction: nonlinear but cheap) fitted on that model by bounded
+    least squares from several starts, the result evaluated with the full twin, and the model
+    linearized again there. The best full-twin point is returned, with a log of the rounds."""
     scale = np.maximum(hi - lo, 1e-9)
+    p = np.clip(np.zeros(len(NAMES)), lo, hi)
+    e = twin.errors(p)
+    best = (cost(stats(e), n_lost(e), p, target, scale), p)
+    log = []
+    for k in range(rounds):
+        e0, J = linearize(twin, p, hi)
+        p0 = p.copy()
 
-    def res(p: np.ndarray) -> np.ndarray:
+        def res(q: np.ndarray, e0: np.ndarray = e0, J: np.ndarray = J,
+                p0: np.ndarray = p0) -> np.ndarray:
+            return np.r_[(stats(unflat(e0 + J @ (q - p0))) - target) / TOL, REG * q / scale]
+        starts = [p0, 0.5 * (lo + hi), lo + 0.25 * scale, hi - 0.25 * scale]
+        sols = [least_squares(res, np.clip(x, lo, hi), bounds=(lo, hi), x_scale=scale / 4)
+                for x in starts]
+        p = np.asarray(min(sols, key=lambda r: r.cost).x)
         e = twin.errors(p)
-        return np.r_[(stats(e) - target) / TOL, 10.0 * n_lost(e), REG * p / scale]
-
-    def jac(p: np.ndarray) -> np.ndarray:
-        r0 = res(p)
-        J = np.empty((r0.size, p.size))
-        for k in range(p.size):
-            h = STEP[k] if p[k] + STEP[k] <= hi[k] else -STEP[k]
-            q = p.copy()
-            q[k] += h
-            J[:, k] = (res(q) - r0) / h
-        return J
-
-    x0 = np.clip(np.zeros(len(NAMES)), lo, hi)
-    r = least_squares(res, x0, jac=jac, bounds=(lo, hi), x_scale=scale / 4, max_nfev=max_nfev)
-    return np.asarray(r.x)
+        c = cost(stats(e), n_lost(e), p, target, scale)
+        log.append(f"round {k + 1}: model {describe(stats(unflat(e0 + J @ (p - p0))))}\n"
+                   f"         twin  {describe(stats(e))}, {n_lost(e)} lost, cost {c:.0f}")
+        if c < best[0]:
+            best = (c, p)
+    return best[1], log
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=3600)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--max-nfev", type=int, default=15, help="solver iterations per case")
+    ap.add_argument("--rounds", type=int, default=3, help="surrogate rounds per case")
     ap.add_argument("--out", default=None, help="write fit.json here")
     args = ap.parse_args(argv)
     truth, est = table3()
@@ -236,13 +274,14 @@ def main(argv: list[str] | None = None) -> int:
              "C needed": (np.r_[LO[:8] * 20, 0.0, 0.0, 0.0, LO[11:]], HI * wide)}
     report: dict[str, object] = {"target": target.tolist(), "names": NAMES}
     for name, (lo, hi) in cases.items():
-        p = fit(twin, target, lo, hi, args.max_nfev)
+        p, log = fit(twin, target, lo, hi, args.rounds)
         e = twin.errors(p)
         s_fit = stats(e)
         print(f"\n{name}: " + ", ".join(f"{n} {_fmt(n, v)}" for n, v in zip(NAMES, p, strict=True)))
-        print(f"  twin: {describe(s_fit)}; {n_lost(e)} station estimates lost")
-        print("  after the best rigid transform: " + " / ".join(
-            f"{rigid_residual(e[m] + twin.truth, twin.truth) * 1e3:.1f}" for m in e) + " mm")
+        print("\n".join("  " + line for line in log))
+        print(f"  best: {describe(s_fit)}; {n_lost(e)} station estimates lost; after the best "
+              "rigid transform " + " / ".join(
+                  f"{rigid_residual(e[m] + twin.truth, twin.truth) * 1e3:.1f}" for m in e) + " mm")
         report[name] = {"params": p.tolist(), "stats": s_fit.tolist(), "lost": n_lost(e)}
     print(f"\n{twin.n_evals} twin evaluations")
     if args.out:
