@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "calibrate": "twin.cli.calibrate",
     "sweep": "twin.cli.sweep",
     "sweep-report": "twin.cli.sweep_report",
+    "budget": "twin.cli.budget",
 }
 
 
