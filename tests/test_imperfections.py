@@ -80,11 +80,18 @@ def test_each_source_alone(source: str) -> None:
     assert source not in active_sources(imp.restricted(set(SOURCES) - {source}))
 
 
-def test_paper_preset_is_marked_placeholder() -> None:
-    text = (PAPER_WORLD.parents[1] / "docs" / "imperfections.md").read_text()
-    assert "placeholder" in text
+def test_paper_preset_is_the_fit_within_its_bounds() -> None:
+    """``paper`` = datasheet + the terms scripts/fit_paper.py fitted, each within the plausible
+    bounds that script states before the fit (mounts 10 mm / 0.5 deg, ranges 30 mm, bump 50 mm,
+    pole tilt 1 deg); the other datasheet terms unchanged."""
     d = load_world(PAPER_WORLD, preset="datasheet").imperfections
     p = load_world(PAPER_WORLD, preset="paper").imperfections
     for name in ("scanner_front_left", "scanner_rear_right"):
-        assert all(math.isclose(a, 10 * b) for a, b in
-                   zip(p.terms(name).mount_error, d.terms(name).mount_error, strict=True))
+        t = p.terms(name)
+        assert max(abs(v) for v in t.mount_error[:2]) <= 0.010 + 1e-12
+        assert abs(t.mount_error[2]) <= math.radians(0.5) + 1e-9
+        assert abs(t.range_offset_m) <= 0.030 + 1e-12
+        assert t.mount_tilt_rad == d.terms(name).mount_tilt_rad
+        assert t.mount_error != d.terms(name).mount_error
+    assert p.site.bump_m <= 0.05 + 1e-12 and p.site.pole_tilt_rad <= math.radians(1.0) + 1e-9
+    assert p.scanner == d.scanner and p.robot == d.robot and p.floor == d.floor

@@ -187,11 +187,17 @@ _DATASHEET: dict[str, Any] = {
     "site": {"pole_tilt_rad": 0.0087, "bump_m": 0.02, "bump_fraction": 0.1,
              "diameter_error_m": 0.001, "survey_sigma_rel": 0.0002, "seed": 0},
 }
-# placeholder until scripts/fit_paper.py (issue 11 item 4) fits it: the datasheet terms with
-# the mount errors ten times larger
+# fitted by scripts/fit_paper.py (issue 11 item 4, case A "plausible", seed 1, 3600 beams): the
+# datasheet terms plus what brings the twin's static station errors with the paper's own maps
+# closest to Table 3 within the bounds stated in that script. Every fitted term ends on its
+# bound (mounts +-10 mm / 0.5 deg, range offsets +-30 mm, one pole bumped 50 mm, poles tilted
+# 1 deg): the worst plausible robot, still 113 / 72 mm against the paper's 326 / 254 mm.
 _PAPER: dict[str, Any] = copy.deepcopy(_DATASHEET)
-for _t in _PAPER["scanners"].values():
-    _t["mount_error"] = [10 * v for v in _t["mount_error"]]
+_PAPER["scanners"]["scanner_front_left"].update(
+    {"mount_error": [0.010, 0.010, -0.00527], "range_offset_m": -0.030})
+_PAPER["scanners"]["scanner_rear_right"].update(
+    {"mount_error": [0.010, 0.010, -0.00757], "range_offset_m": 0.030})
+_PAPER["site"].update({"bump_m": 0.05, "pole_tilt_rad": 0.01745})
 PRESETS: dict[str, dict[str, Any]] = {"ideal": {}, "datasheet": _DATASHEET, "paper": _PAPER}
 
 _SCANNER_KEYS = tuple(f.name for f in fields(ScannerTerms))
