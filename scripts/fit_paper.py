@@ -37,8 +37,9 @@ Parameters and their physically plausible bounds, fixed BEFORE the fit:
 Three fits on the same linearized twin, each re-verified with the full twin:
   A "plausible": the bounds above;
   B "frame": A with the frame offset free (+-0.5 m): what a frame mismatch explains;
-  C "needed": the robot's terms (mounts, ranges, bump, tilt) x 20, alpha 0..1, the frame offset
-    within its plausible +-3 cm: what the table would need from the robot itself.
+  C "needed": the robot's terms (mounts, ranges, bump) x 20, pole tilt x 5 (the world file's
+    limit), alpha 0..1, the frame offset within its plausible +-3 cm: what the table would need
+    from the robot itself.
 Sequential linear surrogate (see ``fit``): forward differences of the full twin with the
 absolute steps STEP, common random numbers (one seed for every run), the statistics fitted by
 bounded least squares on the linearized station errors, re-evaluated and re-linearized; a weak
@@ -255,6 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--samples", type=int, default=3600)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--rounds", type=int, default=3, help="surrogate rounds per case")
+    ap.add_argument("--cases", default="ABC", help="which fits (letters, default ABC)")
     ap.add_argument("--out", default=None, help="write fit.json here")
     args = ap.parse_args(argv)
     truth, est = table3()
@@ -268,12 +270,14 @@ def main(argv: list[str] | None = None) -> int:
     twin = Twin(args.samples, args.seed)
     zero = np.zeros(len(NAMES))
     print("twin, datasheet preset, alpha 0: " + describe(stats(twin.errors(zero))))
-    wide = np.r_[np.full(8, 20.0), 1.0, 20.0, 20.0, 1.0, 1.0]
+    wide = np.r_[np.full(8, 20.0), 1.0, 20.0, 5.0, 1.0, 1.0]  # tilt: the world's own limit
     cases = {"A plausible": (LO, HI),
              "B frame": (np.r_[LO[:11], -0.5, -0.5], np.r_[HI[:11], 0.5, 0.5]),
              "C needed": (np.r_[LO[:8] * 20, 0.0, 0.0, 0.0, LO[11:]], HI * wide)}
     report: dict[str, object] = {"target": target.tolist(), "names": NAMES}
     for name, (lo, hi) in cases.items():
+        if args.cases and name[0] not in args.cases:
+            continue
         p, log = fit(twin, target, lo, hi, args.rounds)
         e = twin.errors(p)
         s_fit = stats(e)
