@@ -1,0 +1,296 @@
+"""Plan spec: the one place a layout-planning YAML file is read and validated.
+
+Format (every key but ``base_world`` and ``candidates`` optional; unknown keys are errors)::
+
+    name: paper_gaps
+    description: free text
+    base_world: ../worlds/paper_workshop.yaml   # relative to this file
+    candidates:                  # where reflectors may stand
+      regions:                   # polygons filled with a square grid of `spacing_m`
+        - {name: west, polygon: [[-1.6, 0.5], [0.5, 0.5], [0.5, 13.5], [-1.6, 13.5]],
+           spacing_m: 0.5}
+      lines:                     # polylines (wall gaps, columns, a fence) sampled every spacing_m
+        - {name: gap_top, points: [[2.78, 11.57], [3.32, 11.57]], spacing_m: 0.25,
+           in_plan: true}        # in_plan: exempt from the plan keep-out (a gap of the walls)
+      points: [{id: p1, xy: [6.6, 4.5]}]
+    keep_out:                    # rejected candidates are listed with the reason in the report
+      plan: true                 # the plan rectangle (grown by plan_margin_m)
+      plan_margin_m: 0.0
+      stations: true             # station footprints + the robot's clearance
+      corridors: true            # straight drives home -> S1 -> S2 ... swept by the footprint
+      wall_margin_m: 0.05        # free gap between a reflector and a wall's face
+      areas: [{name: gate, polygon: [[...], ...]}]
+    fixed: [l1, l2]              # base-world reflector ids kept as they are (the survey gauge)
+    requirements:
+      k: 3                       # reflectors visible at every pose and phase (3 or 4)
+      phases: all                # all: every station at every phase; arrival: S_k+1 at phase k
+      one_out: false             # still k visible (and the geometry bound) with any one removed
+      max_gdop: 6.0              # null: no geometry bound
+      max_crlb_sigma_m: null     # CRLB position sigma bound, from the scanner noise model
+      min_spacing_m: 1.0
+      matching: {enabled: true, side_tol_m: 0.3, angle_tol_deg: 10.0}
+      paths: {enabled: false, spacing_m: 1.0}   # poses along the drives between stations
+      arm_postures: [home]       # robot keyframes; visible = visible in every posture
+    objective: {kind: count}     # count | weighted ({kind: weighted, default_cost: 1.0,
+                                 #   costs: [{polygon: [...], cost: 3.0}]})
+    optimizer: {time_limit_s: 60, local_passes: 3, seed: 0}
+    station_order: {enabled: false, iterations: 200}
+
+Every default names its source next to its constant below.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from twin.core.integrity import IntegrityConfig
+from twin.core.matching import MatchingConfig
+from twin.errors import InputError
+from twin.tools.validate import Node, check_vec, load_yaml
+from twin.world import World, load_world
+
+TOP_KEYS = ("name", "description", "base_world", "candidates", "keep_out", "fixed",
+            "requirements", "objective", "optimizer", "station_order")
+PHASES = ("all", "arrival")
+#: GDOP bound: the localizer's own integrity limit (twin/core/integrity.py, NAV350-like).
+DEFAULT_MAX_GDOP = IntegrityConfig().max_gdop
+#: Matching thresholds: the matcher's Eq. 18 tolerances (twin/core/matching.py).
+DEFAULT_SIDE_TOL_M = MatchingConfig().side_tol_m
+DEFAULT_ANGLE_TOL_DEG = math.degrees(MatchingConfig().angle_tol_rad)
+#: Minimum spacing: assumption: two reflectors closer than 1 m merge into one cluster at the
+#: far end of the 30 m range only below 0.1 m; 1 m keeps installation and triangles sane.
+DEFAULT_MIN_SPACING_M = 1.0
+#: Free gap between a reflector and a wall face: assumption (the nozzle's bead tolerance).
+DEFAULT_WALL_MARGIN_M = 0.05
+#: HiGHS time limit: assumption, a bound that keeps a 5000-candidate plan under a few minutes.
+DEFAULT_TIME_LIMIT_S = 60.0
+
+
+@dataclass(frozen=True)
+class Polygon:
+    name: str
+    xy: tuple[tuple[float, float], ...]
+    key: str
+
+
+@dataclass(frozen=True)
+class Region:
+    polygon: Polygon
+    spacing_m: float
+    in_plan: bool
+
+
+@dataclass(frozen=True)
+class Line:
+    name: str
+    points: tuple[tuple[float, float], ...]
+    spacing_m: float
+    in_plan: bool
+    key: str
+
+
+@dataclass(frozen=True)
+class PointCandidate:
+    id: str
+    xy: tuple[float, float]
+    in_plan: bool
+    key: str
+
+
+@dataclass(frozen=True)
+class KeepOut:
+    plan: bool = True
+    plan_margin_m: float = 0.0
+    stations: bool = True
+    corridors: bool = True
+    wall_margin_m: float = DEFAULT_WALL_MARGIN_M
+    areas: tuple[Polygon, ...] = ()
+
+
+@dataclass(frozen=True)
+class Requirements:
+    k: int = 3  # paper 3.2: three reflectors for a trilateration fix
+    phases: str = "all"
+    one_out: bool = False
+    max_gdop: float | None = DEFAULT_MAX_GDOP
+    max_crlb_sigma_m: float | None = None
+    min_spacing_m: float = DEFAULT_MIN_SPACING_M
+    matching: bool = True
+    side_tol_m: float = DEFAULT_SIDE_TOL_M
+    angle_tol_rad: float = math.radians(DEFAULT_ANGLE_TOL_DEG)
+    paths: bool = False
+    path_spacing_m: float = 1.0  # assumption: a pose per metre of drive (2 footprint widths)
+    arm_postures: tuple[str, ...] = ("home",)
+
+
+@dataclass(frozen=True)
+class Objective:
+    kind: str = "count"  # count | weighted
+    default_cost: float = 1.0
+    costs: tuple[tuple[Polygon, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class OptimizerConfig:
+    time_limit_s: float = DEFAULT_TIME_LIMIT_S
+    local_passes: int = 3
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class PlanSpec:
+    source: str
+    name: str
+    base_world: str  # absolute path
+    world: World
+    regions: tuple[Region, ...]
+    lines: tuple[Line, ...]
+    points: tuple[PointCandidate, ...]
+    keep_out: KeepOut
+    fixed: tuple[str, ...]
+    requirements: Requirements
+    objective: Objective
+    optimizer: OptimizerConfig
+    order_search: bool = False
+    order_iterations: int = 200
+
+
+def load_plan_spec(path: str | Path) -> PlanSpec:
+    """Read and validate a plan spec; every error is one :class:`InputError`."""
+    p = Path(path)
+    src = str(p)
+    root = Node(src, "", load_yaml(p), TOP_KEYS)
+    name = root.text("name", p.stem)
+    if root.has("description") and not isinstance(root.raw("description"), str):
+        raise root.error("description", "a string")
+    bw = root.text("base_world")
+    world_path = (p.parent / bw).resolve()
+    if not world_path.is_file():
+        raise root.error("base_world", f"an existing world file (no file at {world_path})")
+    world = load_world(world_path)
+    cn = root.child("candidates", ("regions", "lines", "points"))
+    regions = tuple(_region(src, k, v) for k, v in cn.items("regions", []))
+    lines = tuple(_line(src, k, v) for k, v in cn.items("lines", []))
+    points = tuple(_point(src, k, v) for k, v in cn.items("points", []))
+    if not (regions or lines or points):
+        raise cn.error("regions", "at least one region, line or point")
+    ids = [pt.id for pt in points]
+    for pt in points:
+        if ids.count(pt.id) > 1:
+            raise InputError(src, f"{pt.key}.id", f"a unique candidate id ({pt.id!r} twice)")
+    keep = _keep_out(root)
+    fixed = _fixed(root, world)
+    req = _requirements(root, world)
+    obj = _objective(root)
+    on = root.child("optimizer", ("time_limit_s", "local_passes", "seed"), {})
+    opt = OptimizerConfig(on.num("time_limit_s", DEFAULT_TIME_LIMIT_S, lo=0.1, hi=86400.0),
+                          on.integer("local_passes", 3, lo=0, hi=100),
+                          on.integer("seed", 0, lo=0))
+    sn = root.child("station_order", ("enabled", "iterations"), {})
+    return PlanSpec(src, name, str(world_path), world, regions, lines, points, keep, fixed, req,
+                    obj, opt, sn.boolean("enabled", False),
+                    sn.integer("iterations", 200, lo=1, hi=100000))
+
+
+def _xy_list(src: str, key: str, raw: Any, n_min: int) -> tuple[tuple[float, float], ...]:
+    if not isinstance(raw, list) or len(raw) < n_min:
+        raise InputError(src, key, f"a list of at least {n_min} [x, y] points")
+    return tuple((lambda v: (v[0], v[1]))(check_vec(src, f"{key}[{i}]", e, 2))
+                 for i, e in enumerate(raw))
+
+
+def _polygon(src: str, key: str, node: Node, default_name: str) -> Polygon:
+    xy = _xy_list(src, f"{key}.polygon", node.raw("polygon"), 3)
+    area2 = sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(xy, xy[1:] + xy[:1], strict=True))
+    if abs(area2) < 1e-9:
+        raise InputError(src, f"{key}.polygon", "a polygon with a non-zero area")
+    return Polygon(node.text("name", default_name), xy, key)
+
+
+def _region(src: str, key: str, raw: Any) -> Region:
+    n = Node(src, key, raw, ("name", "polygon", "spacing_m", "in_plan"))
+    return Region(_polygon(src, key, n, key), n.num("spacing_m", lo=0.05, hi=100.0),
+                  n.boolean("in_plan", False))
+
+
+def _line(src: str, key: str, raw: Any) -> Line:
+    n = Node(src, key, raw, ("name", "points", "spacing_m", "in_plan"))
+    pts = _xy_list(src, f"{key}.points", n.raw("points"), 2)
+    if sum(math.dist(a, b) for a, b in zip(pts[:-1], pts[1:], strict=True)) <= 0.0:
+        raise n.error("points", "a polyline of non-zero length")
+    return Line(n.text("name", key), pts, n.num("spacing_m", lo=0.05, hi=100.0),
+                n.boolean("in_plan", False), key)
+
+
+def _point(src: str, key: str, raw: Any) -> PointCandidate:
+    n = Node(src, key, raw, ("id", "xy", "in_plan"))
+    x, y = n.vec("xy", 2)
+    return PointCandidate(n.text("id"), (x, y), n.boolean("in_plan", False), key)
+
+
+def _keep_out(root: Node) -> KeepOut:
+    n = root.child("keep_out", ("plan", "plan_margin_m", "stations", "corridors",
+                                "wall_margin_m", "areas"), {})
+    areas = []
+    for k, raw in n.items("areas", []):
+        a = Node(root.source, k, raw, ("name", "polygon"))
+        areas.append(_polygon(root.source, k, a, k))
+    return KeepOut(n.boolean("plan", True), n.num("plan_margin_m", 0.0, lo=0.0, hi=50.0),
+                   n.boolean("stations", True), n.boolean("corridors", True),
+                   n.num("wall_margin_m", DEFAULT_WALL_MARGIN_M, lo=0.0, hi=5.0), tuple(areas))
+
+
+def _fixed(root: Node, world: World) -> tuple[str, ...]:
+    known = [r.id for r in world.reflectors]
+    out: list[str] = []
+    for k, v in root.items("fixed", []):
+        if not isinstance(v, str) or v not in known:
+            raise InputError(root.source, k, f"a reflector id of the base world "
+                             f"({', '.join(known)}), got {v!r}")
+        if v in out:
+            raise InputError(root.source, k, f"an id not already listed ({v!r} twice)")
+        out.append(v)
+    return tuple(out)
+
+
+def _requirements(root: Node, world: World) -> Requirements:
+    n = root.child("requirements", ("k", "phases", "one_out", "max_gdop", "max_crlb_sigma_m",
+                                    "min_spacing_m", "matching", "paths", "arm_postures"), {})
+    mn = n.child("matching", ("enabled", "side_tol_m", "angle_tol_deg"), {})
+    pn = n.child("paths", ("enabled", "spacing_m"), {})
+    postures = []
+    for k, v in n.items("arm_postures", ["home"]):
+        if v not in ("home", "print_ready"):
+            raise InputError(root.source, k, f"a robot keyframe (home, print_ready), got {v!r}")
+        postures.append(str(v))
+    if not postures:
+        raise n.error("arm_postures", "at least one posture")
+    gd = n.raw("max_gdop", DEFAULT_MAX_GDOP)
+    max_gdop = None if gd is None else n.num("max_gdop", lo=1.0, hi=1e6)
+    return Requirements(
+        k=n.integer("k", 3, lo=3, hi=4), phases=n.text("phases", "all", choices=PHASES),
+        one_out=n.boolean("one_out", False), max_gdop=max_gdop,
+        max_crlb_sigma_m=n.opt_num("max_crlb_sigma_m", lo=0.0, lo_open=True),
+        min_spacing_m=n.num("min_spacing_m", DEFAULT_MIN_SPACING_M, lo=0.0, hi=100.0),
+        matching=mn.boolean("enabled", True),
+        side_tol_m=mn.num("side_tol_m", DEFAULT_SIDE_TOL_M, lo=0.0, hi=10.0),
+        angle_tol_rad=math.radians(mn.num("angle_tol_deg", DEFAULT_ANGLE_TOL_DEG, lo=0.0,
+                                          hi=90.0)),
+        paths=pn.boolean("enabled", False),
+        path_spacing_m=pn.num("spacing_m", 1.0, lo=0.1, hi=50.0),
+        arm_postures=tuple(dict.fromkeys(postures)))
+
+
+def _objective(root: Node) -> Objective:
+    n = root.child("objective", ("kind", "default_cost", "costs"), {})
+    kind = n.text("kind", "count", choices=("count", "weighted"))
+    costs = []
+    for k, raw in n.items("costs", []):
+        c = Node(root.source, k, raw, ("name", "polygon", "cost"))
+        costs.append((_polygon(root.source, k, c, k), c.num("cost", lo=0.0, lo_open=True)))
+    if kind == "count" and (costs or n.has("default_cost")):
+        raise n.error("costs" if costs else "default_cost", "no costs unless kind is weighted")
+    return Objective(kind, n.num("default_cost", 1.0, lo=0.0, lo_open=True), tuple(costs))
