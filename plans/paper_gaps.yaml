@@ -34,3 +34,4 @@ requirements:
   matching: {enabled: true}
 objective: {kind: count}
 optimizer: {time_limit_s: 60}
+compare: ../sweeps/paper_layouts.yaml

@@ -19,7 +19,6 @@ above 1 the layout's triangles can never be confused.
 from __future__ import annotations
 
 import itertools
-import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -107,22 +106,22 @@ def triangle_conflicts(xy: FloatArray, cfg: MatchingConfig) -> list[tuple[int, .
     for t, h in enumerate(hits):
         for u in h[h > t]:
             out.append(tuple(sorted(set(idx.tri[t].tolist()) | set(idx.tri[u].tolist()))))
-    for t, tri in enumerate(idx.tri):
-        P = idx.map_xy[tri]
-        for perm in itertools.permutations(range(3)):
-            if perm == (0, 1, 2):
-                continue
-            Q = P[list(perm)]
-            f = np.array([np.linalg.norm(Q[1] - Q[2]), np.linalg.norm(Q[0] - Q[2]),
-                          np.linalg.norm(Q[0] - Q[1])])
-            e1, e2 = Q[1] - Q[0], Q[2] - Q[0]
-            sign = np.sign(e1[0] * e2[1] - e1[1] * e2[0])
-            cosang = (f[0] ** 2 + f[1] ** 2 - f[2] ** 2) / max(2 * f[0] * f[1], 1e-12)
-            ang = math.acos(float(np.clip(cosang, -1.0, 1.0)))
-            if (np.all(np.abs(f - idx.feat[t]) <= cfg.side_tol_m) and sign == idx.sign[t]
-                    and abs(ang - idx.angle[t]) <= cfg.angle_tol_rad):
-                out.append(tuple(int(i) for i in tri))
-                break
+    P = idx.map_xy[idx.tri]  # (T, 3, 2) canonical vertex order
+    for perm in itertools.permutations(range(3)):
+        if perm == (0, 1, 2):
+            continue
+        Q = P[:, list(perm)]
+        f = np.stack([np.linalg.norm(Q[:, 1] - Q[:, 2], axis=1),
+                      np.linalg.norm(Q[:, 0] - Q[:, 2], axis=1),
+                      np.linalg.norm(Q[:, 0] - Q[:, 1], axis=1)], axis=1)
+        e1, e2 = Q[:, 1] - Q[:, 0], Q[:, 2] - Q[:, 0]
+        sign = np.sign(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+        cosang = (f[:, 0] ** 2 + f[:, 1] ** 2 - f[:, 2] ** 2) / np.maximum(
+            2 * f[:, 0] * f[:, 1], 1e-12)
+        ang = np.arccos(np.clip(cosang, -1.0, 1.0))
+        same = (np.all(np.abs(f - idx.feat) <= cfg.side_tol_m, axis=1) & (sign == idx.sign)
+                & (np.abs(ang - idx.angle) <= cfg.angle_tol_rad))
+        out += [tuple(int(i) for i in idx.tri[t]) for t in np.flatnonzero(same)]
     return out
 
 

@@ -34,7 +34,8 @@ Format (every key but ``base_world`` and ``candidates`` optional; unknown keys a
     objective: {kind: count}     # count | weighted ({kind: weighted, default_cost: 1.0,
                                  #   costs: [{polygon: [...], cost: 3.0}]})
     optimizer: {time_limit_s: 60, local_passes: 3, seed: 0}
-    station_order: {enabled: false, iterations: 200}
+    station_order: {enabled: false, iterations: 200}   # also: twin plan-layout --order
+    compare: ../sweeps/paper_layouts.yaml   # hand-made layouts the report compares with
 
 Every default names its source next to its constant below.
 """
@@ -53,7 +54,7 @@ from twin.tools.validate import Node, check_vec, load_yaml
 from twin.world import World, load_world
 
 TOP_KEYS = ("name", "description", "base_world", "candidates", "keep_out", "fixed",
-            "requirements", "objective", "optimizer", "station_order")
+            "requirements", "objective", "optimizer", "station_order", "compare")
 PHASES = ("all", "arrival")
 #: GDOP bound: the localizer's own integrity limit (twin/core/integrity.py, NAV350-like).
 DEFAULT_MAX_GDOP = IntegrityConfig().max_gdop
@@ -156,6 +157,7 @@ class PlanSpec:
     optimizer: OptimizerConfig
     order_search: bool = False
     order_iterations: int = 200
+    compare: str | None = None  # sweep spec whose hand-made layouts the report compares
 
 
 def load_plan_spec(path: str | Path) -> PlanSpec:
@@ -190,9 +192,15 @@ def load_plan_spec(path: str | Path) -> PlanSpec:
                           on.integer("local_passes", 3, lo=0, hi=100),
                           on.integer("seed", 0, lo=0))
     sn = root.child("station_order", ("enabled", "iterations"), {})
+    compare = None
+    if root.has("compare"):
+        cp = (p.parent / root.text("compare")).resolve()
+        if not cp.is_file():
+            raise root.error("compare", f"an existing sweep spec (no file at {cp})")
+        compare = str(cp)
     return PlanSpec(src, name, str(world_path), world, regions, lines, points, keep, fixed, req,
                     obj, opt, sn.boolean("enabled", False),
-                    sn.integer("iterations", 200, lo=1, hi=100000))
+                    sn.integer("iterations", 200, lo=1, hi=100000), compare)
 
 
 def _xy_list(src: str, key: str, raw: Any, n_min: int) -> tuple[tuple[float, float], ...]:

@@ -118,13 +118,22 @@ def hide_reflectors(sim: Simulation) -> None:
 
 def cast_visible(sim: Simulation, cand_xy: FloatArray) -> NDArray[np.bool_]:
     """(scanners, candidates) visibility at the simulation's current state."""
+    ok, free = cast_rays(sim, cand_xy)
+    return np.asarray(ok & free.all(axis=1))
+
+
+def cast_rays(sim: Simulation, cand_xy: FloatArray
+              ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """(scanners, candidates) range / width rule and (scanners, 3, candidates) ray free of
+    obstacles (centre, right edge, left edge) at the simulation's current state."""
     world = sim.world
     sim.sync_scan_model()
     model, data = sim.scan_model, sim.scan_data
     cfg = world.scanner
     beam = 2.0 * math.pi / cfg.samples
     n = len(cand_xy)
-    out = np.zeros((len(sim.scanners), n), dtype=bool)
+    ok_all = np.zeros((len(sim.scanners), n), dtype=bool)
+    free_all = np.zeros((len(sim.scanners), 3, n), dtype=bool)
     geomid = np.empty(3 * n, np.int32)
     dist = np.empty(3 * n)
     normal = np.empty(9 * n)
@@ -142,8 +151,9 @@ def cast_visible(sim: Simulation, cand_xy: FloatArray) -> NDArray[np.bool_]:
         mujoco.mj_multiRay(model, data, p, vec.ravel(), RAY_GROUPS, 1, s.body_id, geomid, dist,
                            normal, 3 * n, cfg.range_max_m + 1.0)
         free = (geomid < 0) | (dist >= np.tile(rng - 2.0 * world.reflectors[0].diameter_m, 3))
-        out[k] = ok & free.reshape(3, n).all(axis=0)
-    return out
+        ok_all[k] = ok
+        free_all[k] = free.reshape(3, n)
+    return ok_all, free_all
 
 
 def compute_visibility(world: World, cand_xy: FloatArray, poses: Sequence[EvalPose],
@@ -181,5 +191,57 @@ def compute_visibility(world: World, cand_xy: FloatArray, poses: Sequence[EvalPo
         if own:
             sim.close()
     T_bs = np.array([e.T_base_scanner for e in ext], dtype=float)
+    return Visibility(tuple(poses), tuple(SCANNER_BODIES), T_bs, vis,
+                      time.perf_counter() - t0, n_rays)
+
+
+def visibility_chunk(payload: dict[str, object]) -> list[dict[str, object]]:
+    """Executor work unit (``twin.sweep.runner`` task kind ``call``): the visibility rows of
+    some poses, computed in a worker from the world file (same path on every node)."""
+    from twin.world import load_world
+
+    world = load_world(str(payload["world"]))
+    poses = [EvalPose(str(n), None if s is None else str(s), int(k), tuple(T))  # type: ignore[arg-type]
+             for n, s, k, T in payload["poses"]]  # type: ignore[attr-defined]
+    order = payload.get("order")
+    vis = compute_visibility(world, np.asarray(payload["xy"], float), poses,
+                             tuple(payload["postures"]),  # type: ignore[arg-type]
+                             order=None if order is None else list(order))  # type: ignore[call-overload]
+    return [{"i": i, "vis": vis.visible[j], "n_rays": vis.n_rays if j == 0 else 0,
+             "T_bs": vis.T_base_scanner}
+            for j, i in enumerate(payload["index"])]  # type: ignore[attr-defined]
+
+
+def compute_visibility_parallel(world: World, cand_xy: FloatArray, poses: Sequence[EvalPose],
+                                postures: Sequence[str], backend: str, workers: int,
+                                address: str | None = None, order: Sequence[str] | None = None
+                                ) -> Visibility:
+    """:func:`compute_visibility` split into pose chunks on the sweep executors (local
+    process pool or Ray, :mod:`twin.sweep.executor`)."""
+    from twin.sweep.executor import local_results, ray_results
+
+    t0 = time.perf_counter()
+    n_chunks = max(1, min(len(poses), 2 * workers))
+    chunks = np.array_split(np.arange(len(poses)), n_chunks)
+    tasks = [{"kind": "call", "run_key": f"visibility-{j}", "target":
+              "twin.plan.visibility:visibility_chunk",
+              "payload": {"world": world.source, "xy": np.asarray(cand_xy, float).tolist(),
+                          "postures": list(postures), "index": [int(i) for i in idx],
+                          "order": None if order is None else list(order),
+                          "poses": [(poses[i].name, poses[i].station, poses[i].phase,
+                                     list(poses[i].T_world_base)) for i in idx]}}
+             for j, idx in enumerate(chunks) if len(idx)]
+    results = (ray_results(tasks, workers, address) if backend == "ray"
+               else local_results(tasks, workers))
+    vis = np.zeros((len(poses), len(SCANNER_BODIES), len(cand_xy)), dtype=bool)
+    n_rays = 0
+    T_bs = np.zeros((len(SCANNER_BODIES), 3))
+    for _, res in results:
+        if res.status != "ok":
+            raise RuntimeError(f"visibility chunk {res.run_key} failed: {res.error}")
+        for row in res.rows:
+            vis[int(row["i"])] = row["vis"]
+            n_rays += int(row["n_rays"])
+            T_bs = np.asarray(row["T_bs"], dtype=float)
     return Visibility(tuple(poses), tuple(SCANNER_BODIES), T_bs, vis,
                       time.perf_counter() - t0, n_rays)

@@ -171,7 +171,9 @@ def _mission(task: dict[str, Any], world: Any) -> tuple[list, dict]:
 
 
 def run_task(task: dict[str, Any]) -> RunResult:
-    """Execute one run (``task["kind"] == "run"``) or nothing (``"noop"``, the benchmark)."""
+    """Execute one run (``task["kind"] == "run"``), nothing (``"noop"``, the benchmark) or
+    ``"call"``: ``task["target"]`` ("module:function") applied to ``task["payload"]``, its
+    list of rows returned (the layout planner's visibility chunks)."""
     started = time.time()
     t0 = time.perf_counter()
     worker = f"{socket.gethostname()}:{os.getpid()}"
@@ -196,6 +198,9 @@ def run_task(task: dict[str, Any]) -> RunResult:
 def _execute(task: dict[str, Any]) -> tuple[list, dict]:
     if task.get("kind") == "noop":
         return [], {}
+    if task.get("kind") == "call":  # another tool's work unit on the same executors (twin.plan)
+        mod, fn = str(task["target"]).split(":")
+        return getattr(importlib.import_module(mod), fn)(task["payload"]), {}
     params = task["params"]
     if params["layout"].get("inject_failure"):
         raise RuntimeError(f"injected failure (layout {params['layout']['name']!r} has "

@@ -1,0 +1,64 @@
+"""``twin plan-layout``: plan a reflector layout from a plan spec, write world + report."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from twin.errors import InputError
+
+HELP = "plan where to put the reflectors (IP + repair), write DIR/world.yaml and report.json"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--world", default=None,
+                   help="base world (default: the spec's base_world; must match it if given)")
+    p.add_argument("--spec", required=True, help="plan spec YAML (e.g. plans/paper_gaps.yaml)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="visibility and verification: in this process / local pool, or Ray")
+    p.add_argument("--workers", type=int, default=1,
+                   help="worker processes / Ray CPUs (default 1: all in this process)")
+    p.add_argument("--address", default=None, help="Ray cluster address")
+    p.add_argument("--no-verify", action="store_true",
+                   help="skip the static sweep of paper / hand-made / planned layouts")
+    p.add_argument("--order", action="store_true",
+                   help="also search the station (build) order that keeps the worst station best")
+    p.add_argument("--k", type=int, choices=(3, 4), default=None,
+                   help="override requirements.k")
+    p.add_argument("--one-out", action="store_true", help="override: requirements.one_out true")
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from twin.plan.pipeline import RunOptions, plan_layout
+    from twin.plan.spec import load_plan_spec
+    from twin.sweep.executor import check_backend
+
+    if args.workers < 1:
+        raise InputError("--workers", str(args.workers), "a positive number of workers")
+    if args.address and args.backend != "ray":
+        raise InputError("--address", args.address, "only with --backend ray")
+    check_backend(args.backend)
+    spec = load_plan_spec(args.spec)
+    if args.world is not None:
+        w = Path(args.world).resolve()
+        if not w.is_file():
+            raise InputError("--world", args.world, "an existing world file")
+        if not os.path.samefile(w, spec.base_world):
+            raise InputError("--world", args.world,
+                             f"the spec's base_world ({spec.base_world})")
+    if args.k is not None or args.one_out:
+        req = spec.requirements
+        spec = replace(spec, requirements=replace(
+            req, k=args.k or req.k, one_out=req.one_out or args.one_out))
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(str(out), "--out", "a directory (a file is in the way)")
+    out.mkdir(parents=True, exist_ok=True)
+    report = plan_layout(spec, out, RunOptions(args.backend, args.workers, args.address,
+                                               not args.no_verify, args.order or
+                                               spec.order_search))
+    return 0 if report["feasible"] else 1

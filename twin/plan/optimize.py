@@ -1,0 +1,315 @@
+"""Choose reflectors: an integer program for coverage, then repair and local moves.
+
+1. **Integer program** (``scipy.optimize.milp``, HiGHS): a binary x_c per candidate, minimise
+   sum cost_c x_c subject to ``sum_c A[p, c] x_c >= k_p`` for every pose and phase p (A:
+   visible to either scanner; k_p = k, or k + 1 with one-out tolerance: with any one removed
+   k remain), ``x_i + x_j <= 1`` for candidates closer than the minimum spacing, x = 1 for the
+   fixed reflectors. HiGHS's dual bound is a lower bound on ANY layout meeting the
+   requirements, since the nonlinear requirements only remove layouts.
+2. **Repair** of what the program cannot express (GDOP / CRLB bound, the same under one-out,
+   the matching margin): add the candidate that most reduces the violations (a seeded sample
+   of the candidates seen at violating poses), or move a reflector of a confusable triangle to
+   a nearby candidate.
+3. **Local moves**: drop any reflector whose removal keeps every requirement, then move
+   reflectors to nearby candidates while the worst-case GDOP improves at the same cost.
+
+A greedy multi-cover (most uncovered demand per cost first), followed by the same repair, is
+the baseline printed beside the result.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import Bounds, LinearConstraint, milp
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.spatial import cKDTree
+
+from twin.core.matching import MatchingConfig
+from twin.plan.geometry import batch_crlb_sigma, batch_gdop, triangle_conflicts
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+MAX_SPACING_PAIRS = 500_000  # assumption: beyond this the pairs stay out of the IP (bound valid)
+ADD_POOL = 150  # candidates tried per repair step (seeded sample; assumption: time budget)
+MOVE_RADIUS_M = 2.0  # local moves go to candidates within this distance (assumption)
+MOVE_POOL = 12  # nearby candidates tried per reflector and pass
+
+
+@dataclass(frozen=True)
+class Problem:
+    xy: FloatArray  # (C, 2)
+    cost: FloatArray  # (C,)
+    fixed: IntArray
+    vis: NDArray[np.bool_]  # (P, S, C)
+    T_world_base: FloatArray  # (P, 3)
+    T_base_scanner: FloatArray  # (S, 3)
+    k: int
+    one_out: bool
+    max_gdop: float | None
+    max_sigma_m: float | None
+    sigma_range_m: float
+    sigma_bearing_rad: float
+    min_spacing_m: float
+    matching: MatchingConfig | None
+    k_req: IntArray = field(init=False)
+
+    def __post_init__(self) -> None:
+        need = self.k + (1 if self.one_out else 0)
+        object.__setattr__(self, "k_req", np.minimum(need, self.A.sum(axis=1)).astype(np.intp))
+
+    @property
+    def A(self) -> NDArray[np.bool_]:
+        return np.asarray(self.vis.any(axis=1))
+
+    @property
+    def unsatisfiable(self) -> IntArray:
+        """Poses where fewer candidates are visible than required at all."""
+        need = self.k + (1 if self.one_out else 0)
+        return np.flatnonzero(self.A.sum(axis=1) < need)
+
+
+@dataclass(frozen=True)
+class Score:
+    deficit: int  # missing visible reflectors, summed over poses
+    geometry: int  # poses above the GDOP / CRLB bound
+    one_out: int  # poses where removing one visible reflector breaks the bound
+    conflicts: int  # confusable triangle pairs
+    spacing: int  # pairs closer than the minimum spacing
+    cost: float
+    worst_gdop: float
+    worst_sigma_m: float
+    min_visible: int
+
+    @property
+    def violations(self) -> int:
+        return self.deficit + self.geometry + self.one_out + self.conflicts + self.spacing
+
+    def key(self) -> tuple[float, float, float]:
+        return (float(self.violations), round(self.cost, 9), self.worst_gdop)
+
+
+def _bounds_ok(prob: Problem, g: FloatArray, s: FloatArray) -> NDArray[np.bool_]:
+    ok = np.ones(len(g), dtype=bool)
+    if prob.max_gdop is not None:
+        ok &= g <= prob.max_gdop
+    if prob.max_sigma_m is not None:
+        ok &= s <= prob.max_sigma_m
+    return ok
+
+
+def _geometry(prob: Problem, S: IntArray, vis: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
+    xy = prob.xy[S]
+    g = batch_gdop(prob.T_world_base, prob.T_base_scanner, xy, vis)
+    s = (batch_crlb_sigma(prob.T_world_base, prob.T_base_scanner, xy, vis, prob.sigma_range_m,
+                          prob.sigma_bearing_rad) if prob.max_sigma_m is not None
+         else np.zeros(len(g)))
+    return g, s
+
+
+def score(prob: Problem, S: IntArray) -> Score:
+    S = np.asarray(S, dtype=np.intp)
+    vis = prob.vis[:, :, S]
+    cnt = vis.any(axis=1).sum(axis=1)
+    deficit = int(np.maximum(prob.k_req - cnt, 0).sum())
+    g, s = _geometry(prob, S, vis)
+    ok = _bounds_ok(prob, g, s)
+    geometry = int((~ok & (cnt >= prob.k_req)).sum())  # a count deficit is counted once
+    one_out = 0
+    if prob.one_out and (prob.max_gdop is not None or prob.max_sigma_m is not None):
+        bad = np.zeros(len(g), dtype=bool)
+        for j in range(len(S)):
+            v = vis.copy()
+            v[:, :, j] = False
+            gj, sj = _geometry(prob, S, v)
+            bad |= ~_bounds_ok(prob, gj, sj) & vis[:, :, j].any(axis=1)
+        one_out = int((bad & ok).sum())
+    conflicts = len(set(triangle_conflicts(prob.xy[S], prob.matching))) if prob.matching else 0
+    spacing = 0
+    if prob.min_spacing_m > 0 and len(S) > 1:
+        spacing = len(cKDTree(prob.xy[S]).query_pairs(prob.min_spacing_m - 1e-9))
+    finite_s = s[np.isfinite(s)]
+    return Score(deficit, geometry, one_out, conflicts, spacing, float(prob.cost[S].sum()),
+                 float(g.max()) if len(g) else math.inf,
+                 float(s.max()) if len(finite_s) == len(s) and len(s) else math.inf,
+                 int(cnt.min()) if len(cnt) else 0)
+
+
+@dataclass(frozen=True)
+class IPResult:
+    selected: IntArray
+    objective: float
+    lower_bound: float
+    status: str
+    seconds: float
+    n_spacing_pairs: int
+    spacing_in_ip: bool
+
+
+def spacing_pairs(prob: Problem) -> NDArray[np.intp]:
+    if prob.min_spacing_m <= 0:
+        return np.zeros((0, 2), dtype=np.intp)
+    return cKDTree(prob.xy).query_pairs(prob.min_spacing_m - 1e-9,
+                                        output_type="ndarray").astype(np.intp)
+
+
+def solve_ip(prob: Problem, time_limit_s: float) -> IPResult:
+    """The coverage integer program (module docstring, step 1)."""
+    t0 = time.perf_counter()
+    C = len(prob.xy)
+    A = csr_matrix(prob.A.astype(float))
+    cons = [LinearConstraint(A, lb=prob.k_req.astype(float), ub=np.inf)]
+    pairs = spacing_pairs(prob)
+    use_pairs = 0 < len(pairs) <= MAX_SPACING_PAIRS
+    if use_pairs:
+        rows = np.repeat(np.arange(len(pairs)), 2)
+        M = coo_matrix((np.ones(2 * len(pairs)), (rows, pairs.ravel())), shape=(len(pairs), C))
+        cons.append(LinearConstraint(M.tocsr(), lb=-np.inf, ub=1.0))
+    lb = np.zeros(C)
+    lb[prob.fixed] = 1.0
+    res = milp(prob.cost, constraints=cons, integrality=np.ones(C), bounds=Bounds(lb, 1.0),
+               options={"time_limit": float(time_limit_s), "disp": False})
+    if res.x is None:
+        raise RuntimeError(f"coverage integer program: {res.message}")
+    sel = np.flatnonzero(res.x > 0.5).astype(np.intp)
+    bound = float(getattr(res, "mip_dual_bound", res.fun) or res.fun)
+    if np.allclose(prob.cost, np.round(prob.cost)):
+        bound = math.ceil(bound - 1e-6)  # integer costs: the optimum is an integer
+    return IPResult(sel, float(res.fun), bound, str(res.message), time.perf_counter() - t0,
+                    len(pairs), use_pairs)
+
+
+def greedy_cover(prob: Problem) -> IntArray:
+    """Most uncovered demand per cost first, spacing respected (the baseline)."""
+    A = prob.A.astype(np.int64)
+    S = list(prob.fixed)
+    have = A[:, S].sum(axis=1) if S else np.zeros(len(A), dtype=np.int64)
+    allowed = np.ones(len(prob.xy), dtype=bool)
+    tree = cKDTree(prob.xy)
+    for j in S:
+        allowed[tree.query_ball_point(prob.xy[j], prob.min_spacing_m - 1e-9)] = False
+        allowed[j] = False
+    while True:
+        deficit = (have < prob.k_req).astype(np.int64)
+        if not deficit.any():
+            break
+        gain = (deficit @ A) / prob.cost
+        gain[~allowed] = -1
+        c = int(np.argmax(gain))
+        if gain[c] <= 0:
+            break
+        S.append(c)
+        have += A[:, c]
+        allowed[tree.query_ball_point(prob.xy[c], prob.min_spacing_m - 1e-9)] = False
+        allowed[c] = False
+    return np.array(sorted(S), dtype=np.intp)
+
+
+def _spaced(prob: Problem, S: IntArray, c: int, ignore: int | None = None) -> bool:
+    others = S[S != ignore] if ignore is not None else S
+    if len(others) == 0 or prob.min_spacing_m <= 0:
+        return True
+    return bool(np.linalg.norm(prob.xy[others] - prob.xy[c], axis=1).min()
+                >= prob.min_spacing_m - 1e-9)
+
+
+def _with(S: IntArray, c: int) -> IntArray:
+    return np.array(sorted([*S.tolist(), c]), dtype=np.intp)
+
+
+def _swap(S: IntArray, out: int, c: int) -> IntArray:
+    return np.array(sorted([c, *S[S != out].tolist()]), dtype=np.intp)
+
+
+def repair(prob: Problem, S: IntArray, rng: np.random.Generator, max_steps: int = 60
+           ) -> IntArray:
+    """Add / move until every requirement holds or no step helps (module docstring, step 2)."""
+    S = np.asarray(S, dtype=np.intp)
+    cur = score(prob, S)
+    fixed = set(prob.fixed.tolist())
+    tree = cKDTree(prob.xy)
+    for _ in range(max_steps):
+        if cur.violations == 0:
+            break
+        trials: list[IntArray] = []
+        if cur.conflicts:  # move a vertex of a confusable triangle to a nearby candidate
+            bad = {S[i] for grp in triangle_conflicts(prob.xy[S], prob.matching) for i in grp}
+            for j in sorted(bad - fixed):
+                near = tree.query_ball_point(prob.xy[j], MOVE_RADIUS_M)
+                for c in rng.permutation(near)[:MOVE_POOL]:
+                    if c not in S and _spaced(prob, S, int(c), ignore=int(j)):
+                        trials.append(_swap(S, int(j), int(c)))
+        if cur.violations > cur.conflicts or not trials:  # add a candidate seen where it fails
+            vis = prob.vis[:, :, S]
+            g, s = _geometry(prob, S, vis)
+            weak = ((vis.any(axis=1).sum(axis=1) < prob.k_req) | ~_bounds_ok(prob, g, s)
+                    | (prob.one_out and cur.one_out > 0))
+            pool = np.flatnonzero(prob.A[weak].any(axis=0)) if weak.any() else np.arange(
+                len(prob.xy))
+            pool = np.array([c for c in pool if c not in S and _spaced(prob, S, int(c))],
+                            dtype=np.intp)
+            trials += [_with(S, int(c)) for c in rng.permutation(pool)[:ADD_POOL]]
+        if not trials:
+            break
+        best = min(trials, key=lambda T: score(prob, T).key())
+        sb = score(prob, best)
+        if sb.violations >= cur.violations and sb.key() >= cur.key():
+            break
+        S, cur = best, sb
+    return S
+
+
+def improve(prob: Problem, S: IntArray, rng: np.random.Generator, passes: int) -> IntArray:
+    """Drop and move (module docstring, step 3); never makes a feasible layout infeasible."""
+    S = np.asarray(S, dtype=np.intp)
+    cur = score(prob, S)
+    fixed = set(prob.fixed.tolist())
+    tree = cKDTree(prob.xy)
+    for _ in range(passes):
+        changed = False
+        for j in sorted(set(S.tolist()) - fixed, key=lambda j: -prob.cost[j]):
+            T = S[S != j]
+            st = score(prob, T)
+            if st.violations <= cur.violations and st.key() < cur.key():
+                S, cur, changed = T, st, True
+        for j in rng.permutation(sorted(set(S.tolist()) - fixed)):
+            near = [c for c in tree.query_ball_point(prob.xy[j], MOVE_RADIUS_M) if c not in S]
+            for c in rng.permutation(near)[:MOVE_POOL] if near else []:
+                if not _spaced(prob, S, int(c), ignore=int(j)):
+                    continue
+                T = _swap(S, int(j), int(c))
+                st = score(prob, T)
+                if st.violations <= cur.violations and st.key() < cur.key():
+                    S, cur, changed = T, st, True
+                    break
+        if not changed:
+            break
+    return S
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    selected: IntArray
+    score: Score
+    ip: IPResult
+    ip_score: Score
+    greedy_cover: IntArray
+    greedy: IntArray
+    greedy_score: Score
+    seconds: float
+
+
+def optimize(prob: Problem, time_limit_s: float, passes: int, seed: int) -> PlanResult:
+    t0 = time.perf_counter()
+    ip = solve_ip(prob, time_limit_s)
+    rng = np.random.default_rng(seed)
+    S = improve(prob, repair(prob, ip.selected, rng), rng, passes)
+    gc = greedy_cover(prob)
+    G = improve(prob, repair(prob, gc, np.random.default_rng(seed)), np.random.default_rng(seed),
+                passes)
+    return PlanResult(S, score(prob, S), ip, score(prob, ip.selected), gc, G, score(prob, G),
+                      time.perf_counter() - t0)

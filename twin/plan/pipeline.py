@@ -1,0 +1,259 @@
+"""``twin plan-layout`` end to end: candidates -> visibility -> optimizer -> world -> verification.
+
+Writes ``DIR/world.yaml`` (the base world with the planned reflectors), ``DIR/report.json``
+(contract keys: ``n_reflectors``, ``lower_bound``, ``greedy_n_reflectors``, ``min_visible``
+over every station and phase, ``worst_gdop``, ``reflectors`` [{id, xy}]), ``DIR/plots/`` and,
+with verification, ``DIR/verify/`` (the static sweep of paper, hand-made and planned layouts).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from twin.core.matching import MatchingConfig
+from twin.plan import report as plots
+from twin.plan.candidates import CandidateSet, build_candidates
+from twin.plan.geometry import matching_margin
+from twin.plan.optimize import PlanResult, Problem, optimize
+from twin.plan.spec import PlanSpec
+from twin.plan.verify import (PLANNED, best_hand, hand_layouts, relocalization_check,
+                              verdicts, verification_spec, write_planned_world)
+from twin.plan.visibility import (EvalPose, Visibility, compute_visibility,
+                                  compute_visibility_parallel, eval_poses)
+from twin.tools.scanfile import write_json_atomic
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    backend: str = "local"
+    workers: int = 1
+    address: str | None = None
+    verify: bool = True
+    order: bool = False
+    progress: bool = False
+
+
+def matching_cfg(spec: PlanSpec) -> MatchingConfig | None:
+    r = spec.requirements
+    return MatchingConfig(side_tol_m=r.side_tol_m, angle_tol_rad=r.angle_tol_rad) \
+        if r.matching else None
+
+
+def visibility(spec: PlanSpec, cands: CandidateSet, poses: list[EvalPose],
+               opts: RunOptions) -> Visibility:
+    if opts.backend == "local" and opts.workers <= 1:
+        return compute_visibility(spec.world, cands.xy, poses, spec.requirements.arm_postures)
+    return compute_visibility_parallel(spec.world, cands.xy, poses,
+                                       spec.requirements.arm_postures, opts.backend,
+                                       opts.workers, opts.address)
+
+
+def problem(spec: PlanSpec, cands: CandidateSet, vis: Visibility) -> Problem:
+    r, sc = spec.requirements, spec.world.scanner
+    cost = cands.costs()
+    if spec.objective.kind == "count":
+        cost[cands.fixed_idx] = 1.0  # the count includes the kept reflectors
+    return Problem(cands.xy, cost, cands.fixed_idx, vis.visible,
+                   np.array([p.T_world_base for p in vis.poses], float), vis.T_base_scanner,
+                   r.k, r.one_out, r.max_gdop, r.max_crlb_sigma_m, max(sc.range_sigma_m, 1e-6),
+                   (2.0 * math.pi / sc.samples) / math.sqrt(12.0), r.min_spacing_m,
+                   matching_cfg(spec))
+
+
+def chosen_reflectors(cands: CandidateSet, sel: np.ndarray) -> list[dict[str, Any]]:
+    out, n = [], 0
+    for i in sel:
+        c = cands.candidates[int(i)]
+        if not c.fixed:
+            n += 1
+        out.append({"id": c.id if c.fixed else f"p{n}", "xy": [c.xy[0], c.xy[1]],
+                    "candidate": c.id, "source": c.source, "fixed": c.fixed, "cost": c.cost})
+    return out
+
+
+def station_grid(poses: tuple[EvalPose, ...], counts: np.ndarray, stations: list[str]
+                 ) -> np.ndarray:
+    g = np.full((len(stations), len(stations)), np.nan)
+    idx = {s: i for i, s in enumerate(stations)}
+    for p, c in zip(poses, counts, strict=True):
+        if p.station is not None:
+            g[idx[p.station], p.phase] = c
+    return g
+
+
+def _score_dict(s: Any, n: int) -> dict[str, Any]:
+    return {"n_reflectors": n, "cost": s.cost, "violations": s.violations,
+            "deficit": s.deficit, "geometry_violations": s.geometry,
+            "one_out_violations": s.one_out, "triangle_conflicts": s.conflicts,
+            "spacing_violations": s.spacing, "min_visible": s.min_visible,
+            "worst_gdop": s.worst_gdop if math.isfinite(s.worst_gdop) else None}
+
+
+def plan_layout(spec: PlanSpec, out: Path, opts: RunOptions,
+                log: Callable[[str], None] = print) -> dict[str, Any]:
+    t_all = time.perf_counter()
+    world = spec.world
+    req = spec.requirements
+    cands = build_candidates(spec)
+    log(f"candidates: {len(cands.candidates)} kept ({len(cands.fixed_idx)} fixed), "
+        f"{len(cands.rejected)} rejected by keep-out")
+    poses = eval_poses(world, req.phases, req.paths, req.path_spacing_m)
+    vis = visibility(spec, cands, poses, opts)
+    n_c = len(cands.candidates)
+    log(f"visibility: {len(poses)} poses x phases x {len(req.arm_postures)} posture(s) x "
+        f"{n_c} candidates: {vis.n_rays} rays in {vis.seconds:.2f} s "
+        f"({1e3 * vis.seconds / max(n_c, 1):.2f} ms per candidate, backend {opts.backend})")
+    prob = problem(spec, cands, vis)
+    unsat = [poses[i].name + f"@{poses[i].phase}" for i in prob.unsatisfiable]
+    if unsat:
+        log(f"warning: {len(unsat)} pose/phase(s) see fewer candidates than required: "
+            f"{', '.join(unsat[:8])}{' ...' if len(unsat) > 8 else ''}")
+    res = optimize(prob, spec.optimizer.time_limit_s, spec.optimizer.local_passes,
+                   spec.optimizer.seed)
+    report = _report(spec, cands, vis, prob, res, unsat)
+    _log_result(report, log)
+    refl = [(r["id"], r["xy"][0], r["xy"][1]) for r in report["reflectors"]]
+    world_path, planned_world = write_planned_world(spec.base_world, refl, out)
+    report["world"] = str(world_path)
+    if opts.order:
+        from twin.plan.order import search_order
+
+        report["station_order"] = search_order(planned_world, spec, opts.workers, log)
+    if opts.verify:
+        report["verification"] = _verify(spec, out, refl, opts, log)
+    st_ids = [s.id for s in world.stations]
+    counts = vis.any_scanner[:, res.selected].sum(axis=1)
+    grids = [("planned: ray-cast prediction", station_grid(vis.poses, counts, st_ids))]
+    if "verification" in report:
+        grids.append(("planned: static sweep (scans)",
+                      np.array(report["verification"]["planned_visible_grid"], float)))
+    plots.plot_heatmaps(st_ids, grids, req.k, out / "plots" / "visible.png")
+    rej = np.array([r.xy for r in cands.rejected], float).reshape(-1, 2)
+    plots.plot_site(world, cands.xy, rej, [(r["id"], r["xy"][0], r["xy"][1], r["fixed"])
+                                           for r in report["reflectors"]],
+                    out / "plots" / "site.png",
+                    f"{spec.name}: {report['n_reflectors']} reflectors (IP bound "
+                    f"{report['lower_bound']}), worst GDOP {report['worst_gdop']:.2f}")
+    report["seconds_total"] = time.perf_counter() - t_all
+    write_json_atomic(out / "report.json", report)
+    log(f"wrote {out}/world.yaml, report.json, plots/site.png, plots/visible.png")
+    return report
+
+
+def _report(spec: PlanSpec, cands: CandidateSet, vis: Visibility, prob: Problem,
+            res: PlanResult, unsat: list[str]) -> dict[str, Any]:
+    sel = res.selected
+    st = np.array([p.station is not None for p in vis.poses])
+    counts = vis.any_scanner[:, sel].sum(axis=1)
+    n = len(sel)
+    lb = res.ip.lower_bound
+    cfg = matching_cfg(spec) or MatchingConfig()
+    reflectors = chosen_reflectors(cands, sel)
+    return {
+        "name": spec.name, "spec": spec.source, "base_world": spec.base_world,
+        "n_reflectors": n, "cost": res.score.cost, "lower_bound": lb,
+        "gap": (res.score.cost - lb) / res.score.cost if res.score.cost else 0.0,
+        "ip": {"objective": res.ip.objective, "n_reflectors": len(res.ip.selected),
+               "status": res.ip.status, "seconds": res.ip.seconds,
+               "spacing_pairs": res.ip.n_spacing_pairs, "spacing_in_ip": res.ip.spacing_in_ip,
+               "score": _score_dict(res.ip_score, len(res.ip.selected))},
+        "greedy_n_reflectors": len(res.greedy), "greedy_cover_n_reflectors":
+            len(res.greedy_cover), "greedy": _score_dict(res.greedy_score, len(res.greedy)),
+        "min_visible": int(counts[st].min()) if st.any() else None,
+        "path_min_visible": int(counts[~st].min()) if (~st).any() else None,
+        "worst_gdop": res.score.worst_gdop,
+        "worst_crlb_sigma_m": res.score.worst_sigma_m if math.isfinite(res.score.worst_sigma_m)
+        else None,
+        "requirements": {"k": spec.requirements.k, "one_out": spec.requirements.one_out,
+                         "max_gdop": spec.requirements.max_gdop,
+                         "max_crlb_sigma_m": spec.requirements.max_crlb_sigma_m,
+                         "min_spacing_m": spec.requirements.min_spacing_m,
+                         "matching": spec.requirements.matching,
+                         "phases": spec.requirements.phases, "paths": spec.requirements.paths},
+        "feasible": res.score.violations == 0, "score": _score_dict(res.score, n),
+        "matching_margin": matching_margin(cands.xy[sel], cfg),
+        "reflectors": reflectors,
+        "unsatisfiable_poses": unsat,
+        "n_candidates": len(cands.candidates), "n_poses": len(vis.poses),
+        "rejected": [{"xy": list(r.xy), "source": r.source, "reason": r.reason}
+                     for r in cands.rejected],
+        "visibility": {"seconds": vis.seconds, "n_rays": vis.n_rays},
+        "optimizer_seconds": res.seconds,
+    }
+
+
+def _log_result(r: dict[str, Any], log: Callable[[str], None]) -> None:
+    log(f"integer program: {r['ip']['n_reflectors']} reflectors (coverage only, "
+        f"{r['ip']['status']}, {r['ip']['seconds']:.2f} s); lower bound {r['lower_bound']}")
+    log(f"planned: {r['n_reflectors']} reflectors (cost {r['cost']:g}), bound "
+        f"{r['lower_bound']}, gap {100 * r['gap']:.1f} %, feasible {r['feasible']}, "
+        f"min visible {r['min_visible']}, worst GDOP {r['worst_gdop']:.2f}, matching margin "
+        f"{r['matching_margin']:.2f} (> 1 holds)")
+    log(f"greedy baseline: {r['greedy_n_reflectors']} reflectors after repair "
+        f"({r['greedy_cover_n_reflectors']} for coverage alone), worst GDOP "
+        f"{r['greedy']['worst_gdop'] or float('inf'):.2f}, violations "
+        f"{r['greedy']['violations']}")
+    log("reflectors: " + ", ".join(f"{x['id']} ({x['xy'][0]:.2f}, {x['xy'][1]:.2f})"
+                                   for x in r["reflectors"]))
+
+
+def _verify(spec: PlanSpec, out: Path, refl: list[tuple[str, float, float]],
+            opts: RunOptions, log: Callable[[str], None]) -> dict[str, Any]:
+    from twin.sweep.executor import run_sweep
+    from twin.sweep.spec import load_spec
+
+    t0 = time.perf_counter()
+    vpath = verification_spec(spec.base_world, refl, hand_layouts(spec.compare), out)
+    vspec = load_spec(vpath)
+    run_sweep(vspec, out / "verify", workers=max(1, opts.workers), backend=opts.backend,
+              address=opts.address, progress=opts.progress)
+    vs = verdicts(out / "verify")
+    by = {v.name: v for v in vs}
+    hand = best_hand(vs)
+    rows = [by["paper"].as_dict()] + ([hand.as_dict()] if hand else []) + [by[PLANNED].as_dict()]
+    if hand:
+        rows[1]["name"] = f"{hand.name} (best hand)"
+    log("static sweep, every station x phase, optimized map from a simulated survey, seed 0:")
+    log(plots.comparison_table(rows))
+    grid, reloc = _planned_rows(out, spec, refl)
+    log(f"global relocalization (real matcher, true visible centres): {reloc['n_poses']} "
+        f"station/phase rows: {reloc['n_ok']} ok, {reloc['n_ambiguous']} ambiguous, "
+        f"{reloc['n_wrong']} wrong, {reloc['n_none']} none; static sweep ambiguous rows: "
+        f"{by[PLANNED].rows_ambiguous}")
+    return {"layouts": rows, "best_hand": hand.name if hand else None,
+            "relocalization": reloc, "planned_visible_grid": grid.tolist(),
+            "seconds": time.perf_counter() - t0}
+
+
+def _planned_rows(out: Path, spec: PlanSpec, refl: list[tuple[str, float, float]]
+                  ) -> tuple[np.ndarray, dict[str, int]]:
+    """The planned layout's static rows: visible grid, and the matcher on the visible sets."""
+    from twin.sweep.report import load
+
+    data = load(out / "verify")
+    keys = {r["run_key"] for r in data.runs
+            if json.loads(r["params_json"])["layout"]["name"] == PLANNED}
+    rows = [r for r in data.rows if r["run_key"] in keys]
+    st_ids = [s.id for s in spec.world.stations]
+    idx = {s: i for i, s in enumerate(st_ids)}
+    grid = np.full((len(st_ids), len(st_ids)), np.nan)
+    ids = [r[0] for r in refl]
+    xy = np.array([[r[1], r[2]] for r in refl], float)
+    poses, masks = [], []
+    for r in rows:
+        grid[idx[r["station"]], r["phase"]] = r["n_visible"]
+        s = spec.world.station(r["station"])
+        poses.append((s.xy[0], s.xy[1], s.yaw_rad))
+        seen = set((r["visible_ids"] or "").split(","))
+        masks.append([i in seen for i in ids])
+    chk = relocalization_check(xy, np.array(poses, float).reshape(-1, 3),
+                               np.array(masks, bool).reshape(-1, len(ids)), matching_cfg(spec))
+    return grid, dict(chk.__dict__)
