@@ -25,6 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="skip the static sweep of paper / hand-made / planned layouts")
     p.add_argument("--order", action="store_true",
                    help="also search the station (build) order that keeps the worst station best")
+    p.add_argument("--order-of", default=None, metavar="WORLD",
+                   help="only search the station order for the fixed layout of WORLD "
+                   "(e.g. the paper world); writes DIR/order.json")
     p.add_argument("--k", type=int, choices=(3, 4), default=None,
                    help="override requirements.k")
     p.add_argument("--one-out", action="store_true", help="override: requirements.one_out true")
@@ -58,6 +61,15 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(str(out), "--out", "a directory (a file is in the way)")
     out.mkdir(parents=True, exist_ok=True)
+    if args.order_of is not None:
+        from twin.plan.order import search_order
+        from twin.tools.scanfile import write_json_atomic
+        from twin.world import load_world
+
+        res = search_order(load_world(args.order_of), spec)
+        write_json_atomic(out / "order.json", res)
+        print(f"wrote {out / 'order.json'}")
+        return 0
     report = plan_layout(spec, out, RunOptions(args.backend, args.workers, args.address,
                                                not args.no_verify, args.order or
                                                spec.order_search))

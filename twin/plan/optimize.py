@@ -14,7 +14,9 @@
    reflectors to nearby candidates while the worst-case GDOP improves at the same cost.
 
 A greedy multi-cover (most uncovered demand per cost first), followed by the same repair, is
-the baseline printed beside the result.
+the baseline printed beside the result. The result is the better of the two repaired layouts
+(the repair is a heuristic: from the IP's start it can need one more reflector than from the
+greedy one); the bound holds for both.
 """
 
 from __future__ import annotations
@@ -197,7 +199,7 @@ def greedy_cover(prob: Problem) -> IntArray:
         deficit = (have < prob.k_req).astype(np.int64)
         if not deficit.any():
             break
-        gain = (deficit @ A) / prob.cost
+        gain = (deficit @ A) / np.maximum(prob.cost, 1e-12)
         gain[~allowed] = -1
         c = int(np.argmax(gain))
         if gain[c] <= 0:
@@ -301,6 +303,9 @@ class PlanResult:
     greedy: IntArray
     greedy_score: Score
     seconds: float
+    origin: str  # "ip" or "greedy": which start the repaired result came from
+    ip_repaired: IntArray
+    ip_repaired_score: Score
 
 
 def optimize(prob: Problem, time_limit_s: float, passes: int, seed: int) -> PlanResult:
@@ -311,5 +316,7 @@ def optimize(prob: Problem, time_limit_s: float, passes: int, seed: int) -> Plan
     gc = greedy_cover(prob)
     G = improve(prob, repair(prob, gc, np.random.default_rng(seed)), np.random.default_rng(seed),
                 passes)
-    return PlanResult(S, score(prob, S), ip, score(prob, ip.selected), gc, G, score(prob, G),
-                      time.perf_counter() - t0)
+    s_ip, s_g = score(prob, S), score(prob, G)
+    best, s_best, origin = (S, s_ip, "ip") if s_ip.key() <= s_g.key() else (G, s_g, "greedy")
+    return PlanResult(best, s_best, ip, score(prob, ip.selected), gc, G, s_g,
+                      time.perf_counter() - t0, origin, S, s_ip)

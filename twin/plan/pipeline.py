@@ -179,6 +179,8 @@ def _report(spec: PlanSpec, cands: CandidateSet, vis: Visibility, prob: Problem,
                          "matching": spec.requirements.matching,
                          "phases": spec.requirements.phases, "paths": spec.requirements.paths},
         "feasible": res.score.violations == 0, "score": _score_dict(res.score, n),
+        "result_from": res.origin,
+        "ip_repaired": _score_dict(res.ip_repaired_score, len(res.ip_repaired)),
         "matching_margin": matching_margin(cands.xy[sel], cfg),
         "reflectors": reflectors,
         "unsatisfiable_poses": unsat,
@@ -196,7 +198,7 @@ def _log_result(r: dict[str, Any], log: Callable[[str], None]) -> None:
     log(f"planned: {r['n_reflectors']} reflectors (cost {r['cost']:g}), bound "
         f"{r['lower_bound']}, gap {100 * r['gap']:.1f} %, feasible {r['feasible']}, "
         f"min visible {r['min_visible']}, worst GDOP {r['worst_gdop']:.2f}, matching margin "
-        f"{r['matching_margin']:.2f} (> 1 holds)")
+        f"{r['matching_margin']:.2f} (> 1 holds); from the {r['result_from']} start")
     log(f"greedy baseline: {r['greedy_n_reflectors']} reflectors after repair "
         f"({r['greedy_cover_n_reflectors']} for coverage alone), worst GDOP "
         f"{r['greedy']['worst_gdop'] or float('inf'):.2f}, violations "
