@@ -130,8 +130,9 @@ def _reasons(world: World, spec: PlanSpec, P: FloatArray, in_plan: NDArray[np.bo
     if ko.corridors:
         for name, a, b, yaw in drives(world):
             k = max(1, math.ceil(float(np.linalg.norm(b - a)) / CORRIDOR_STEP_M))
-            gap = np.min([distance_to_footprint(P, *(a + t * (b - a)), yaw, L, W)
-                          for t in np.linspace(0.0, 1.0, k + 1)], axis=0) - r
+            cs = [a + t * (b - a) for t in np.linspace(0.0, 1.0, k + 1)]
+            gap = np.min([distance_to_footprint(P, float(c[0]), float(c[1]), yaw, L, W)
+                          for c in cs], axis=0) - r
             mark(gap < clear, f"in the driving corridor {name}")
     for area in ko.areas:
         mark(inside(area, P), f"in keep-out area {area.name}")
@@ -167,17 +168,20 @@ def build_candidates(spec: PlanSpec) -> CandidateSet:
                        "fixed", 0.0, True) for i in spec.fixed]
     P = np.round(np.array([q[1] for q in raw], float).reshape(-1, 2), 4)
     why = _reasons(world, spec, P, np.array([q[3] for q in raw], bool), fixed_xy)
+    earlier: dict[int, list[int]] = {}  # point -> earlier points within DUPLICATE_M
+    if len(P) > 1:
+        for i, j in cKDTree(P).query_pairs(DUPLICATE_M - 1e-12):
+            earlier.setdefault(max(i, j), []).append(min(i, j))
     rejected: list[Rejected] = []
-    kept: list[tuple[float, float]] = []
-    for (cid, _, src, _), p, reason in zip(raw, P, why, strict=True):
+    cand_of: dict[int, int] = {}  # kept point -> candidate index
+    for n, ((cid, _, src, _), p, reason) in enumerate(zip(raw, P, why, strict=True)):
         xy = (float(p[0]), float(p[1]))
-        if reason is None and kept:
-            d = np.linalg.norm(np.asarray(kept) - p, axis=1)
-            if d.min() < DUPLICATE_M:
-                reason = f"a duplicate of candidate {cands[len(spec.fixed) + int(np.argmin(d))].id}"
+        dup = [cand_of[e] for e in earlier.get(n, []) if e in cand_of]
+        if reason is None and dup:
+            reason = f"a duplicate of candidate {cands[min(dup)].id}"
         if reason is not None:
             rejected.append(Rejected(xy, src, reason))
             continue
-        cands.append(Candidate(cid or f"c{len(kept) + 1}", xy, src, _cost(spec, p)))
-        kept.append(xy)
+        cand_of[n] = len(cands)
+        cands.append(Candidate(cid or f"c{len(cand_of)}", xy, src, _cost(spec, p)))
     return CandidateSet(tuple(cands), tuple(rejected))

@@ -5,7 +5,10 @@
    visible to either scanner; k_p = k, or k + 1 with one-out tolerance: with any one removed
    k remain), ``x_i + x_j <= 1`` for candidates closer than the minimum spacing, x = 1 for the
    fixed reflectors. HiGHS's dual bound is a lower bound on ANY layout meeting the
-   requirements, since the nonlinear requirements only remove layouts.
+   requirements, since the nonlinear requirements only remove layouts. The nonlinear parts
+   enter as lazy cuts (:func:`lazy_cuts`: each removes only layouts that break the same
+   requirement): solve, cut off what the solution breaks, solve again; the bound only rises,
+   and a feasible optimum of the last round is proven optimal.
 2. **Repair** of what the program cannot express (GDOP / CRLB bound, the same under one-out,
    the matching margin): add the candidate that most reduces the violations (a seeded sample
    of the candidates seen at violating poses), or move a reflector of a confusable triangle to
@@ -113,32 +116,74 @@ def _geometry(prob: Problem, S: IntArray, vis: NDArray[np.bool_]) -> tuple[Float
     return g, s
 
 
+def geometry_failures(prob: Problem, S: IntArray, vis: NDArray[np.bool_] | None = None
+                      ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], FloatArray, FloatArray]:
+    """Per pose: bound broken, bound broken with one visible reflector removed (one-out), and
+    the GDOP and CRLB sigma of the layout ``S``."""
+    vis = prob.vis[:, :, S] if vis is None else vis
+    g, s = _geometry(prob, S, vis)
+    ok = _bounds_ok(prob, g, s)
+    bad_one = np.zeros(len(g), dtype=bool)
+    if prob.one_out and (prob.max_gdop is not None or prob.max_sigma_m is not None):
+        for j in range(len(S)):
+            v = vis.copy()
+            v[:, :, j] = False
+            gj, sj = _geometry(prob, S, v)
+            bad_one |= ~_bounds_ok(prob, gj, sj) & vis[:, :, j].any(axis=1)
+    return ~ok, bad_one & ok, g, s
+
+
 def score(prob: Problem, S: IntArray) -> Score:
     S = np.asarray(S, dtype=np.intp)
     vis = prob.vis[:, :, S]
     cnt = vis.any(axis=1).sum(axis=1)
     deficit = int(np.maximum(prob.k_req - cnt, 0).sum())
-    g, s = _geometry(prob, S, vis)
-    ok = _bounds_ok(prob, g, s)
-    geometry = int((~ok & (cnt >= prob.k_req)).sum())  # a count deficit is counted once
-    one_out = 0
-    if prob.one_out and (prob.max_gdop is not None or prob.max_sigma_m is not None):
-        bad = np.zeros(len(g), dtype=bool)
-        for j in range(len(S)):
-            v = vis.copy()
-            v[:, :, j] = False
-            gj, sj = _geometry(prob, S, v)
-            bad |= ~_bounds_ok(prob, gj, sj) & vis[:, :, j].any(axis=1)
-        one_out = int((bad & ok).sum())
-    conflicts = len(set(triangle_conflicts(prob.xy[S], prob.matching))) if prob.matching else 0
+    bad, bad_one, g, s = geometry_failures(prob, S, vis)
+    geometry = int((bad & (cnt >= prob.k_req)).sum())  # a count deficit is counted once
+    conflicts = (len(set(triangle_conflicts(prob.xy[S], prob.matching)))
+                 if prob.matching is not None else 0)
     spacing = 0
     if prob.min_spacing_m > 0 and len(S) > 1:
         spacing = len(cKDTree(prob.xy[S]).query_pairs(prob.min_spacing_m - 1e-9))
     finite_s = s[np.isfinite(s)]
-    return Score(deficit, geometry, one_out, conflicts, spacing, float(prob.cost[S].sum()),
-                 float(g.max()) if len(g) else math.inf,
+    return Score(deficit, geometry, int(bad_one.sum()), conflicts, spacing,
+                 float(prob.cost[S].sum()), float(g.max()) if len(g) else math.inf,
                  float(s.max()) if len(finite_s) == len(s) and len(s) else math.inf,
                  int(cnt.min()) if len(cnt) else 0)
+
+
+Cut = tuple[IntArray, IntArray, float]  # sum x[plus] - sum x[minus] <= rhs
+
+
+def lazy_cuts(prob: Problem, S: IntArray, max_cuts: int = 60) -> list[Cut]:
+    """Valid inequalities that cut the layout ``S`` off for what it breaks (each removes only
+    layouts that break the same requirement, so the IP bound stays a bound):
+
+    * a confusable triangle group G (matching margin): ``sum_G x <= |G| - 1``;
+    * a pose p whose visible set V = S n A_p breaks the geometry bound (or its one-out form):
+      any layout with all of V and nothing else visible at p has the same visible set there,
+      so ``sum_V x - sum_{A_p \\ V} x <= |V| - 1``;
+    * two reflectors closer than the minimum spacing (when the pairs were left out).
+    """
+    S = np.asarray(S, dtype=np.intp)
+    none = np.zeros(0, dtype=np.intp)
+    cuts: list[Cut] = []
+    if prob.matching is not None:
+        for grp in sorted(set(triangle_conflicts(prob.xy[S], prob.matching))):
+            idx = S[list(grp)]
+            cuts.append((idx, none, float(len(idx) - 1)))
+    bad, bad_one, _, _ = geometry_failures(prob, S)
+    seen: set[tuple[int, ...]] = set()
+    for p in np.flatnonzero(bad | bad_one):
+        V = S[prob.A[p, S]]
+        if tuple(V) in seen or len(cuts) >= max_cuts:
+            continue
+        seen.add(tuple(V))
+        cuts.append((V, np.setdiff1d(np.flatnonzero(prob.A[p]), V), float(len(V) - 1)))
+    if prob.min_spacing_m > 0 and len(S) > 1:
+        for a, b in cKDTree(prob.xy[S]).query_pairs(prob.min_spacing_m - 1e-9):
+            cuts.append((S[[a, b]], none, 1.0))
+    return cuts[:max_cuts] if len(cuts) > max_cuts else cuts
 
 
 @dataclass(frozen=True)
@@ -150,6 +195,7 @@ class IPResult:
     seconds: float
     n_spacing_pairs: int
     spacing_in_ip: bool
+    optimal: bool = False  # HiGHS proved this IP's optimum
 
 
 def spacing_pairs(prob: Problem) -> NDArray[np.intp]:
@@ -159,8 +205,18 @@ def spacing_pairs(prob: Problem) -> NDArray[np.intp]:
                                         output_type="ndarray").astype(np.intp)
 
 
-def solve_ip(prob: Problem, time_limit_s: float) -> IPResult:
-    """The coverage integer program (module docstring, step 1)."""
+def _cut_matrix(cuts: list[Cut], C: int) -> LinearConstraint:
+    rows, cols, vals = [], [], []
+    for r, (plus, minus, _) in enumerate(cuts):
+        rows += [r] * (len(plus) + len(minus))
+        cols += [*plus.tolist(), *minus.tolist()]
+        vals += [1.0] * len(plus) + [-1.0] * len(minus)
+    M = coo_matrix((vals, (rows, cols)), shape=(len(cuts), C)).tocsr()
+    return LinearConstraint(M, lb=-np.inf, ub=np.array([c[2] for c in cuts]))
+
+
+def solve_ip(prob: Problem, time_limit_s: float, cuts: list[Cut] | None = None) -> IPResult:
+    """The coverage integer program (module docstring, step 1), with optional cuts."""
     t0 = time.perf_counter()
     C = len(prob.xy)
     A = csr_matrix(prob.A.astype(float))
@@ -171,6 +227,8 @@ def solve_ip(prob: Problem, time_limit_s: float) -> IPResult:
         rows = np.repeat(np.arange(len(pairs)), 2)
         M = coo_matrix((np.ones(2 * len(pairs)), (rows, pairs.ravel())), shape=(len(pairs), C))
         cons.append(LinearConstraint(M.tocsr(), lb=-np.inf, ub=1.0))
+    if cuts:
+        cons.append(_cut_matrix(cuts, C))
     lb = np.zeros(C)
     lb[prob.fixed] = 1.0
     res = milp(prob.cost, constraints=cons, integrality=np.ones(C), bounds=Bounds(lb, 1.0),
@@ -182,7 +240,33 @@ def solve_ip(prob: Problem, time_limit_s: float) -> IPResult:
     if np.allclose(prob.cost, np.round(prob.cost)):
         bound = math.ceil(bound - 1e-6)  # integer costs: the optimum is an integer
     return IPResult(sel, float(res.fun), bound, str(res.message), time.perf_counter() - t0,
-                    len(pairs), use_pairs)
+                    len(pairs), use_pairs, bool(res.status == 0))
+
+
+def solve_ip_lazy(prob: Problem, time_limit_s: float, max_rounds: int = 30
+                  ) -> tuple[IPResult, int, int, bool]:
+    """Solve, cut off what the solution breaks (:func:`lazy_cuts`), solve again, until the
+    solution meets every requirement, the rounds or the time run out. Returns the last IP
+    (its bound is valid for the whole problem), rounds, cuts, and whether its solution is
+    feasible (then, with an optimal status, it is proven optimal)."""
+    t0 = time.perf_counter()
+    cuts: list[Cut] = []
+    ip = solve_ip(prob, time_limit_s)
+    rounds = 1
+    while rounds < max_rounds:
+        new = lazy_cuts(prob, ip.selected)
+        if not new:
+            return ip, rounds, len(cuts), True
+        left = time_limit_s - (time.perf_counter() - t0)
+        if left <= 0.5:
+            break
+        cuts += new
+        nxt = solve_ip(prob, left, cuts)
+        ip = IPResult(nxt.selected, nxt.objective, max(nxt.lower_bound, ip.lower_bound),
+                      nxt.status, time.perf_counter() - t0, nxt.n_spacing_pairs,
+                      nxt.spacing_in_ip, nxt.optimal)
+        rounds += 1
+    return ip, rounds, len(cuts), not lazy_cuts(prob, ip.selected, 1)
 
 
 def greedy_cover(prob: Problem) -> IntArray:
@@ -238,7 +322,7 @@ def repair(prob: Problem, S: IntArray, rng: np.random.Generator, max_steps: int 
         if cur.violations == 0:
             break
         trials: list[IntArray] = []
-        if cur.conflicts:  # move a vertex of a confusable triangle to a nearby candidate
+        if cur.conflicts and prob.matching is not None:  # move a confusable triangle's vertex
             bad = {S[i] for grp in triangle_conflicts(prob.xy[S], prob.matching) for i in grp}
             for j in sorted(bad - fixed):
                 near = tree.query_ball_point(prob.xy[j], MOVE_RADIUS_M)
@@ -306,11 +390,14 @@ class PlanResult:
     origin: str  # "ip" or "greedy": which start the repaired result came from
     ip_repaired: IntArray
     ip_repaired_score: Score
+    ip_rounds: int = 1
+    ip_cuts: int = 0
+    ip_feasible: bool = False  # the last IP solution meets every requirement as it is
 
 
 def optimize(prob: Problem, time_limit_s: float, passes: int, seed: int) -> PlanResult:
     t0 = time.perf_counter()
-    ip = solve_ip(prob, time_limit_s)
+    ip, rounds, n_cuts, ip_feasible = solve_ip_lazy(prob, time_limit_s)
     rng = np.random.default_rng(seed)
     S = improve(prob, repair(prob, ip.selected, rng), rng, passes)
     gc = greedy_cover(prob)
@@ -319,4 +406,4 @@ def optimize(prob: Problem, time_limit_s: float, passes: int, seed: int) -> Plan
     s_ip, s_g = score(prob, S), score(prob, G)
     best, s_best, origin = (S, s_ip, "ip") if s_ip.key() <= s_g.key() else (G, s_g, "greedy")
     return PlanResult(best, s_best, ip, score(prob, ip.selected), gc, G, s_g,
-                      time.perf_counter() - t0, origin, S, s_ip)
+                      time.perf_counter() - t0, origin, S, s_ip, rounds, n_cuts, ip_feasible)

@@ -56,7 +56,7 @@ class OrderModel:
                 for i, s in enumerate(world.stations):
                     sim.set_base_pose((s.xy[0], s.xy[1], s.yaw_rad))
                     for q in qs:
-                        sim.set_arm_qpos(q)
+                        sim.set_arm_qpos(q.tolist())
                         ok, free = cast_rays(sim, xy)
                         self.free[i, u] &= free
                         if u == 0:
@@ -104,9 +104,10 @@ def search_order(world: World, spec: PlanSpec, workers: int = 1,
         if ev["key"] < best["key"]:
             cur, best = cand, ev
     for name, ev in (("baseline (world order)", base), ("best order found", best)):
+        g = "inf" if ev["worst_gdop"] is None else f"{ev['worst_gdop']:.2f}"
         log(f"station order {name}: {','.join(ev['order'])}: stations below k "
             f"{ev['stations_below_k']}, worst visible {ev['min_visible']} ({ev['worst_station']}"
-            f"), worst GDOP {ev['worst_gdop'] if ev['worst_gdop'] is None else round(ev['worst_gdop'], 2)}")
+            f"), worst GDOP {g}")
     return {"baseline": {k: v for k, v in base.items() if k != "key"},
             "best": {k: v for k, v in best.items() if k != "key"},
             "iterations": spec.order_iterations}

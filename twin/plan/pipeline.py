@@ -24,10 +24,22 @@ from twin.plan.candidates import CandidateSet, build_candidates
 from twin.plan.geometry import matching_margin
 from twin.plan.optimize import PlanResult, Problem, optimize
 from twin.plan.spec import PlanSpec
-from twin.plan.verify import (PLANNED, best_hand, hand_layouts, relocalization_check,
-                              verdicts, verification_spec, write_planned_world)
-from twin.plan.visibility import (EvalPose, Visibility, compute_visibility,
-                                  compute_visibility_parallel, eval_poses)
+from twin.plan.verify import (
+    PLANNED,
+    best_hand,
+    hand_layouts,
+    relocalization_check,
+    verdicts,
+    verification_spec,
+    write_planned_world,
+)
+from twin.plan.visibility import (
+    EvalPose,
+    Visibility,
+    compute_visibility,
+    compute_visibility_parallel,
+    eval_poses,
+)
 from twin.tools.scanfile import write_json_atomic
 
 
@@ -108,9 +120,11 @@ def plan_layout(spec: PlanSpec, out: Path, opts: RunOptions,
     poses = eval_poses(world, req.phases, req.paths, req.path_spacing_m)
     vis = visibility(spec, cands, poses, opts)
     n_c = len(cands.candidates)
+    cast_ms = 1e3 * (vis.seconds - vis.build_seconds) / max(n_c, 1)
     log(f"visibility: {len(poses)} poses x phases x {len(req.arm_postures)} posture(s) x "
-        f"{n_c} candidates: {vis.n_rays} rays in {vis.seconds:.2f} s "
-        f"({1e3 * vis.seconds / max(n_c, 1):.2f} ms per candidate, backend {opts.backend})")
+        f"{n_c} candidates: {vis.n_rays} rays in {vis.seconds:.2f} s (model build "
+        f"{vis.build_seconds:.2f} s; casting {cast_ms:.2f} ms per candidate, backend "
+        f"{opts.backend})")
     prob = problem(spec, cands, vis)
     unsat = [poses[i].name + f"@{poses[i].phase}" for i in prob.unsatisfiable]
     if unsat:
@@ -164,6 +178,8 @@ def _report(spec: PlanSpec, cands: CandidateSet, vis: Visibility, prob: Problem,
         "ip": {"objective": res.ip.objective, "n_reflectors": len(res.ip.selected),
                "status": res.ip.status, "seconds": res.ip.seconds,
                "spacing_pairs": res.ip.n_spacing_pairs, "spacing_in_ip": res.ip.spacing_in_ip,
+               "rounds": res.ip_rounds, "lazy_cuts": res.ip_cuts,
+               "solution_feasible": res.ip_feasible, "optimal": res.ip.optimal,
                "score": _score_dict(res.ip_score, len(res.ip.selected))},
         "greedy_n_reflectors": len(res.greedy), "greedy_cover_n_reflectors":
             len(res.greedy_cover), "greedy": _score_dict(res.greedy_score, len(res.greedy)),
@@ -187,14 +203,18 @@ def _report(spec: PlanSpec, cands: CandidateSet, vis: Visibility, prob: Problem,
         "n_candidates": len(cands.candidates), "n_poses": len(vis.poses),
         "rejected": [{"xy": list(r.xy), "source": r.source, "reason": r.reason}
                      for r in cands.rejected],
-        "visibility": {"seconds": vis.seconds, "n_rays": vis.n_rays},
+        "visibility": {"seconds": vis.seconds, "n_rays": vis.n_rays,
+                       "model_build_seconds": vis.build_seconds},
         "optimizer_seconds": res.seconds,
     }
 
 
 def _log_result(r: dict[str, Any], log: Callable[[str], None]) -> None:
-    log(f"integer program: {r['ip']['n_reflectors']} reflectors (coverage only, "
-        f"{r['ip']['status']}, {r['ip']['seconds']:.2f} s); lower bound {r['lower_bound']}")
+    ip = r["ip"]
+    log(f"integer program: {ip['n_reflectors']} reflectors after {ip['rounds']} round(s), "
+        f"{ip['lazy_cuts']} lazy cuts ({ip['status']}, {ip['seconds']:.2f} s); its solution "
+        f"{'meets' if ip['solution_feasible'] else 'breaks'} every requirement; lower bound "
+        f"{r['lower_bound']}")
     log(f"planned: {r['n_reflectors']} reflectors (cost {r['cost']:g}), bound "
         f"{r['lower_bound']}, gap {100 * r['gap']:.1f} %, feasible {r['feasible']}, "
         f"min visible {r['min_visible']}, worst GDOP {r['worst_gdop']:.2f}, matching margin "
@@ -213,7 +233,8 @@ def _verify(spec: PlanSpec, out: Path, refl: list[tuple[str, float, float]],
     from twin.sweep.spec import load_spec
 
     t0 = time.perf_counter()
-    vpath = verification_spec(spec.base_world, refl, hand_layouts(spec.compare), out)
+    vpath = verification_spec(spec.base_world, refl, hand_layouts(spec.compare), out,
+                              phases=spec.requirements.phases)
     vspec = load_spec(vpath)
     run_sweep(vspec, out / "verify", workers=max(1, opts.workers), backend=opts.backend,
               address=opts.address, progress=opts.progress)

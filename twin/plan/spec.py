@@ -179,10 +179,11 @@ def load_plan_spec(path: str | Path) -> PlanSpec:
     points = tuple(_point(src, k, v) for k, v in cn.items("points", []))
     if not (regions or lines or points):
         raise cn.error("regions", "at least one region, line or point")
-    ids = [pt.id for pt in points]
+    seen: set[str] = set()
     for pt in points:
-        if ids.count(pt.id) > 1:
+        if pt.id in seen:
             raise InputError(src, f"{pt.key}.id", f"a unique candidate id ({pt.id!r} twice)")
+        seen.add(pt.id)
     keep = _keep_out(root)
     fixed = _fixed(root, world)
     req = _requirements(root, world)
@@ -277,7 +278,7 @@ def _requirements(root: Node, world: World) -> Requirements:
     if not postures:
         raise n.error("arm_postures", "at least one posture")
     gd = n.raw("max_gdop", DEFAULT_MAX_GDOP)
-    max_gdop = None if gd is None else n.num("max_gdop", lo=1.0, hi=1e6)
+    max_gdop = None if gd is None else n.num("max_gdop", DEFAULT_MAX_GDOP, lo=1.0, hi=1e6)
     return Requirements(
         k=n.integer("k", 3, lo=3, hi=4), phases=n.text("phases", "all", choices=PHASES),
         one_out=n.boolean("one_out", False), max_gdop=max_gdop,

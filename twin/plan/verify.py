@@ -54,7 +54,11 @@ def write_planned_world(base_world: str, reflectors: list[tuple[str, float, floa
     tmp = out_dir / ".world.yaml.tmp"
     tmp.write_text("# written by twin plan-layout: the base world with the planned reflectors\n"
                    + yaml.safe_dump(doc, sort_keys=False))
-    world = load_world(tmp)
+    try:
+        load_world(tmp)  # the loader's rules, before anything is replaced
+    except Exception:
+        tmp.unlink(missing_ok=True)
+        raise
     os.replace(tmp, path)
     return path, load_world(path)
 
@@ -69,9 +73,9 @@ def hand_layouts(sweep_spec: str | None) -> list[dict[str, Any]]:
 
 
 def verification_spec(base_world: str, planned: list[tuple[str, float, float]],
-                      hand: list[dict[str, Any]], out_dir: Path, seeds: tuple[int, ...] = (0,)
-                      ) -> Path:
-    """Write DIR/verify.yaml: paper layout, hand-made layouts, planned, static, phases all."""
+                      hand: list[dict[str, Any]], out_dir: Path, seeds: tuple[int, ...] = (0,),
+                      phases: str = "all") -> Path:
+    """Write DIR/verify.yaml: paper layout, hand-made layouts, planned; static mode."""
     layouts: list[dict[str, Any]] = [{"name": "paper"}]
     layouts += [h for h in hand if h["name"] not in ("paper", PLANNED)]
     layouts.append({"name": PLANNED, "reflectors": [{"id": i, "xy": [x, y]}
@@ -81,7 +85,7 @@ def verification_spec(base_world: str, planned: list[tuple[str, float, float]],
     doc = {"name": "plan_verification",
            "description": "twin plan-layout: paper vs hand-made vs planned, static, all phases",
            "base_world": os.path.relpath(base_world, out_dir.resolve()), "mode": "static",
-           "map_source": "optimized", "phases": "all", "seeds": list(seeds),
+           "map_source": "optimized", "phases": phases, "seeds": list(seeds),
            "sampling": {"kind": "grid"}, "params": {"layouts": layouts}}
     path = out_dir / "verify.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -107,9 +111,9 @@ class LayoutVerdict:
 
 def verdicts(sweep_dir: Path) -> list[LayoutVerdict]:
     """Per layout of a finished verification sweep, from its rows."""
-    from twin.sweep.report import load
-
     import json
+
+    from twin.sweep.report import load
     data = load(sweep_dir)
     layout_of: dict[str, dict[str, Any]] = {}
     for r in data.runs:

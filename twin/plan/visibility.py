@@ -24,6 +24,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -58,8 +59,9 @@ class Visibility:
     scanners: tuple[str, ...]
     T_base_scanner: FloatArray  # (n_scanners, 3)
     visible: NDArray[np.bool_]  # (poses, scanners, candidates): visible in every posture
-    seconds: float
+    seconds: float  # everything, the Simulation's build included
     n_rays: int
+    build_seconds: float = 0.0  # of which building the Simulation (~1 s, once)
 
     @property
     def any_scanner(self) -> NDArray[np.bool_]:
@@ -166,6 +168,7 @@ def compute_visibility(world: World, cand_xy: FloatArray, poses: Sequence[EvalPo
     units = [by_id[i] for i in order] if order is not None else [s.unit for s in world.stations]
     own = sim is None
     sim = sim or Simulation(world, threads=False)
+    t_build = time.perf_counter() - t0
     try:
         hide_reflectors(sim)
         sim.reset()
@@ -183,7 +186,7 @@ def compute_visibility(world: World, cand_xy: FloatArray, poses: Sequence[EvalPo
             sim.set_base_pose(pose.T_world_base)
             v = np.ones((len(sim.scanners), len(cand_xy)), dtype=bool)
             for q in qs:
-                sim.set_arm_qpos(q)
+                sim.set_arm_qpos(q.tolist())
                 v &= cast_visible(sim, cand_xy)
                 n_rays += 3 * len(cand_xy) * len(sim.scanners)
             vis[i] = v
@@ -192,24 +195,25 @@ def compute_visibility(world: World, cand_xy: FloatArray, poses: Sequence[EvalPo
             sim.close()
     T_bs = np.array([e.T_base_scanner for e in ext], dtype=float)
     return Visibility(tuple(poses), tuple(SCANNER_BODIES), T_bs, vis,
-                      time.perf_counter() - t0, n_rays)
+                      time.perf_counter() - t0, n_rays, t_build)
 
 
-def visibility_chunk(payload: dict[str, object]) -> list[dict[str, object]]:
+def visibility_chunk(payload: dict[str, Any]) -> list[dict[str, Any]]:
     """Executor work unit (``twin.sweep.runner`` task kind ``call``): the visibility rows of
     some poses, computed in a worker from the world file (same path on every node)."""
     from twin.world import load_world
 
     world = load_world(str(payload["world"]))
-    poses = [EvalPose(str(n), None if s is None else str(s), int(k), tuple(T))  # type: ignore[arg-type]
-             for n, s, k, T in payload["poses"]]  # type: ignore[attr-defined]
+    poses = [EvalPose(str(n), None if s is None else str(s), int(k),
+                      (float(T[0]), float(T[1]), float(T[2])))
+             for n, s, k, T in payload["poses"]]
     order = payload.get("order")
     vis = compute_visibility(world, np.asarray(payload["xy"], float), poses,
-                             tuple(payload["postures"]),  # type: ignore[arg-type]
-                             order=None if order is None else list(order))  # type: ignore[call-overload]
+                             tuple(payload["postures"]),
+                             order=None if order is None else list(order))
     return [{"i": i, "vis": vis.visible[j], "n_rays": vis.n_rays if j == 0 else 0,
              "T_bs": vis.T_base_scanner}
-            for j, i in enumerate(payload["index"])]  # type: ignore[attr-defined]
+            for j, i in enumerate(payload["index"])]
 
 
 def compute_visibility_parallel(world: World, cand_xy: FloatArray, poses: Sequence[EvalPose],
