@@ -34,15 +34,21 @@ def test_batch_geometry_matches_core_crlb(seed: int) -> None:
     T = np.c_[rng.uniform(0, 5, (6, 2)), rng.uniform(-3, 3, 6)]
     xy = rng.uniform(-5, 12, (7, 2))
     vis = rng.random((6, 2, 7)) < 0.6
+    M = rng.normal(size=(7, 2, 2)) * 0.01
+    cov = M @ M.transpose(0, 2, 1)  # a map covariance per reflector
     g = batch_gdop(T, T_BS, xy, vis)
     s = batch_crlb_sigma(T, T_BS, xy, vis, 0.005, 0.001)
+    sm = batch_crlb_sigma(T, T_BS, xy, vis, 0.005, 0.001, cov)
     for p in range(6):
         rows = [(T_BS[k], i) for k in range(2) for i in range(7) if vis[p, k, i]]
-        Tb, L = np.array([r[0] for r in rows]), xy[[r[1] for r in rows]]
+        idx = [r[1] for r in rows]
+        Tb, L = np.array([r[0] for r in rows]), xy[idx]
         C = crlb(T[p], Tb, L, 0.005, 0.001)
+        Cm = crlb(T[p], Tb, L, 0.005, 0.001, cov[idx])
         # same maths, different summation order: float64 round-off only
         np.testing.assert_allclose(g[p], gdop(T[p], Tb, L), rtol=1e-9)
         np.testing.assert_allclose(s[p], math.sqrt(C[0, 0] + C[1, 1]), rtol=1e-9)
+        np.testing.assert_allclose(sm[p], math.sqrt(Cm[0, 0] + Cm[1, 1]), rtol=1e-9)
 
 
 def test_congruent_triangles_conflict_and_the_real_matcher_agrees() -> None:

@@ -80,12 +80,25 @@ def batch_gdop(T_world_base: FloatArray, T_base_scanner: FloatArray, xy: FloatAr
 
 def batch_crlb_sigma(T_world_base: FloatArray, T_base_scanner: FloatArray, xy: FloatArray,
                      visible: NDArray[np.bool_], sigma_range_m: float,
-                     sigma_bearing_rad: float) -> FloatArray:
-    """(P,) sqrt(C_xx + C_yy) of the CRLB; inf where the pose is unobservable (rank < 3)."""
+                     sigma_bearing_rad: float, landmark_cov: FloatArray | None = None
+                     ) -> FloatArray:
+    """(P,) sqrt(C_xx + C_yy) of the CRLB; inf where the pose is unobservable (rank < 3).
+
+    ``landmark_cov`` (m, 2, 2): map covariances folded into each observation's noise, as
+    :func:`twin.core.crlb.fisher_information` does (correlations ignored)."""
     h, g = jacobian_rows(T_world_base, T_base_scanner, xy)
+    J = np.stack([h, g], axis=-2)  # (P, S, m, 2, 3)
+    R = np.zeros(J.shape[:-2] + (2, 2))
+    R[..., 0, 0] = sigma_range_m**2
+    R[..., 1, 1] = sigma_bearing_rad**2
+    if landmark_cov is not None:
+        Jm = -J[..., :2]  # d(range, bearing)/d(landmark xy) = -d/d(scanner xy)
+        R = R + Jm @ landmark_cov[None, None] @ np.swapaxes(Jm, -1, -2)
+    a, b, d = R[..., 0, 0], R[..., 0, 1], R[..., 1, 1]
+    det = a * d - b * b
+    Ri = np.stack([np.stack([d, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
     w = visible.astype(float)[..., None, None]
-    F = (w * (h[..., :, None] * h[..., None, :] / sigma_range_m**2
-              + g[..., :, None] * g[..., None, :] / sigma_bearing_rad**2)).sum(axis=(1, 2))
+    F = (w * (np.swapaxes(J, -1, -2) @ Ri @ J)).sum(axis=(1, 2))
     out = np.full(len(F), np.inf)
     scale = np.maximum(1.0, np.abs(F).max(axis=(1, 2)))
     ok = np.linalg.eigvalsh(F)[:, 0] > 1e-9 * scale

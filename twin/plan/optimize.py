@@ -36,6 +36,7 @@ from scipy.spatial import cKDTree
 
 from twin.core.matching import MatchingConfig
 from twin.plan.geometry import batch_crlb_sigma, batch_gdop, triangle_conflicts
+from twin.plan.mapcov import SurveyModel, map_covariance
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -61,6 +62,7 @@ class Problem:
     sigma_bearing_rad: float
     min_spacing_m: float
     matching: MatchingConfig | None
+    survey: SurveyModel | None = None  # fold the predicted map covariance into the CRLB
     k_req: IntArray = field(init=False)
 
     def __post_init__(self) -> None:
@@ -110,9 +112,13 @@ def _bounds_ok(prob: Problem, g: FloatArray, s: FloatArray) -> NDArray[np.bool_]
 def _geometry(prob: Problem, S: IntArray, vis: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
     xy = prob.xy[S]
     g = batch_gdop(prob.T_world_base, prob.T_base_scanner, xy, vis)
-    s = (batch_crlb_sigma(prob.T_world_base, prob.T_base_scanner, xy, vis, prob.sigma_range_m,
-                          prob.sigma_bearing_rad) if prob.max_sigma_m is not None
-         else np.zeros(len(g)))
+    if prob.max_sigma_m is None:
+        return g, np.zeros(len(g))
+    cov = None
+    if prob.survey is not None and set(prob.survey.gauge) <= set(S.tolist()) and len(S) >= 3:
+        cov = map_covariance(prob.xy, np.sort(S), prob.survey)[np.argsort(np.argsort(S))]
+    s = batch_crlb_sigma(prob.T_world_base, prob.T_base_scanner, xy, vis, prob.sigma_range_m,
+                         prob.sigma_bearing_rad, cov)
     return g, s
 
 
@@ -162,7 +168,8 @@ def lazy_cuts(prob: Problem, S: IntArray, max_cuts: int = 60) -> list[Cut]:
     * a confusable triangle group G (matching margin): ``sum_G x <= |G| - 1``;
     * a pose p whose visible set V = S n A_p breaks the geometry bound (or its one-out form):
       any layout with all of V and nothing else visible at p has the same visible set there,
-      so ``sum_V x - sum_{A_p \\ V} x <= |V| - 1``;
+      so ``sum_V x - sum_{A_p \\ V} x <= |V| - 1`` (not with the map in the CRLB, where
+      every reflector's survey moves every pose's bound: the repair handles that);
     * two reflectors closer than the minimum spacing (when the pairs were left out).
     """
     S = np.asarray(S, dtype=np.intp)
@@ -173,6 +180,8 @@ def lazy_cuts(prob: Problem, S: IntArray, max_cuts: int = 60) -> list[Cut]:
             idx = S[list(grp)]
             cuts.append((idx, none, float(len(idx) - 1)))
     bad, bad_one, _, _ = geometry_failures(prob, S)
+    if prob.survey is not None and prob.max_sigma_m is not None:
+        bad[:] = bad_one[:] = False  # the map couples every pose to all of S: no local cut
     seen: set[tuple[int, ...]] = set()
     for p in np.flatnonzero(bad | bad_one):
         V = S[prob.A[p, S]]
@@ -261,7 +270,10 @@ def solve_ip_lazy(prob: Problem, time_limit_s: float, max_rounds: int = 30
         if left <= 0.5:
             break
         cuts += new
-        nxt = solve_ip(prob, left, cuts)
+        try:
+            nxt = solve_ip(prob, left, cuts)
+        except RuntimeError:  # no solution within the time left: keep the last round's
+            break
         ip = IPResult(nxt.selected, nxt.objective, max(nxt.lower_bound, ip.lower_bound),
                       nxt.status, time.perf_counter() - t0, nxt.n_spacing_pairs,
                       nxt.spacing_in_ip, nxt.optimal)

@@ -22,6 +22,7 @@ from twin.core.matching import MatchingConfig
 from twin.plan import report as plots
 from twin.plan.candidates import CandidateSet, build_candidates
 from twin.plan.geometry import matching_margin
+from twin.plan.mapcov import SurveyModel
 from twin.plan.optimize import PlanResult, Problem, optimize
 from twin.plan.spec import PlanSpec
 from twin.plan.verify import (
@@ -77,7 +78,16 @@ def problem(spec: PlanSpec, cands: CandidateSet, vis: Visibility) -> Problem:
                    np.array([p.T_world_base for p in vis.poses], float), vis.T_base_scanner,
                    r.k, r.one_out, r.max_gdop, r.max_crlb_sigma_m, max(sc.range_sigma_m, 1e-6),
                    (2.0 * math.pi / sc.samples) / math.sqrt(12.0), r.min_spacing_m,
-                   matching_cfg(spec))
+                   matching_cfg(spec), survey_model(spec, cands))
+
+
+def survey_model(spec: PlanSpec, cands: CandidateSet) -> SurveyModel | None:
+    if not spec.requirements.crlb_with_map:
+        return None
+    sv = spec.world.survey
+    ids = [c.id for c in cands.candidates]
+    return SurveyModel(sv.sigma_m, sv.sigma_rel, sv.max_range_m,
+                       (ids.index(sv.gauge[0]), ids.index(sv.gauge[1])))
 
 
 def chosen_reflectors(cands: CandidateSet, sel: np.ndarray) -> list[dict[str, Any]]:
@@ -191,6 +201,7 @@ def _report(spec: PlanSpec, cands: CandidateSet, vis: Visibility, prob: Problem,
         "requirements": {"k": spec.requirements.k, "one_out": spec.requirements.one_out,
                          "max_gdop": spec.requirements.max_gdop,
                          "max_crlb_sigma_m": spec.requirements.max_crlb_sigma_m,
+                         "crlb_with_map": spec.requirements.crlb_with_map,
                          "min_spacing_m": spec.requirements.min_spacing_m,
                          "matching": spec.requirements.matching,
                          "phases": spec.requirements.phases, "paths": spec.requirements.paths},

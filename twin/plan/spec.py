@@ -27,6 +27,7 @@ Format (every key but ``base_world`` and ``candidates`` optional; unknown keys a
       one_out: false             # still k visible (and the geometry bound) with any one removed
       max_gdop: 6.0              # null: no geometry bound
       max_crlb_sigma_m: null     # CRLB position sigma bound, from the scanner noise model
+      crlb_with_map: false       # ... with the layout's predicted survey map error folded in
       min_spacing_m: 1.0
       matching: {enabled: true, side_tol_m: 0.3, angle_tol_deg: 10.0}
       paths: {enabled: false, spacing_m: 1.0}   # poses along the drives between stations
@@ -118,6 +119,7 @@ class Requirements:
     one_out: bool = False
     max_gdop: float | None = DEFAULT_MAX_GDOP
     max_crlb_sigma_m: float | None = None
+    crlb_with_map: bool = False  # fold the layout's predicted survey map error into the CRLB
     min_spacing_m: float = DEFAULT_MIN_SPACING_M
     matching: bool = True
     side_tol_m: float = DEFAULT_SIDE_TOL_M
@@ -187,6 +189,10 @@ def load_plan_spec(path: str | Path) -> PlanSpec:
     keep = _keep_out(root)
     fixed = _fixed(root, world)
     req = _requirements(root, world)
+    if req.crlb_with_map and (req.max_crlb_sigma_m is None
+                              or not set(world.survey.gauge) <= set(fixed)):
+        raise root.error("requirements.crlb_with_map", "a max_crlb_sigma_m and the survey "
+                         f"gauge {', '.join(world.survey.gauge)} among the fixed reflectors")
     obj = _objective(root)
     on = root.child("optimizer", ("time_limit_s", "local_passes", "seed"), {})
     opt = OptimizerConfig(on.num("time_limit_s", DEFAULT_TIME_LIMIT_S, lo=0.1, hi=86400.0),
@@ -267,7 +273,8 @@ def _fixed(root: Node, world: World) -> tuple[str, ...]:
 
 def _requirements(root: Node, world: World) -> Requirements:
     n = root.child("requirements", ("k", "phases", "one_out", "max_gdop", "max_crlb_sigma_m",
-                                    "min_spacing_m", "matching", "paths", "arm_postures"), {})
+                                    "min_spacing_m", "matching", "paths", "arm_postures",
+                                    "crlb_with_map"), {})
     mn = n.child("matching", ("enabled", "side_tol_m", "angle_tol_deg"), {})
     pn = n.child("paths", ("enabled", "spacing_m"), {})
     postures = []
@@ -283,6 +290,7 @@ def _requirements(root: Node, world: World) -> Requirements:
         k=n.integer("k", 3, lo=3, hi=4), phases=n.text("phases", "all", choices=PHASES),
         one_out=n.boolean("one_out", False), max_gdop=max_gdop,
         max_crlb_sigma_m=n.opt_num("max_crlb_sigma_m", lo=0.0, lo_open=True),
+        crlb_with_map=n.boolean("crlb_with_map", False),
         min_spacing_m=n.num("min_spacing_m", DEFAULT_MIN_SPACING_M, lo=0.0, hi=100.0),
         matching=mn.boolean("enabled", True),
         side_tol_m=mn.num("side_tol_m", DEFAULT_SIDE_TOL_M, lo=0.0, hi=10.0),
