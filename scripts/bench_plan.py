@@ -52,7 +52,13 @@ def verify_s(spec: PlanSpec, refl: list[tuple[str, float, float]]) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         path = verification_spec(spec.base_world, refl, [], out)
-        run_sweep(load_spec(path), out / "verify", workers=1, progress=False)
+        o = run_sweep(load_spec(path), out / "verify", workers=1, progress=False)
+        if o.failed:
+            from twin.sweep.store import ResultStore
+
+            with ResultStore.open_existing(out / "verify") as st:
+                errs = [r["error"] for r in st.runs() if r["status"] != "ok"]
+            raise RuntimeError(f"verification runs failed: {errs[:1]}")
     return time.perf_counter() - t0
 
 

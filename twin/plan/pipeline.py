@@ -247,8 +247,14 @@ def _verify(spec: PlanSpec, out: Path, refl: list[tuple[str, float, float]],
     vpath = verification_spec(spec.base_world, refl, hand_layouts(spec.compare), out,
                               phases=spec.requirements.phases)
     vspec = load_spec(vpath)
-    run_sweep(vspec, out / "verify", workers=max(1, opts.workers), backend=opts.backend,
-              address=opts.address, progress=opts.progress)
+    done = run_sweep(vspec, out / "verify", workers=max(1, opts.workers), backend=opts.backend,
+                     address=opts.address, progress=opts.progress)
+    if done.failed:
+        from twin.sweep.store import ResultStore
+
+        with ResultStore.open_existing(out / "verify") as st:
+            errs = [r["error"] for r in st.runs() if r["status"] != "ok"]
+        raise RuntimeError(f"verification sweep: {done.failed} run(s) failed: {errs[0]}")
     vs = verdicts(out / "verify")
     by = {v.name: v for v in vs}
     hand = best_hand(vs)
