@@ -199,3 +199,18 @@ def test_plan_layout_contract(small_spec: Path, tmp_path: Path) -> None:
     assert reloc["n_ambiguous"] == 0 and reloc["n_wrong"] == 0
     assert (tmp_path / "plots" / "site.png").stat().st_size > 0
     assert (tmp_path / "plots" / "visible.png").stat().st_size > 0
+
+
+def test_visibility_on_the_executor_equals_in_process() -> None:
+    """The same rays cast in pool workers (the sweep executor, task kind ``call``)."""
+    from twin.plan.visibility import compute_visibility_parallel
+
+    w = load_world(PAPER)
+    xy = np.array([r.xy for r in w.reflectors] + [[3.05, 11.57], [-1.0, 6.0]])
+    poses = [p for p in eval_poses(w, "all", False, 1.0) if p.station in ("S1", "S15")]
+    poses = [p for p in poses if p.phase in (0, 7, 14)]
+    here = compute_visibility(w, xy, poses)
+    there = compute_visibility_parallel(w, xy, poses, ("home",), "local", 2)
+    np.testing.assert_array_equal(here.visible, there.visible)
+    np.testing.assert_allclose(here.T_base_scanner, there.T_base_scanner, atol=1e-12)
+    assert here.n_rays == there.n_rays

@@ -40,7 +40,10 @@ from twin.plan.mapcov import SurveyModel, map_covariance
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
-MAX_SPACING_PAIRS = 500_000  # assumption: beyond this the pairs stay out of the IP (bound valid)
+#: Beyond this many spacing pairs they stay out of the IP and enter as lazy cuts when broken
+#: (assumption: measured, 5000 candidates 1 m apart gave ~4e5 pairs and HiGHS found no
+#: solution in 60 s under load; the bound stays valid without them).
+MAX_SPACING_PAIRS = 100_000
 ADD_POOL = 150  # candidates tried per repair step (seeded sample; assumption: time budget)
 MOVE_RADIUS_M = 2.0  # local moves go to candidates within this distance (assumption)
 MOVE_POOL = 12  # nearby candidates tried per reflector and pass
@@ -242,10 +245,19 @@ def solve_ip(prob: Problem, time_limit_s: float, cuts: list[Cut] | None = None) 
     lb[prob.fixed] = 1.0
     res = milp(prob.cost, constraints=cons, integrality=np.ones(C), bounds=Bounds(lb, 1.0),
                options={"time_limit": float(time_limit_s), "disp": False})
+    dual = getattr(res, "mip_dual_bound", None)
     if res.x is None:
-        raise RuntimeError(f"coverage integer program: {res.message}")
+        if cuts is not None:
+            raise RuntimeError(f"coverage integer program: {res.message}")
+        # no incumbent in time: the dual bound (or the trivial one) and no solution
+        trivial = float(prob.k_req.max()) if len(prob.k_req) else 0.0
+        b = max(float(dual), trivial) if dual is not None and np.isfinite(dual) else trivial
+        if np.allclose(prob.cost, 1.0):
+            b = math.ceil(b - 1e-6)
+        return IPResult(np.zeros(0, dtype=np.intp), math.inf, b, str(res.message),
+                        time.perf_counter() - t0, len(pairs), use_pairs, False)
     sel = np.flatnonzero(res.x > 0.5).astype(np.intp)
-    bound = float(getattr(res, "mip_dual_bound", res.fun) or res.fun)
+    bound = float(dual if dual is not None and np.isfinite(dual) else res.fun)
     if np.allclose(prob.cost, np.round(prob.cost)):
         bound = math.ceil(bound - 1e-6)  # integer costs: the optimum is an integer
     return IPResult(sel, float(res.fun), bound, str(res.message), time.perf_counter() - t0,
@@ -262,6 +274,8 @@ def solve_ip_lazy(prob: Problem, time_limit_s: float, max_rounds: int = 30
     cuts: list[Cut] = []
     ip = solve_ip(prob, time_limit_s)
     rounds = 1
+    if len(ip.selected) == 0 and not math.isfinite(ip.objective):
+        return ip, rounds, 0, False  # no incumbent: the caller starts from the greedy cover
     while rounds < max_rounds:
         new = lazy_cuts(prob, ip.selected)
         if not new:
@@ -411,8 +425,9 @@ def optimize(prob: Problem, time_limit_s: float, passes: int, seed: int) -> Plan
     t0 = time.perf_counter()
     ip, rounds, n_cuts, ip_feasible = solve_ip_lazy(prob, time_limit_s)
     rng = np.random.default_rng(seed)
-    S = improve(prob, repair(prob, ip.selected, rng), rng, passes)
     gc = greedy_cover(prob)
+    start = ip.selected if len(ip.selected) else gc  # no IP incumbent within the time limit
+    S = improve(prob, repair(prob, start, rng), rng, passes)
     G = improve(prob, repair(prob, gc, np.random.default_rng(seed)), np.random.default_rng(seed),
                 passes)
     s_ip, s_g = score(prob, S), score(prob, G)

@@ -35,11 +35,11 @@ def _fmt(v: float | None, scale: float = 1.0, digits: int = 1) -> str:
 
 def comparison_table(rows: list[dict[str, Any]]) -> str:
     """Layouts side by side: count, worst visible, worst GDOP, worst error, stations skipped."""
-    head = (f"{'layout':<14}{'n':>4}{'min vis':>9}{'worst GDOP':>12}{'worst err mm':>14}"
+    head = (f"{'layout':<26}{'n':>4}{'min vis':>9}{'worst GDOP':>12}{'worst err mm':>14}"
             f"{'mean err mm':>13}{'not ok':>8}{'ambig':>7}  skipped")
     out = [head]
     for r in rows:
-        out.append(f"{r['name']:<14}{r['n_reflectors']:>4}{r['min_visible'] or 0:>9}"
+        out.append(f"{r['name']:<26}{r['n_reflectors']:>4}{r['min_visible'] or 0:>9}"
                    f"{_fmt(r['worst_gdop'], 1, 2):>12}{_fmt(r['worst_error_m'], 1e3):>14}"
                    f"{_fmt(r['mean_error_m'], 1e3):>13}{r['rows_not_ok']:>5}/{r['n_rows']:<3}"
                    f"{r['rows_ambiguous']:>6}  {','.join(r['stations_skipped']) or '-'}")
