@@ -169,6 +169,8 @@ def plan_layout(spec: PlanSpec, out: Path, opts: RunOptions,
     report["seconds_total"] = time.perf_counter() - t_all
     write_json_atomic(out / "report.json", report)
     log(f"wrote {out}/world.yaml, report.json, plots/site.png, plots/visible.png")
+    log(f"mission check: twin map --world {world_path} --seed 1 --out {out}/map.yaml && "
+        f"twin run --world {world_path} --map {out}/map.yaml --out {out}/mission")
     return report
 
 
