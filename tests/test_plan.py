@@ -18,7 +18,9 @@ from twin.core.geometry import inverse, transform_points
 from twin.core.matching import MatchingConfig, TriangleIndex, match_global
 from twin.plan.candidates import build_candidates
 from twin.plan.geometry import batch_crlb_sigma, batch_gdop, matching_margin, triangle_conflicts
-from twin.plan.optimize import Problem, greedy_cover, score, solve_ip
+from twin.plan.ip import solve_ip
+from twin.plan.optimize import greedy_cover
+from twin.plan.problem import Problem, score
 from twin.plan.spec import load_plan_spec
 from twin.plan.visibility import compute_visibility, eval_poses
 from twin.world import load_world

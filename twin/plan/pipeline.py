@@ -23,7 +23,8 @@ from twin.plan import report as plots
 from twin.plan.candidates import CandidateSet, build_candidates
 from twin.plan.geometry import matching_margin
 from twin.plan.mapcov import SurveyModel
-from twin.plan.optimize import PlanResult, Problem, optimize
+from twin.plan.optimize import PlanResult, optimize
+from twin.plan.problem import Problem
 from twin.plan.spec import PlanSpec
 from twin.plan.verify import (
     PLANNED,
