@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "sweep": "twin.cli.sweep",
     "sweep-report": "twin.cli.sweep_report",
     "budget": "twin.cli.budget",
+    "plan-layout": "twin.cli.plan_layout",
 }
 
 
