@@ -124,8 +124,8 @@ def _add_decor(spec: mujoco.MjSpec, world: World) -> None:
         wb.add_geom(name=f"plan_edge_{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
                     size=[hx, hy, 0.001], pos=[cx, cy, 0.001], rgba=[0.15, 0.35, 0.85, 1],
                     contype=0, conaffinity=0, group=GROUP_OFF_PLANE)
-    t = world.walls.thickness_m
     for u in world.units:
+        t = u.wall_thickness_m(world.walls)
         k = 0
         for poly in u.geometry.polylines:
             for a, b in zip(poly[:-1], poly[1:], strict=True):

@@ -130,6 +130,7 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
         # One static body per unit: ray casts test a body's bounding sphere before its geoms
         # (so a beam skips whole units it cannot meet), and a misplaced unit moves as one.
         body = spec.worldbody.add_body(name=unit_body_name(unit.id))
+        t = unit.wall_thickness_m(wc)
         for ch in layer_chunks(unit, wc.n_layers, chunk_m):
             z0, z1 = ch.layer * wc.layer_height_m, (ch.layer + 1) * wc.layer_height_m
             on_plane = z0 <= h_scan < z1
@@ -139,15 +140,15 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
                 # Primitive boxes: exact ray tests, far cheaper than mesh triangles. They are
                 # centred on the scan height, so a beam never grazes a layer's face (a scan
                 # height on a layer boundary counts as inside the layer above it).
-                for j, (c, yaw, length) in enumerate(chunk_pieces(unit, ch, wc.thickness_m)):
+                for j, (c, yaw, length) in enumerate(chunk_pieces(unit, ch, t)):
                     body.add_geom(
                         name=f"{ch.name}_p{j:02d}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                        size=[0.5 * length, 0.5 * wc.thickness_m, 0.5 * (z1 - z0)],
+                        size=[0.5 * length, 0.5 * t, 0.5 * (z1 - z0)],
                         pos=[c[0], c[1], h_scan], quat=_yaw_quat(yaw),
                         rgba=[*WALL_RGBA[:3], 0.0], contype=0, conaffinity=0,
                         group=GROUP_SCAN_PLANE)
                 continue
-            mesh = chunk_mesh(unit, ch, wc.thickness_m, z0, z1)
+            mesh = chunk_mesh(unit, ch, t, z0, z1)
             centre = mesh.bounds.mean(axis=0)
             spec.add_mesh(name=ch.name, uservert=(mesh.vertices - centre).ravel().tolist(),
                           userface=mesh.faces.ravel().tolist())
@@ -165,7 +166,7 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
             yaw = float(np.arctan2(d[1], d[0]))
             body.add_geom(
                 name=f"wallcol_{unit.id}_{i:02d}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[0.5 * L + 0.5 * wc.thickness_m, 0.5 * wc.thickness_m, 0.5 * wc.height_m],
+                size=[0.5 * L + 0.5 * t, 0.5 * t, 0.5 * wc.height_m],
                 pos=[c[0], c[1], 0.5 * wc.height_m],
                 quat=_yaw_quat(yaw),
                 rgba=[0.5, 0.5, 0.5, 0.0], contype=WALL_CONTYPE, conaffinity=WALL_CONAFFINITY,

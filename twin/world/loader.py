@@ -24,6 +24,7 @@ from twin.world.schema import (
     Station,
     SurveyConfig,
     Unit,
+    UnitSource,
     WallConfig,
     World,
     WorldObject,
@@ -182,7 +183,8 @@ def _units(root: Node) -> list[Unit]:
         if typ not in UNIT_TYPES:
             raise InputError(root.source, f"{key}.type",
                              f"one of {', '.join(UNIT_TYPES)}, got {typ!r}")
-        n = Node(root.source, key, raw, ("id", "type", *UNIT_PARAMS[typ]))
+        n = Node(root.source, key, raw, ("id", "type", *UNIT_PARAMS[typ], "thickness_m",
+                                         "source"))
         params: dict[str, Any] = {}
         for p in UNIT_PARAMS[typ]:
             if p in ("start", "end", "center"):
@@ -199,7 +201,12 @@ def _units(root: Node) -> list[Unit]:
                 params[p] = n.num(p)
         if "end" in params and math.dist(params["start"], params["end"]) < 0.05:
             raise n.error("end", "a point at least 0.05 m from start")
-        out.append(Unit(id=n.text("id"), type=str(typ), geometry=unit_geometry(str(typ), params)))
+        source = None
+        if n.has("source"):
+            sn = n.child("source", ("file", "entity"))
+            source = UnitSource(sn.text("file"), sn.text("entity"))
+        out.append(Unit(id=n.text("id"), type=str(typ), geometry=unit_geometry(str(typ), params),
+                        thickness_m=n.opt_num("thickness_m", lo=0.0, lo_open=True), source=source))
     _unique(root.source, "units", [u.id for u in out])
     return out
 
@@ -245,12 +252,12 @@ def _unique(source: str, key: str, names: list[str]) -> None:
 def _check_layout(w: World) -> None:
     """Stations inside the plan, clear of every wall, each unit within its station's reach."""
     L, W = w.robot.footprint_m
-    half_t = 0.5 * w.walls.thickness_m
+    half = {u.id: 0.5 * u.wall_thickness_m(w.walls) for u in w.units}
     pts = {u.id: u.geometry.points(0.05) for u in w.units}
     x0, y0 = w.plan.origin_xy
     x1, y1 = x0 + w.plan.size_xy[0], y0 + w.plan.size_xy[1]
     for i, u in enumerate(w.units):
-        p = pts[u.id]
+        p, half_t = pts[u.id], half[u.id]
         if (p[:, 0].min() - half_t < x0 - 1e-9 or p[:, 0].max() + half_t > x1 + 1e-9
                 or p[:, 1].min() - half_t < y0 - 1e-9 or p[:, 1].max() + half_t > y1 + 1e-9):
             raise InputError(w.source, f"units[{i}]",
@@ -262,7 +269,8 @@ def _check_layout(w: World) -> None:
             raise InputError(w.source, f"{key}.xy", f"a pose whose {L} x {W} m footprint lies "
                              f"inside the plan (station {s.id})")
         for u in w.units:
-            gap = distance_to_footprint(pts[u.id], s.xy[0], s.xy[1], s.yaw_rad, L, W).min() - half_t
+            gap = (distance_to_footprint(pts[u.id], s.xy[0], s.xy[1], s.yaw_rad, L, W).min()
+                   - half[u.id])
             if gap < w.robot.clearance_m:
                 raise InputError(w.source, f"{key}.xy", f"a footprint at least "
                                  f"{w.robot.clearance_m} m clear of unit {u.id} (gap {gap:.3f} m)")
@@ -277,7 +285,7 @@ def _check_layout(w: World) -> None:
     for i, r in enumerate(w.reflectors):
         for u in w.units:
             gap = np.linalg.norm(pts[u.id] - np.asarray(r.xy), axis=1).min()
-            if gap < half_t + r.diameter_m / 2:
+            if gap < half[u.id] + r.diameter_m / 2:
                 raise InputError(w.source, f"reflectors[{i}].xy", f"a place off wall unit {u.id}")
 
 

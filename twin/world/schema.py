@@ -99,10 +99,23 @@ class WallConfig:
 
 
 @dataclass(frozen=True)
+class UnitSource:
+    """Where an imported unit comes from: the file and its entity (IFC GlobalId, DXF handle)."""
+
+    file: str
+    entity: str
+
+
+@dataclass(frozen=True)
 class Unit:
     id: str
     type: str
     geometry: UnitGeometry
+    thickness_m: float | None = None  # None: the world's walls.thickness_m
+    source: UnitSource | None = None  # optional, imported units (twin import)
+
+    def wall_thickness_m(self, walls: WallConfig) -> float:
+        return walls.thickness_m if self.thickness_m is None else self.thickness_m
 
 
 @dataclass(frozen=True)
