@@ -164,13 +164,21 @@ def _wall(ios: Any, src: str, el: Any, settings: Any, scale: float,
         return [_arc_wall(ios, src, el, item, M, scale, v, openings, z0, common)]
     if item is not None and item.is_a("IfcPolyline"):
         pts = [place(p) for p in item.Points]
+    elif item is not None and item.is_a("IfcIndexedPolyCurve") and not any(
+            sg.is_a("IfcArcIndex") for sg in (item.Segments or ())):
+        coords = [np.asarray(c, float) * scale for c in item.Points.CoordList]
+        idx = ([int(i) - 1 for sg in item.Segments for i in sg.wrappedValue]
+               if item.Segments else list(range(len(coords))))
+        pts = [(M @ np.array([coords[i][0], coords[i][1], 0.0, 1.0]))[:2] for i in idx]
+        pts = [p for j, p in enumerate(pts) if j == 0 or np.linalg.norm(p - pts[j - 1]) > 1e-9]
     elif item is None:
         d, _ = min_area_rectangle(v[:, :2])
         c = v[:, :2].mean(axis=0)
         pts = [c, c + d]
     else:
-        raise InputError(src, key, f"an Axis that is an IfcPolyline or an IfcTrimmedCurve of "
-                         f"an IfcCircle (got {item.is_a()})")
+        raise InputError(src, key, f"an Axis that is an IfcPolyline, a straight "
+                         f"IfcIndexedPolyCurve or an IfcTrimmedCurve of an IfcCircle (got "
+                         f"{item.is_a()})")
     out = []
     segs = [(a, b) for a, b in zip(pts[:-1], pts[1:], strict=True) if np.linalg.norm(b - a) > 1e-6]
     if not segs:

@@ -1,0 +1,112 @@
+"""FZK-Haus -> world: units with door gaps, stations covering every unit in reach, a print
+order that walls nobody in, the world loader's checks; its DXF twin gives the same world;
+`twin import` errors are one line with exit code 2."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from twin.cli.main import main
+from twin.tools.shared import shared_data_dir
+
+pytest.importorskip("ifcopenshell")
+pytest.importorskip("ezdxf")
+
+from twin.building.dxf import write_dxf  # noqa: E402
+from twin.building.ifc import read_ifc  # noqa: E402
+from twin.building.order import OrderItem, check_order  # noqa: E402
+from twin.building.plan import plan_site  # noqa: E402
+from twin.building.stations import REACH_MARGIN_M  # noqa: E402
+from twin.building.worldfile import write_world  # noqa: E402
+
+_DATA = shared_data_dir()
+FZK = None if _DATA is None else _DATA / "ifc" / "AC20-FZK-Haus.ifc"
+pytestmark = pytest.mark.skipif(FZK is None or not FZK.is_file(), reason="shared/data not found")
+
+
+@pytest.fixture(scope="module")
+def house(tmp_path_factory):
+    b = read_ifc(FZK)
+    site = plan_site(b)
+    out = tmp_path_factory.mktemp("house") / "house.yaml"
+    return b, site, write_world(site, out), out
+
+
+def test_units_are_the_walls_minus_the_door_gaps(house):
+    b, site, world, _ = house
+    assert not site.uncovered
+    for w in b.walls:
+        units = [u for u in world.units if u.source is not None and u.source.entity == w.entity]
+        assert units, w.name
+        assert all(u.type == "straight" and u.thickness_m == pytest.approx(w.thickness_m)
+                   for u in units)
+        doors = [o for o in w.openings if o.kind == "door"]
+        # printed length = wall length - door widths - the bead overhang at each door edge
+        printed = sum(u.geometry.length_m for u in units)
+        expected = w.length_m - sum(o.width_m for o in doors) - w.thickness_m * len(doors)
+        np.testing.assert_allclose(printed, expected, atol=1e-3, err_msg=w.name)
+        # no unit (with its bead overhang of t/2) intrudes into a door opening
+        for o in doors:
+            centre = w.point_at(0.5 * (o.s0_m + o.s1_m))
+            for u in units:
+                gap = np.linalg.norm(u.geometry.points(0.01) - centre, axis=1).min()
+                assert gap >= 0.5 * o.width_m + 0.5 * w.thickness_m - 2e-3, (w.name, o.entity)
+
+
+def test_every_unit_is_covered_in_reach_from_its_station(house):
+    _, site, world, _ = house
+    assert len(world.stations) == len(world.units) == len(site.pieces)
+    lo, hi = world.robot.reach_m
+    ax, ay = world.robot.arm_base_xy_m
+    for s in world.stations:
+        c, sn = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
+        a1 = np.array([s.xy[0] + c * ax - sn * ay, s.xy[1] + sn * ax + c * ay])
+        r = np.linalg.norm(world.unit(s.unit).geometry.points(0.02) - a1, axis=1)
+        # the planner's own margin, less the 1 mm of the file's rounding
+        assert r.min() >= lo + REACH_MARGIN_M - 1e-3 and r.max() <= hi - REACH_MARGIN_M + 1e-3
+
+
+def test_print_order_walls_nobody_in(house):
+    _, site, world, _ = house
+    assert not site.order_problems
+    items = [OrderItem(s.xy, math.degrees(s.yaw_rad), world.unit(s.unit).geometry.polylines[0],
+                       0.5 * world.unit(s.unit).wall_thickness_m(world.walls))
+             for s in world.stations]
+    b = (-8.0, -8.0, 20.0, 18.0)
+    assert check_order(items, range(len(items)), world.home[:2], math.degrees(world.home[2]), b,
+                       world.robot.footprint_m, world.robot.clearance_m) == []
+    # and the reverse order does wall someone in: the check can fail
+    assert check_order(items, range(len(items))[::-1], world.home[:2],
+                       math.degrees(world.home[2]), b, world.robot.footprint_m,
+                       world.robot.clearance_m) != []
+
+
+def test_dxf_twin_imports_to_the_same_world(house, tmp_path):
+    b, _, _, out = house
+    dxf = tmp_path / "fzk.dxf"
+    write_dxf(b, dxf, units=4)  # millimetres
+    out2 = tmp_path / "house.yaml"
+    assert main(["import", "--dxf", str(dxf), "--out", str(out2)]) == 0
+    a, c = yaml.safe_load(out.read_text()), yaml.safe_load(out2.read_text())
+    for d in (a, c):
+        d.pop("description")
+        for u in d["units"]:
+            u.pop("source")
+    assert a["units"] == c["units"] and a["stations"] == c["stations"]
+    assert a == c
+
+
+def test_import_cli_errors_are_one_line_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.ifc"
+    bad.write_text("ISO-10303-21;\nnonsense\n")
+    out = tmp_path / "w.yaml"
+    assert main(["import", "--ifc", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"twin import: error: {bad}: <file>: an IFC") and "\n" not in err
+    assert main(["import", "--ifc", str(FZK), "--storey", "Keller", "--out", str(out)]) == 2
+    assert "--storey: one of the storeys" in capsys.readouterr().err
+    assert not out.exists()

@@ -1,0 +1,106 @@
+"""From a :class:`Building` to a planned site: units, stations, order, reflectors, home.
+
+Steps (each its own module): printable pieces (``pieces``), one station per piece
+(``stations``), a print order that walls nobody in (``order``), the default reflector layout
+(``reflectors``). The result is what ``twin.building.worldfile`` writes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.building.footprint import FloatArray
+from twin.building.model import Building
+from twin.building.order import OrderItem, check_order, plan_order
+from twin.building.pieces import Piece, solid_pieces
+from twin.building.reflectors import place_reflectors
+from twin.building.stations import RobotGeometry, StationPose, cover
+from twin.mission.planner import Obstacle
+
+#: assumption: an outside station's footprint reaches at most ~2.8 m beyond a wall's
+#: centreline (facing it: 0.25 m gap + 2.4 m length + half the thickness); 3 m plan margin.
+PLAN_MARGIN_M = 3.0
+#: assumption: home (start and exit) stands this far outside the outline's lower edge.
+HOME_OFFSET_M = 2.0
+
+#: The robot of models/robot (footprint, A1 position, nozzle-down reach band), as in
+#: worlds/paper_workshop.yaml; the reach band: IK reach 2.78 m at floor level less margin.
+DEFAULT_ROBOT = RobotGeometry(footprint_m=(2.4, 1.4), arm_base_xy_m=(0.2, 0.0),
+                              reach_m=(0.9, 2.7), clearance_m=0.1)
+
+
+@dataclass(frozen=True)
+class SitePlan:
+    building: Building
+    pieces: tuple[Piece, ...]  # in print order, one station each
+    stations: tuple[StationPose, ...]  # same order
+    uncovered: tuple[tuple[Piece, str], ...]
+    order_problems: tuple[str, ...]
+    home: tuple[float, float, float]  # x, y, yaw_rad
+    plan_lo: FloatArray
+    plan_hi: FloatArray
+    reflectors_ring: FloatArray
+    reflectors_inside: FloatArray
+    reflectors_drawn: FloatArray  # from the plan itself (DXF reflector layer)
+    robot: RobotGeometry
+
+
+def dominant_yaw_deg(building: Building) -> float:
+    """Direction (mod 180) of the longest straight wall: the preferred station heading."""
+    straight = [w for w in building.walls if not w.is_arc]
+    if not straight:
+        return 0.0
+    w = max(straight, key=lambda w: w.length_m)
+    return round(math.degrees(math.atan2(w.end[1] - w.start[1], w.end[0] - w.start[0]))
+                 % 180.0, 6)
+
+
+def outline(pieces: list[Piece]) -> tuple[FloatArray, FloatArray]:
+    pts = np.concatenate([p.points(0.05) for p in pieces])
+    t = max(p.wall.thickness_m for p in pieces)
+    return pts.min(axis=0) - 0.5 * t, pts.max(axis=0) + 0.5 * t
+
+
+def plan_site(building: Building, robot: RobotGeometry = DEFAULT_ROBOT,
+              with_reflectors: bool = True, seed: int = 0) -> SitePlan:
+    """Pieces, stations, order, home and reflectors (``seed``: the reflector ring's jitter)."""
+    solid = [p for w in building.walls for p in solid_pieces(w)]
+    lo, hi = outline(solid)
+    plan_lo, plan_hi = lo - PLAN_MARGIN_M, hi + PLAN_MARGIN_M
+    yaw0 = dominant_yaw_deg(building)
+    yaws = tuple((yaw0 + k * 90.0) % 360.0 for k in range(4))
+    cov = cover(solid, robot, plan_lo, plan_hi, yaws, outline=(lo, hi))
+    home = (float(0.5 * (lo[0] + hi[0])), float(lo[1] - HOME_OFFSET_M), math.radians(yaw0))
+    items = [OrderItem(st.xy, st.yaw_deg, p.points(0.05), 0.5 * p.wall.thickness_m)
+             for p, st in zip(cov.pieces, cov.stations, strict=True)]
+    fp, cl = robot.footprint_m, robot.clearance_m
+    all_pts = np.concatenate([plan_lo[None], plan_hi[None], np.array([home[:2]])]
+                             + [np.array([s.xy]) for s in cov.stations])
+    m = 0.5 * math.hypot(*fp) + 1.0
+    bounds = (*(all_pts.min(axis=0) - m), *(all_pts.max(axis=0) + m))
+    inside = [bool(np.all((np.asarray(s.xy) > lo) & (np.asarray(s.xy) < hi)))
+              for s in cov.stations]
+    order = plan_order(items, home[:2], yaw0, bounds, fp, cl, inside)
+    drawn = np.array([[x, y] for _, x, y, _ in building.reflectors]).reshape(-1, 2)
+    ring = ins = np.zeros((0, 2))
+    if with_reflectors:
+        walls = [(p.points(0.05), 0.5 * p.wall.thickness_m) for p in solid]
+        doors = [(w.point_at(0.5 * (o.s0_m + o.s1_m)), o.width_m) for w in building.walls
+                 for o in w.openings if o.kind == "door"]
+        ring, ins = place_reflectors(walls, [(s.xy, s.yaw_deg) for s in cov.stations], home, fp,
+                                     plan_lo, plan_hi, lo, hi, doors, np.random.default_rng(seed))
+        # drop inside reflectors that would block a leg of the order (the last picked, the
+        # least needed for the spread, first)
+        while len(ins):
+            obs = [Obstacle(np.concatenate([ring, ins, drawn]), 0.04)]
+            bad = check_order(items, order.sequence, home[:2], yaw0, bounds, fp, cl, obs)
+            if not bad:
+                break
+            ins = ins[:-1]
+    seq = order.sequence
+    return SitePlan(building, tuple(cov.pieces[i] for i in seq),
+                    tuple(cov.stations[i] for i in seq), cov.uncovered, order.problems, home,
+                    plan_lo, plan_hi, ring, ins, drawn, robot)

@@ -1,0 +1,169 @@
+"""Stations for printable pieces: a pose per piece from which the arm reaches all of it.
+
+A station is valid when (``twin.world.loader`` checks the same on load):
+- every point of its piece lies in the arm's horizontal reach band ``reach_m`` from the A1
+  axis, shrunk by ``reach_margin_m`` on both sides;
+- the 2.4 x 1.4 m footprint keeps ``clearance_m + clearance_margin_m`` from every wall of the
+  building, printed or still to come (all pieces);
+- the footprint lies inside the plan rectangle.
+A1 turns +-185 deg (models/robot/README.md): any piece direction around the robot can be
+swept, so the A1 span adds no limit beyond the reach band for one unit.
+
+Candidates: the first heading of ``yaws_deg`` for every piece when it can (no turning
+between stations: the mission turns on the spot, which next to a wall is a collision), the
+others only for a piece no split covers at the first;
+positions on a grid around the piece; the best is the one with the largest reach margin,
+and a pose outside the building's outline box beats any inside it: exterior walls are
+printed from outside, so the rooms stay reachable through the walls still open and no room
+has to be entered through a door once the shell stands.
+A piece no station covers is halved (up to ``max_split`` parts); what still fails is
+reported with the constraint that failed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.building.footprint import FloatArray
+from twin.building.pieces import Piece, split
+
+#: assumption: 10 cm off the reach band's ends: the top layers of 2.7 m walls are printed
+#: at a nozzle height where the measured reach (models/robot/README.md) differs by cm, and
+#: the robot stands within its localization error of the planned pose.
+REACH_MARGIN_M = 0.1
+#: assumption: 5 cm on top of the world's clearance for the stopping tolerance and the map.
+CLEARANCE_MARGIN_M = 0.05
+GRID_M = 0.1  # candidate position spacing (assumption: 1/14 of the footprint width)
+
+
+@dataclass(frozen=True)
+class RobotGeometry:
+    footprint_m: tuple[float, float]
+    arm_base_xy_m: tuple[float, float]
+    reach_m: tuple[float, float]
+    clearance_m: float
+
+
+@dataclass(frozen=True)
+class StationPose:
+    xy: tuple[float, float]
+    yaw_deg: float
+    reach_margin_m: float
+
+
+@dataclass(frozen=True)
+class Coverage:
+    pieces: tuple[Piece, ...]  # covered pieces, one station each
+    stations: tuple[StationPose, ...]
+    uncovered: tuple[tuple[Piece, str], ...]  # piece and why no station covers it
+
+
+def footprint_gaps(points: FloatArray, centres: FloatArray, yaw_rad: float,
+                   length_m: float, width_m: float) -> FloatArray:
+    """Smallest distance (m,) of the points (n, 2) to a footprint at each centre (m, 2)."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    R = np.array([[c, -s], [s, c]])
+    local = (points[None, :, :] - centres[:, None, :]) @ R  # world -> base frame
+    q = np.abs(local) - np.array([0.5 * length_m, 0.5 * width_m])
+    return np.asarray(np.linalg.norm(np.maximum(q, 0.0), axis=2).min(axis=1))
+
+
+def _a1(centres: FloatArray, yaw_rad: float, arm_xy: tuple[float, float]) -> FloatArray:
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    ax, ay = arm_xy
+    return np.asarray(centres + np.array([c * ax - s * ay, s * ax + c * ay]))
+
+
+def find_station(piece: Piece, walls_pts: list[tuple[FloatArray, float]], robot: RobotGeometry,
+                 plan_lo: FloatArray, plan_hi: FloatArray, yaws_deg: tuple[float, ...],
+                 outline: tuple[FloatArray, FloatArray] | None = None
+                 ) -> tuple[StationPose | None, str]:
+    """The best station for one piece, or None and the reason."""
+    pts = piece.points(0.05)
+    L, W = robot.footprint_m
+    lo, hi = robot.reach_m[0] + REACH_MARGIN_M, robot.reach_m[1] - REACH_MARGIN_M
+    mid = pts.mean(axis=0)
+    R = hi + math.hypot(*robot.arm_base_xy_m)
+    g = np.arange(-R, R + 1e-9, GRID_M)
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    centres = np.stack([X.ravel(), Y.ravel()], axis=1) + mid
+    need = robot.clearance_m + CLEARANCE_MARGIN_M
+    best: tuple[float, StationPose] | None = None
+    n_reach = n_clear = 0
+    for k, yaw_deg in enumerate(yaws_deg):
+        yaw = math.radians(yaw_deg)
+        a1 = _a1(centres, yaw, robot.arm_base_xy_m)
+        r = np.linalg.norm(pts[None, :, :] - a1[:, None, :], axis=2)
+        margin = np.minimum(r.min(axis=1) - lo, hi - r.max(axis=1))
+        ok = margin >= 0.0
+        n_reach += int(ok.sum())
+        cand = centres[ok]
+        if not len(cand):
+            continue
+        half = 0.5 * np.array([L, W])
+        corners = np.abs(np.array([[math.cos(yaw), -math.sin(yaw)],
+                                   [math.sin(yaw), math.cos(yaw)]])) @ half
+        inside = np.all((cand - corners >= plan_lo) & (cand + corners <= plan_hi), axis=1)
+        keep = inside.copy()
+        for wp, half_t in walls_pts:
+            idx = np.nonzero(keep)[0]
+            if not len(idx):
+                break
+            near = np.linalg.norm(wp - mid, axis=1) < R + math.hypot(L, W)
+            if near.any():
+                gap = footprint_gaps(wp[near], cand[idx], yaw, L, W) - half_t
+                keep[idx[gap < need]] = False
+        n_clear += int(keep.sum())
+        if not keep.any():
+            continue
+        # prefer the first heading (no turning) unless another gives far more reach margin
+        score = margin[ok][keep] - 0.05 * k
+        if outline is not None:
+            c_in = np.all((cand[keep] > outline[0]) & (cand[keep] < outline[1]), axis=1)
+            score = score + 10.0 * ~c_in
+        j = int(np.argmax(score))
+        if best is None or score[j] > best[0]:
+            c = cand[keep][j]
+            best = (float(score[j]), StationPose((round(float(c[0]), 3), round(float(c[1]), 3)),
+                                                 yaw_deg, float(margin[ok][keep][j])))
+    if best is not None:
+        return best[1], ""
+    if n_reach == 0:
+        return None, (f"no pose reaches all of its {piece.length_m:.2f} m within "
+                      f"[{lo:.2f}, {hi:.2f}] m of A1")
+    return None, (f"no pose within reach keeps the {L} x {W} m footprint {need:.2f} m clear "
+                  "of every wall and inside the plan")
+
+
+def cover(pieces: list[Piece], robot: RobotGeometry, plan_lo: FloatArray, plan_hi: FloatArray,
+          yaws_deg: tuple[float, ...], max_split: int = 4,
+          outline: tuple[FloatArray, FloatArray] | None = None) -> Coverage:
+    """A station for every piece (splitting pieces that one station cannot print)."""
+    walls_pts = [(p.points(0.05), 0.5 * p.wall.thickness_m) for p in pieces]
+    done: list[Piece] = []
+    poses: list[StationPose] = []
+    failed: list[tuple[Piece, str]] = []
+    reach_len = 2.0 * math.sqrt(max(0.0, (robot.reach_m[1] - REACH_MARGIN_M) ** 2
+                                    - (robot.footprint_m[1] / 2 + robot.clearance_m) ** 2))
+    for piece in pieces:
+        n0 = max(1, math.ceil(piece.length_m / reach_len))
+        for yaws, n in [(yaws_deg[:1], n) for n in range(n0, n0 + max_split)] + \
+                [(yaws_deg, n) for n in range(n0, n0 + max_split)]:
+            parts = split(piece, n)
+            found = [find_station(p, walls_pts, robot, plan_lo, plan_hi, yaws, outline)
+                     for p in parts]
+            if all(f[0] is not None for f in found):
+                done.extend(parts)
+                poses.extend(f[0] for f in found if f[0] is not None)
+                break
+        else:
+            failed.extend((p, why) for p, (st, why) in zip(parts, found, strict=True)
+                          if st is None)
+            for p, (st, _) in zip(parts, found, strict=True):
+                if st is not None:
+                    done.append(p)
+                    poses.append(st)
+    return Coverage(tuple(done), tuple(poses), tuple(failed))
