@@ -10,7 +10,7 @@ export PYOPENGL_PLATFORM ?= osmesa
 WORLD := worlds/paper_workshop.yaml
 TWIN := $(VENV)/bin/twin
 
-.PHONY: demo demo-fast test bench clean osmesa venv lock
+.PHONY: demo demo-fast demo-house test bench clean osmesa venv lock
 
 venv: $(STAMP)
 
@@ -49,6 +49,25 @@ demo: venv osmesa
 demo-fast: venv osmesa
 	$(TWIN) compare --world $(WORLD) --seed 1 --fast --samples 720 --scan-rate 10 --video \
 		--out renders/demo-fast
+
+# The flagship: the FZK-Haus ground floor (shared/data/ifc, found through TWIN_SHARED or the
+# parent directories) imported, print planned, reflectors placed (default ring + inside; the
+# layout planner hooks in at twin/building/reflectors.py), surveyed, then the closed-loop
+# mission with video and the station report, plus the reflectors in view as the house rises.
+# HOUSE_RUN is the mission's fidelity: the default is the reduced one (fast printing, 720 beams
+# at 10 Hz, about 2 min under load); `make demo-house HOUSE_RUN=` runs full fidelity (slow).
+HOUSE_DIR := renders/demo-house
+HOUSE_RUN ?= --fast --samples 720 --scan-rate 10
+demo-house: venv osmesa
+	$(TWIN) import --ifc "$$($(PY) -m twin.tools.shared ifc/AC20-FZK-Haus.ifc)" \
+		--out $(HOUSE_DIR)/house.yaml
+	$(TWIN) render --world $(HOUSE_DIR)/house.yaml --camera perspective --printed all \
+		--out $(HOUSE_DIR)/house_printed.png
+	$(TWIN) map --world $(HOUSE_DIR)/house.yaml --seed 1 --out $(HOUSE_DIR)/map.yaml
+	$(PY) scripts/house_view.py $(HOUSE_DIR)/house.yaml $(HOUSE_DIR)
+	$(TWIN) run --world $(HOUSE_DIR)/house.yaml --map $(HOUSE_DIR)/map.yaml \
+		--map-source optimized --seed 1 $(HOUSE_RUN) --video --camera top --stills S5,S19 \
+		--out $(HOUSE_DIR)/run
 
 test: venv osmesa
 	$(VENV)/bin/ruff check twin tests scripts

@@ -189,3 +189,32 @@ def test_dxf_errors_name_file_handle_and_expectation(tmp_path, make, expected):
     msg = str(err.value)
     assert msg.startswith(f"{p}: handle {e.dxf.handle} (") and expected in msg
     assert "\n" not in msg
+
+
+def test_ifc_wall_without_geometry_is_one_line_error_naming_the_entity(tmp_path):
+    run = ifcopenshell.api.run
+    f = run("project.create_file", version="IFC4")
+    project = run("root.create_entity", f, ifc_class="IfcProject")
+    run("unit.assign_unit", f)
+    storey = run("root.create_entity", f, ifc_class="IfcBuildingStorey", name="EG")
+    run("aggregate.assign_object", f, products=[storey], relating_object=project)
+    w = run("root.create_entity", f, ifc_class="IfcWall", name="bare")
+    run("spatial.assign_container", f, products=[w], relating_structure=storey)
+    p = tmp_path / "bare.ifc"
+    f.write(str(p))
+    with pytest.raises(InputError) as err:
+        read_ifc(p)
+    assert str(err.value) == (f"{p}: #{w.id()} IfcWall {w.GlobalId}: a wall with an "
+                              "ObjectPlacement and a representation")
+
+
+def test_shared_data_is_found_through_twin_shared(tmp_path, monkeypatch):
+    from twin.tools.shared import shared_data, shared_data_dir
+
+    (tmp_path / "shared" / "data" / "ifc").mkdir(parents=True)
+    (tmp_path / "shared" / "data" / "ifc" / "a.ifc").write_text("x")
+    monkeypatch.setenv("TWIN_SHARED", str(tmp_path / "shared"))
+    assert shared_data_dir() == (tmp_path / "shared" / "data").resolve()
+    assert shared_data("ifc/a.ifc").read_text() == "x"
+    with pytest.raises(InputError, match="shared/data: ifc/b.ifc: an existing file"):
+        shared_data("ifc/b.ifc")

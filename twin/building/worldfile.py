@@ -86,17 +86,19 @@ def world_text(site: SitePlan, name: str, out_dir: Path) -> str:
         "reflector_defaults: {diameter_m: 0.08, height_m: 1.2, reflectivity: 1.0}",
         "reflectors:",
     ]
-    refl = [("ring", p) for p in site.reflectors_ring] + [("inside", p) for p in
-                                                          site.reflectors_inside]
-    refl += [("drawn", p) for p in site.reflectors_drawn]
-    a, bb = np.asarray(refl[0][1]), np.asarray(refl[1][1])
-    for k, (kind, p) in enumerate(refl):
+    # ids tell the layout's parts apart: r = default ring, i = inside, d = drawn in the plan
+    refl = [f"r{k + 1}" for k in range(len(site.reflectors_ring))]
+    refl += [f"i{k + 1}" for k in range(len(site.reflectors_inside))]
+    refl += [f"d{k + 1}" for k in range(len(site.reflectors_drawn))]
+    pts = np.concatenate([site.reflectors_ring, site.reflectors_inside, site.reflectors_drawn])
+    a, bb = pts[0], pts[1]
+    for k, (rid, p) in enumerate(zip(refl, pts, strict=True)):
         cross = (bb[0] - a[0]) * (p[1] - a[1]) - (bb[1] - a[1]) * (p[0] - a[0])
         side = "gauge" if k < 2 else ("left" if cross > 0 else "right")
-        lines.append(f"  - {{id: l{k + 1}, xy: {_xy(p)}, side: {side}}}  # {kind}")
+        lines.append(f"  - {{id: {rid}, xy: {_xy(p)}, side: {side}}}")
     lo, hi = site.plan_lo, site.plan_hi
     lines += [
-        "", "survey: {sigma_m: 0.01, gauge: [l1, l2]}", "",
+        "", f"survey: {{sigma_m: 0.01, gauge: [{refl[0]}, {refl[1]}]}}", "",
         f"plan: {{origin_m: {_xy(lo)}, size_m: {_xy(hi - lo)}}}", "",
         f"walls: {{thickness_m: {_num(thick)}, layer_height_m: {LAYER_HEIGHT_M}, "
         f"height_m: {_num(height)}}}", "",
