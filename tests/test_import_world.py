@@ -110,3 +110,22 @@ def test_import_cli_errors_are_one_line_exit_2(tmp_path, capsys):
     assert main(["import", "--ifc", str(FZK), "--storey", "Keller", "--out", str(out)]) == 2
     assert "--storey: one of the storeys" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_rising_house_hides_reflectors(house):
+    """Walls only occlude: no station sees more once walls stand (2 flagged beams make a
+    sighting, so noise can add a marginal one: +1 allowed); once the shell is closed the last
+    station, outside it, loses the reflectors inside."""
+    from dataclasses import replace
+
+    from twin.building.visibility import reflectors_in_view
+
+    _, _, world, _ = house
+    w = replace(world, scanner=replace(world.scanner, samples=720))
+    rows = reflectors_in_view(w, seed=3)
+    for r in rows:
+        assert len(r.arrival) <= len(r.empty) + 1 and len(r.printed) <= len(r.arrival) + 1
+    last = rows[-1]
+    inside = [i for i in last.empty if i.startswith("i")]
+    assert inside and not [i for i in last.printed if i.startswith("i")]
+    assert sum(len(r.arrival) for r in rows) < sum(len(r.empty) for r in rows)
