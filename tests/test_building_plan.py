@@ -1,0 +1,50 @@
+"""Print planning on synthetic buildings: every piece covered in reach, or reported with the
+constraint that failed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from twin.building.model import Building, Opening, Wall
+from twin.building.plan import plan_site
+from twin.building.stations import REACH_MARGIN_M
+
+
+def _reach(site, piece, st):
+    r = site.robot
+    yaw = math.radians(st.yaw_deg)
+    ax, ay = r.arm_base_xy_m
+    a1 = np.array([st.xy[0] + math.cos(yaw) * ax - math.sin(yaw) * ay,
+                   st.xy[1] + math.sin(yaw) * ax + math.cos(yaw) * ay])
+    d = np.linalg.norm(piece.points(0.02) - a1, axis=1)
+    return d.min(), d.max()
+
+
+@pytest.mark.parametrize("length_m", [3.0, 9.0, 15.0])
+def test_a_free_wall_is_split_into_pieces_each_in_reach(length_m):
+    w = Wall("w", "w", (0.0, 0.0), (length_m, 0.0), 0.2, 2.0,
+             (Opening("d", "door", 1.0, 2.2, 0.0, 2.0),))
+    site = plan_site(Building("b", (w,)), with_reflectors=False)
+    assert not site.uncovered and not site.order_problems
+    lo, hi = site.robot.reach_m
+    for p, st in zip(site.pieces, site.stations, strict=True):
+        rmin, rmax = _reach(site, p, st)
+        assert rmin >= lo + REACH_MARGIN_M - 1e-9 and rmax <= hi - REACH_MARGIN_M + 1e-9
+    # the door and the bead overhang at its edges are the only length not printed
+    np.testing.assert_allclose(sum(p.length_m for p in site.pieces), length_m - 1.2 - 0.2)
+
+
+def test_walls_packed_closer_than_the_robot_is_wide_are_reported():
+    # five parallel walls 1.0 m apart: the 1.4 m robot fits between none, the middle wall is
+    # out of reach from outside the comb
+    walls = tuple(Wall(f"w{k}", f"w{k}", (0.0, float(k)), (4.0, float(k)), 0.2, 2.0)
+                  for k in range(5))
+    site = plan_site(Building("comb", walls), with_reflectors=False)
+    assert site.uncovered
+    assert {p.wall.name for p, _ in site.uncovered} == {"w2"}
+    assert all("footprint" in why for _, why in site.uncovered)
+    total = sum(p.length_m for p in site.pieces) + sum(p.length_m for p, _ in site.uncovered)
+    np.testing.assert_allclose(total, 5 * 4.0)
