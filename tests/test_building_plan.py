@@ -48,3 +48,24 @@ def test_walls_packed_closer_than_the_robot_is_wide_are_reported():
     assert all("footprint" in why for _, why in site.uncovered)
     total = sum(p.length_m for p in site.pieces) + sum(p.length_m for p, _ in site.uncovered)
     np.testing.assert_allclose(total, 5 * 4.0)
+
+
+@pytest.mark.parametrize("door_m", [0.0, 2.4])
+def test_a_round_wall_becomes_arc_units_and_its_door_is_the_way_out(tmp_path, door_m):
+    from twin.building.worldfile import write_world
+
+    ops = (Opening("d", "door", 1.0, 1.0 + door_m, 0.0, 2.0),) if door_m else ()
+    w = Wall("c", "c", (0.0, 0.0), (0.0, 0.0), 0.2, 1.5, ops, (0.0, 0.0), 5.0, 0.0, 360.0)
+    site = plan_site(Building("round", (w,)), seed=1)
+    assert not site.uncovered
+    if not door_m:
+        # printed from inside (the arc bulges away from a robot outside), a closed ring
+        # walls the last station in: reported, not hidden
+        assert site.order_problems
+        return
+    assert not site.order_problems
+    world = write_world(site, tmp_path / "round.yaml")  # the loader checks reach too
+    assert {u.type for u in world.units} == {"arc"}
+    # 5 deg polyline chords: 1 - sinc(2.5 deg) = 3e-4 short; door + bead overhang not printed
+    np.testing.assert_allclose(sum(u.geometry.length_m for u in world.units),
+                               2 * math.pi * 5.0 - door_m - 0.2, rtol=2e-3)

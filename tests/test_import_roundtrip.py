@@ -218,3 +218,46 @@ def test_shared_data_is_found_through_twin_shared(tmp_path, monkeypatch):
     assert shared_data("ifc/a.ifc").read_text() == "x"
     with pytest.raises(InputError, match="shared/data: ifc/b.ifc: an existing file"):
         shared_data("ifc/b.ifc")
+
+
+def test_ifc_curved_wall_becomes_an_arc(tmp_path):
+    """A wall whose Axis is a trimmed IfcCircle (centre (2, 3) m, r 4 m, 10..80 deg) with an
+    annular-sector body 0.2 m thick, in millimetres, placed at OFFSET."""
+    run = ifcopenshell.api.run
+    f = run("project.create_file", version="IFC4")
+    project = run("root.create_entity", f, ifc_class="IfcProject")
+    run("unit.assign_unit", f)
+    model = run("context.add_context", f, context_type="Model")
+    body = run("context.add_context", f, context_type="Model", context_identifier="Body",
+               target_view="MODEL_VIEW", parent=model)
+    axis = run("context.add_context", f, context_type="Plan", context_identifier="Axis",
+               target_view="GRAPH_VIEW", parent=model)
+    storey = run("root.create_entity", f, ifc_class="IfcBuildingStorey", name="EG")
+    run("aggregate.assign_object", f, products=[storey], relating_object=project)
+    w = run("root.create_entity", f, ifc_class="IfcWall", name="round")
+    run("geometry.edit_object_placement", f, product=w, matrix=_placement(0.0, 0.0, 0.0))
+    run("spatial.assign_container", f, products=[w], relating_structure=storey)
+    cx, cy, r, t = 2000.0, 3000.0, 4000.0, 200.0
+    ang = np.radians(np.linspace(10.0, 80.0, 71))
+    ring = [(cx + (r + t / 2) * math.cos(a), cy + (r + t / 2) * math.sin(a)) for a in ang]
+    ring += [(cx + (r - t / 2) * math.cos(a), cy + (r - t / 2) * math.sin(a)) for a in ang[::-1]]
+    pts = [f.createIfcCartesianPoint(p) for p in [*ring, ring[0]]]
+    profile = f.createIfcArbitraryClosedProfileDef("AREA", None, f.createIfcPolyline(pts))
+    solid = f.createIfcExtrudedAreaSolid(
+        profile, f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0))),
+        f.createIfcDirection((0.0, 0.0, 1.0)), 2500.0)
+    circle = f.createIfcCircle(f.createIfcAxis2Placement2D(
+        f.createIfcCartesianPoint((cx, cy))), r)
+    curve = f.createIfcTrimmedCurve(circle, [f.create_entity("IfcParameterValue", 10.0)],
+                                    [f.create_entity("IfcParameterValue", 80.0)], True,
+                                    "PARAMETER")
+    w.Representation = f.createIfcProductDefinitionShape(None, None, [
+        f.createIfcShapeRepresentation(body, "Body", "SweptSolid", [solid]),
+        f.createIfcShapeRepresentation(axis, "Axis", "Curve2D", [curve])])
+    p = tmp_path / "round.ifc"
+    f.write(str(p))
+    (wall,) = read_ifc(p).walls
+    assert wall.is_arc
+    np.testing.assert_allclose([*wall.center, wall.radius_m, wall.start_deg, wall.end_deg,
+                                wall.thickness_m, wall.height_m],
+                               [*(OFFSET + (2.0, 3.0)), 4.0, 10.0, 80.0, 0.2, 2.5], atol=1e-6)

@@ -8,7 +8,7 @@ space (the A* the mission runs finds a path exactly then, up to its corner rule)
 of heading needs the circle the footprint sweeps free at the station it leaves: the mission
 turns on the spot before it translates.
 
-Greedy: stations inside the outline first (their interior walls go up while the shell is
+Greedy: stations inside the finished building first (their interior walls go up while the shell is
 open: the robot leaves a room through the walls still missing, not through a door narrower
 than its 1.4 m), then the shell from outside. Within each group, from the current pose, the
 nearest station that is reachable now and after whose unit every remaining station and the
@@ -19,10 +19,11 @@ nearest reachable one is taken and the station is reported as walling something 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import ndimage
 
 from twin.building.footprint import FloatArray
@@ -77,6 +78,27 @@ class _Reach:
         if not (gp.inside(ia) and gp.inside(ib)):
             return False
         return bool(lab[ia] != 0 and lab[ia] == lab[ib])
+
+
+def outside_region(pieces_xy: Sequence[tuple[FloatArray, float]], home_xy: Sequence[float],
+                   yaw_deg: float, bounds: tuple[float, float, float, float],
+                   footprint_m: tuple[float, float], clearance_m: float
+                   ) -> Callable[[FloatArray], NDArray[np.bool_]]:
+    """Which poses (n, 2) at ``yaw_deg`` lie in home's free region once every wall stands."""
+    items = [OrderItem((0.0, 0.0), yaw_deg, p, h) for p, h in pieces_xy]
+    reach = _Reach(items, bounds, footprint_m, clearance_m, ())
+    gp, lab = reach.labels(frozenset(range(len(items))), yaw_deg)
+    home = lab[gp.cell(home_xy)]
+
+    def test(xy: FloatArray) -> NDArray[np.bool_]:
+        ij = np.round((np.asarray(xy, float) - gp.origin) / gp.cell_m).astype(int)
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < lab.shape[0]) & (ij[:, 1] >= 0) & (
+            ij[:, 1] < lab.shape[1])
+        out = np.zeros(len(ij), dtype=bool)
+        out[ok] = (lab[ij[ok, 0], ij[ok, 1]] == home) & (home != 0)
+        return out
+
+    return test
 
 
 def plan_order(items: Sequence[OrderItem], home_xy: tuple[float, float], home_yaw_deg: float,

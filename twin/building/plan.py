@@ -14,7 +14,7 @@ import numpy as np
 
 from twin.building.footprint import FloatArray
 from twin.building.model import Building
-from twin.building.order import OrderItem, check_order, plan_order
+from twin.building.order import OrderItem, check_order, outside_region, plan_order
 from twin.building.pieces import Piece, solid_pieces
 from twin.building.reflectors import place_reflectors
 from twin.building.stations import RobotGeometry, StationPose, cover
@@ -72,17 +72,18 @@ def plan_site(building: Building, robot: RobotGeometry = DEFAULT_ROBOT,
     plan_lo, plan_hi = lo - PLAN_MARGIN_M, hi + PLAN_MARGIN_M
     yaw0 = dominant_yaw_deg(building)
     yaws = tuple((yaw0 + k * 90.0) % 360.0 for k in range(4))
-    cov = cover(solid, robot, plan_lo, plan_hi, yaws, outline=(lo, hi))
     home = (float(0.5 * (lo[0] + hi[0])), float(lo[1] - HOME_OFFSET_M), math.radians(yaw0))
+    fp, cl = robot.footprint_m, robot.clearance_m
+    m = 0.5 * math.hypot(*fp) + 1.0
+    # the mission's planning bounds: plan corners, home and stations (inside the plan) + m
+    bounds = (float(plan_lo[0] - m), float(plan_lo[1] - m), float(plan_hi[0] + m),
+              float(plan_hi[1] + m))
+    pieces_xy = [(p.points(0.05), 0.5 * p.wall.thickness_m) for p in solid]
+    outside = outside_region(pieces_xy, home[:2], yaw0, bounds, fp, cl)
+    cov = cover(solid, robot, plan_lo, plan_hi, yaws, outside=outside)
     items = [OrderItem(st.xy, st.yaw_deg, p.points(0.05), 0.5 * p.wall.thickness_m)
              for p, st in zip(cov.pieces, cov.stations, strict=True)]
-    fp, cl = robot.footprint_m, robot.clearance_m
-    all_pts = np.concatenate([plan_lo[None], plan_hi[None], np.array([home[:2]])]
-                             + [np.array([s.xy]) for s in cov.stations])
-    m = 0.5 * math.hypot(*fp) + 1.0
-    bounds = (*(all_pts.min(axis=0) - m), *(all_pts.max(axis=0) + m))
-    inside = [bool(np.all((np.asarray(s.xy) > lo) & (np.asarray(s.xy) < hi)))
-              for s in cov.stations]
+    inside = list(~outside(np.array([s.xy for s in cov.stations]).reshape(-1, 2)))
     order = plan_order(items, home[:2], yaw0, bounds, fp, cl, inside)
     drawn = np.array([[x, y] for _, x, y, _ in building.reflectors]).reshape(-1, 2)
     ring = ins = np.zeros((0, 2))

@@ -11,21 +11,23 @@ swept, so the A1 span adds no limit beyond the reach band for one unit.
 
 Candidates: the first heading of ``yaws_deg`` for every piece when it can (no turning
 between stations: the mission turns on the spot, which next to a wall is a collision), the
-others only for a piece no split covers at the first;
-positions on a grid around the piece; the best is the one with the largest reach margin,
-and a pose outside the building's outline box beats any inside it: exterior walls are
-printed from outside, so the rooms stay reachable through the walls still open and no room
-has to be entered through a door once the shell stands.
-A piece no station covers is halved (up to ``max_split`` parts); what still fails is
-reported with the constraint that failed.
+others only for a piece no split covers at the first; positions on a grid around the piece.
+The best is the one with the largest reach margin, and a pose outside the finished building
+(``outside``: in the free region of home once every wall stands) beats any other: exterior
+walls are printed from outside, so the rooms stay reachable through the walls still open and
+no room has to be entered through a door once the shell stands. A piece no station covers is
+split into more parts (up to ``max_split`` more); what still fails is reported with the
+constraint that failed.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from twin.building.footprint import FloatArray
 from twin.building.pieces import Piece, split
@@ -79,7 +81,7 @@ def _a1(centres: FloatArray, yaw_rad: float, arm_xy: tuple[float, float]) -> Flo
 
 def find_station(piece: Piece, walls_pts: list[tuple[FloatArray, float]], robot: RobotGeometry,
                  plan_lo: FloatArray, plan_hi: FloatArray, yaws_deg: tuple[float, ...],
-                 outline: tuple[FloatArray, FloatArray] | None = None
+                 outside: Callable[[FloatArray], NDArray[np.bool_]] | None = None
                  ) -> tuple[StationPose | None, str]:
     """The best station for one piece, or None and the reason."""
     pts = piece.points(0.05)
@@ -121,9 +123,8 @@ def find_station(piece: Piece, walls_pts: list[tuple[FloatArray, float]], robot:
             continue
         # prefer the first heading (no turning) unless another gives far more reach margin
         score = margin[ok][keep] - 0.05 * k
-        if outline is not None:
-            c_in = np.all((cand[keep] > outline[0]) & (cand[keep] < outline[1]), axis=1)
-            score = score + 10.0 * ~c_in
+        if outside is not None:
+            score = score + 10.0 * outside(cand[keep])
         j = int(np.argmax(score))
         if best is None or score[j] > best[0]:
             c = cand[keep][j]
@@ -140,7 +141,7 @@ def find_station(piece: Piece, walls_pts: list[tuple[FloatArray, float]], robot:
 
 def cover(pieces: list[Piece], robot: RobotGeometry, plan_lo: FloatArray, plan_hi: FloatArray,
           yaws_deg: tuple[float, ...], max_split: int = 4,
-          outline: tuple[FloatArray, FloatArray] | None = None) -> Coverage:
+          outside: Callable[[FloatArray], NDArray[np.bool_]] | None = None) -> Coverage:
     """A station for every piece (splitting pieces that one station cannot print)."""
     walls_pts = [(p.points(0.05), 0.5 * p.wall.thickness_m) for p in pieces]
     done: list[Piece] = []
@@ -153,7 +154,7 @@ def cover(pieces: list[Piece], robot: RobotGeometry, plan_lo: FloatArray, plan_h
         for yaws, n in [(yaws_deg[:1], n) for n in range(n0, n0 + max_split)] + \
                 [(yaws_deg, n) for n in range(n0, n0 + max_split)]:
             parts = split(piece, n)
-            found = [find_station(p, walls_pts, robot, plan_lo, plan_hi, yaws, outline)
+            found = [find_station(p, walls_pts, robot, plan_lo, plan_hi, yaws, outside)
                      for p in parts]
             if all(f[0] is not None for f in found):
                 done.extend(parts)
