@@ -25,6 +25,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from twin.building.footprint import FloatArray
 from twin.building.stations import footprint_gaps
@@ -68,8 +69,7 @@ def inside(walls: Sequence[tuple[FloatArray, float]], outline_lo: FloatArray,
     P = np.stack([X.ravel(), Y.ravel()], axis=1)
     gap = np.full(len(P), np.inf)
     for pts, half_t in walls:
-        d = np.linalg.norm(P[:, None, :] - pts[None, ::2, :], axis=2).min(axis=1) - half_t
-        gap = np.minimum(gap, d)
+        gap = np.minimum(gap, cKDTree(pts).query(P)[0] - half_t)
     keep = (gap >= INSIDE_GAP_M[0]) & (gap <= INSIDE_GAP_M[1])
     for c, width in doors:
         keep &= np.linalg.norm(P - c, axis=1) > 0.5 * width + DOOR_GAP_M

@@ -130,6 +130,7 @@ def write_world(site: SitePlan, out: str | Path, name: str | None = None) -> Wor
         with os.fdopen(fd, "w") as f:
             f.write(text)
         load_world(tmp)  # the checks, before anything replaces out
+        os.chmod(tmp, 0o644)  # mkstemp made it private
         os.replace(tmp, out_p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
