@@ -129,3 +129,23 @@ def test_the_rising_house_hides_reflectors(house):
     inside = [i for i in last.empty if i.startswith("i")]
     assert inside and not [i for i in last.printed if i.startswith("i")]
     assert sum(len(r.arrival) for r in rows) < sum(len(r.empty) for r in rows)
+
+
+def test_inside_reflectors_stand_out_of_the_arms_way(house):
+    """No reflector in the plan area the arm sweeps at any station (A1 -> its unit), nor
+    under a station's footprint: the mission's arm would hit a 1.2 m post there."""
+    from twin.building.reflectors import ARM_GAP_M, STATION_GAP_M
+    from twin.building.stations import a1_positions, footprint_gaps
+
+    _, site, world, _ = house
+    refl = np.array([r.xy for r in world.reflectors])
+    for p, st in zip(site.pieces, site.stations, strict=True):
+        a1 = a1_positions(np.array([st.xy]), math.radians(st.yaw_deg),
+                          world.robot.arm_base_xy_m)[0]
+        path = p.points(0.05)
+        for t in np.linspace(0.0, 1.0, 41):
+            d = np.linalg.norm(refl[:, None, :] - (a1 + t * (path - a1))[None], axis=2)
+            assert d.min() >= ARM_GAP_M - 0.05  # fan sampled at 0.2 m x 1/15 when planned
+        g = footprint_gaps(np.array([st.xy]), refl, math.radians(st.yaw_deg),
+                           *world.robot.footprint_m)
+        assert g.min() >= STATION_GAP_M - 1e-3

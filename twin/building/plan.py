@@ -16,8 +16,8 @@ from twin.building.footprint import FloatArray
 from twin.building.model import Building
 from twin.building.order import OrderItem, check_order, outside_region, plan_order
 from twin.building.pieces import Piece, solid_pieces
-from twin.building.reflectors import place_reflectors
-from twin.building.stations import RobotGeometry, StationPose, cover
+from twin.building.reflectors import arm_fan, place_reflectors
+from twin.building.stations import RobotGeometry, StationPose, a1_positions, cover
 from twin.mission.planner import Obstacle
 
 #: assumption: an outside station's footprint reaches at most ~2.8 m beyond a wall's
@@ -91,8 +91,12 @@ def plan_site(building: Building, robot: RobotGeometry = DEFAULT_ROBOT,
         walls = [(p.points(0.05), 0.5 * p.wall.thickness_m) for p in solid]
         doors = [(w.point_at(0.5 * (o.s0_m + o.s1_m)), o.width_m) for w in building.walls
                  for o in w.openings if o.kind == "door"]
+        fans = [arm_fan(a1_positions(np.array([st.xy]), math.radians(st.yaw_deg),
+                                        robot.arm_base_xy_m)[0], p.points(0.2))
+                for p, st in zip(cov.pieces, cov.stations, strict=True)]
         ring, ins = place_reflectors(walls, [(s.xy, s.yaw_deg) for s in cov.stations], home, fp,
-                                     plan_lo, plan_hi, lo, hi, doors, np.random.default_rng(seed))
+                                     plan_lo, plan_hi, lo, hi, doors, np.random.default_rng(seed),
+                                     fans)
         # drop inside reflectors that would block a leg of the order (the last picked, the
         # least needed for the spread, first)
         while len(ins):

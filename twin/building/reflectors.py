@@ -16,7 +16,9 @@ and home; same output: reflector positions). Until then, the stated default:
   doorway (``DOOR_GAP_M`` beyond half the door's width from its centre). Once the
   walls (2.7 m, far above the 0.40 m scan plane) close a room, the ring is out of sight from
   inside it and only these are left to localize against.
-Every reflector keeps ``STATION_GAP_M`` from every station footprint and the home pose.
+Every reflector keeps ``STATION_GAP_M`` from every station footprint and the home pose, and
+``ARM_GAP_M`` from the arm's fan at each station (the plan area between the A1 axis and the
+unit it prints, which the forearm and wrist sweep; a 1.2 m reflector there is hit by the arm).
 """
 
 from __future__ import annotations
@@ -38,6 +40,15 @@ INSIDE_GAP_M = (0.15, 0.30)
 INSIDE_SPACING_M = 2.0
 INSIDE_MAX = 12
 STATION_GAP_M = 0.3  # assumption: room for the stopping tolerance and the scanner housings
+#: assumption: the forearm / wrist collision geoms are ~0.15 m in radius (models/robot), plus
+#: the reflector's radius and a margin
+ARM_GAP_M = 0.35
+
+
+def arm_fan(a1_xy: FloatArray, path_xy: FloatArray) -> FloatArray:
+    """Plan points (n, 2) of the area the arm sweeps printing ``path_xy`` from ``a1_xy``."""
+    t = np.linspace(0.0, 1.0, 16)[None, :, None]
+    return np.asarray((a1_xy[None, None, :] + t * (path_xy[:, None, :] - a1_xy)).reshape(-1, 2))
 
 
 def ring(plan_lo: FloatArray, plan_hi: FloatArray, rng: np.random.Generator) -> FloatArray:
@@ -95,8 +106,10 @@ def place_reflectors(walls: Sequence[tuple[FloatArray, float]],
                      home: tuple[float, float, float], footprint_m: tuple[float, float],
                      plan_lo: FloatArray, plan_hi: FloatArray, outline_lo: FloatArray,
                      outline_hi: FloatArray, doors: Sequence[tuple[FloatArray, float]],
-                     rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
-    """(ring (n, 2), inside (m, 2)) reflector positions clear of stations and home."""
+                     rng: np.random.Generator, fans: Sequence[FloatArray] = ()
+                     ) -> tuple[FloatArray, FloatArray]:
+    """(ring (n, 2), inside (m, 2)) reflector positions clear of stations, home and the arm's
+    fans (see :func:`arm_fan`)."""
     L, W = footprint_m
     poses = [*stations, ((home[0], home[1]), math.degrees(home[2]))]
 
@@ -105,6 +118,8 @@ def place_reflectors(walls: Sequence[tuple[FloatArray, float]],
         for xy, yaw_deg in poses:
             g = footprint_gaps(np.asarray([xy], float), P, math.radians(yaw_deg), L, W)
             keep &= g >= STATION_GAP_M
+        for fan in fans:
+            keep &= cKDTree(fan).query(P)[0] >= ARM_GAP_M
         return np.asarray(P[keep])
 
     out = clear(ring(plan_lo, plan_hi, rng))

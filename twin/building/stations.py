@@ -73,7 +73,7 @@ def footprint_gaps(points: FloatArray, centres: FloatArray, yaw_rad: float,
     return np.asarray(np.linalg.norm(np.maximum(q, 0.0), axis=2).min(axis=1))
 
 
-def _a1(centres: FloatArray, yaw_rad: float, arm_xy: tuple[float, float]) -> FloatArray:
+def a1_positions(centres: FloatArray, yaw_rad: float, arm_xy: tuple[float, float]) -> FloatArray:
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     ax, ay = arm_xy
     return np.asarray(centres + np.array([c * ax - s * ay, s * ax + c * ay]))
@@ -97,7 +97,7 @@ def find_station(piece: Piece, walls_pts: list[tuple[FloatArray, float]], robot:
     n_reach = n_clear = 0
     for k, yaw_deg in enumerate(yaws_deg):
         yaw = math.radians(yaw_deg)
-        a1 = _a1(centres, yaw, robot.arm_base_xy_m)
+        a1 = a1_positions(centres, yaw, robot.arm_base_xy_m)
         r = np.linalg.norm(pts[None, :, :] - a1[:, None, :], axis=2)
         margin = np.minimum(r.min(axis=1) - lo, hi - r.max(axis=1))
         ok = margin >= 0.0
