@@ -25,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "sweep-report": "twin.cli.sweep_report",
     "budget": "twin.cli.budget",
     "plan-layout": "twin.cli.plan_layout",
+    "import": "twin.cli.importer",
 }
 
 
