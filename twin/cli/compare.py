@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from twin.cli.common import output_dir
 from twin.cli.run import add_mission_options, load_world_checked, mission_config, run_one
 from twin.errors import InputError
 
@@ -53,17 +54,20 @@ def _stats(result: Any) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.mission.maps import landmark_maps, survey_map
-    from twin.tools.mapfile import write_map
-    from twin.tools.scanfile import write_json_atomic
-
     if args.survey_sigma is not None and not (math.isfinite(args.survey_sigma)
                                               and args.survey_sigma > 0):
         raise InputError("--survey-sigma", "S", f"a distance sigma > 0 m, got {args.survey_sigma}")
     world = load_world_checked(args)
-    cfg = mission_config(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    cfg = mission_config(args, world)
+    with output_dir(Path(args.out)) as out:
+        return _compare(args, world, cfg, out)
+
+
+def _compare(args: argparse.Namespace, world: Any, cfg: Any, out: Path) -> int:
+    from twin.mission.maps import landmark_maps, survey_map
+    from twin.tools.mapfile import write_map
+    from twin.tools.scanfile import write_json_atomic
+
     mres = survey_map(world, args.seed, args.survey_sigma)
     write_map(out / "map.yaml", mres, {r.id: r.diameter_m for r in world.reflectors})
     maps = landmark_maps(world, mres)

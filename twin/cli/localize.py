@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from twin.cli.common import check_out_file
 from twin.errors import InputError
 
 HELP = "localize a scan file against a reflector map and write pose.json"
@@ -59,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     from twin.tools.scanfile import read_scans, write_json_atomic
     from twin.world import load_world
 
+    check_out_file(args.out)
     prior = _prior(args)
     if args.repeat < 1:
         raise InputError("--repeat", str(args.repeat), "a positive count")

@@ -10,6 +10,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from twin.errors import InputError
 
@@ -36,8 +37,16 @@ def _available() -> dict[str, object]:
     return mods
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr (exit 2), like every
+    other input error of the CLI (``twin --help`` still prints the full usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="twin", description="Digital twin of a mobile 3D-printing construction robot that "
         "localizes against retro-reflective landmarks (MuJoCo, headless).")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -56,6 +65,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args._run(args))
     except InputError as err:
         print(f"twin {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except (PermissionError, IsADirectoryError, NotADirectoryError, FileExistsError) as exc:
+        # An output path the checks could not foresee (e.g. made read-only meanwhile).
+        print(f"twin {args.command}: error: {exc.filename}: <file>: a writable path "
+              f"({exc.strerror})", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("twin: interrupted", file=sys.stderr)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from twin.cli.common import check_out_file, seed
 from twin.core.mapping import MapResult, SolverConfig, build_map
 from twin.core.survey import simulate_survey
 from twin.errors import InputError
@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", required=True, help="world YAML file")
     parser.add_argument("--survey-sigma", type=float, default=None, metavar="S",
                         help="distance noise sigma in metres (default: the world's survey.sigma_m)")
-    parser.add_argument("--seed", type=int, default=0, help="survey noise seed (default 0)")
+    parser.add_argument("--seed", type=seed, default=0, help="survey noise seed (default 0)")
     parser.add_argument("--robust", action="store_true",
                         help="Huber loss, flag blunders (|normalized residual| > 4), re-solve")
     parser.add_argument("--out", required=True, help="map file to write (YAML)")
@@ -62,9 +62,7 @@ def run(args: argparse.Namespace) -> int:
     if args.survey_sigma is not None and not (math.isfinite(args.survey_sigma)
                                               and args.survey_sigma > 0):
         raise InputError("--survey-sigma", "S", f"a distance sigma > 0 m, got {args.survey_sigma}")
-    out = Path(args.out)
-    if not out.parent.is_dir():
-        raise InputError(str(out), "<file>", f"a path in an existing directory ({out.parent})")
+    out = check_out_file(args.out, parent_must_exist=True)
     world = _load_world(args.world)
     sv = world.survey
     ids = [r.id for r in world.reflectors]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import imageio.v3 as iio
 
-from twin.cli.common import add_world, parse_printed, world_from
+from twin.cli.common import add_world, check_out_file, parse_printed, world_from
 from twin.errors import InputError
 from twin.sim.render import RenderConfig, SceneRenderer
 from twin.sim.simulation import Simulation
@@ -29,6 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_out_file(args.out)
     world = world_from(args)
     units = parse_printed(world, args.printed)
     ids = [s.id for s in world.stations]

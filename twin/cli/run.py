@@ -6,10 +6,10 @@ import argparse
 import contextlib
 import importlib
 from collections.abc import Iterator
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from twin.cli.common import check_out_dir, output_dir, seed, station_list
 from twin.errors import InputError
 
 HELP = "run the closed-loop mission (drive, localize, print) with one map; write the report"
@@ -18,7 +18,7 @@ HELP = "run the closed-loop mission (drive, localize, print) with one map; write
 def add_mission_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``run`` and ``compare``."""
     p.add_argument("--world", required=True, help="world YAML file")
-    p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="noise seed (default 0)")
     p.add_argument("--fast", action="store_true",
                    help="fast printing: whole layers at once, the arm at a few poses")
     p.add_argument("--samples", type=int, default=None, help="beams per scan (default: world's)")
@@ -41,11 +41,10 @@ def add_mission_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stills", default="", help="stations with a PNG still, e.g. S1,S8")
 
 
-def mission_config(args: argparse.Namespace) -> Any:
+def mission_config(args: argparse.Namespace, world: Any) -> Any:
+    """The mission configuration of the options (``world`` from :func:`load_world_checked`)."""
     from twin.mission.config import MissionConfig
 
-    if args.samples is not None and args.samples < 8:
-        raise InputError("--samples", "N", f"at least 8 beams, got {args.samples}")
     if args.layers is not None and args.layers < 1:
         raise InputError("--layers", "N", f"at least one layer, got {args.layers}")
     for name in ("fps", "speedup"):
@@ -53,27 +52,21 @@ def mission_config(args: argparse.Namespace) -> Any:
             raise InputError(f"--{name}", "X", f"a positive number, got {getattr(args, name)}")
     if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
         raise InputError("--width/--height", f"{args.width}x{args.height}", "16..4096 pixels")
-    order = None
-    if args.stations:
-        order = tuple(t.strip() for t in args.stations.split(",") if t.strip())
+    order = station_list(world, args.stations)
     return MissionConfig(fast_print=bool(args.fast), samples=args.samples, layers=args.layers,
                          scan_hz_driving=args.scan_rate, station_order=order)
 
 
 def load_world_checked(args: argparse.Namespace) -> Any:
     from twin.world import load_world
+    from twin.world.loader import with_scanner_overrides
 
+    check_out_dir(Path(args.out))
     world = load_world(args.world)
-    if args.stations:
-        known = {s.id for s in world.stations}
-        for t in (t.strip() for t in args.stations.split(",") if t.strip()):
-            if t not in known:
-                raise InputError("--stations", t, f"a station id of the world ({sorted(known)})")
-    if args.scan_rate is not None:
-        if not args.scan_rate > 0:
-            raise InputError("--scan-rate", "HZ", "a positive rate")
-        world = replace(world, scanner=replace(world.scanner, rate_hz=args.scan_rate))
-    return world
+    station_list(world, args.stations)
+    # --samples and --scan-rate obey the world file's scanner rules (R2000 limits), one check.
+    return with_scanner_overrides(world, {"samples": args.samples, "rate_hz": args.scan_rate},
+                                  {"samples": "--samples", "rate_hz": "--scan-rate"})
 
 
 @contextlib.contextmanager
@@ -134,10 +127,9 @@ def run(args: argparse.Namespace) -> int:
 
     world = load_world_checked(args)
     landmarks = load_map(args.map, args.map_source)
-    cfg = mission_config(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    result = run_one(args, world, landmarks, cfg, out, args.map_source, video=True)
+    cfg = mission_config(args, world)
+    with output_dir(Path(args.out)) as out:
+        result = run_one(args, world, landmarks, cfg, out, args.map_source, video=True)
     print(station_table(result))
     print(f"wrote {out}/stations.csv, summary.json, traj_est.tum, traj_truth.tum")
     return 0

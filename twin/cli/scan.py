@@ -7,9 +7,10 @@ import math
 
 import numpy as np
 
-from twin.cli.common import add_world, parse_printed, world_from
+from twin.cli.common import add_world, check_out_file, parse_printed, seed, world_from
 from twin.sim.simulation import Simulation
 from twin.tools.scanfile import write_scans
+from twin.tools.validate import MAX_COORD_M, check_float
 
 HELP = "scan with both scanners at a pose and write scan.json"
 
@@ -22,13 +23,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--yaw-deg", action="store_true", help="read --yaw in degrees")
     p.add_argument("--printed", default="none",
                    help="fully print these units first: none | all | S1,S2,... | U1,...")
-    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--seed", type=seed, default=0, help="noise seed (non-negative integer)")
     p.add_argument("--out", required=True, help="output scan JSON")
 
 
 def run(args: argparse.Namespace) -> int:
+    check_out_file(args.out)
     world = world_from(args)
     units = parse_printed(world, args.printed)
+    for name in ("x", "y", "yaw"):
+        check_float("--" + name, str(getattr(args, name)), getattr(args, name),
+                    abs_max=MAX_COORD_M)
     yaw = math.radians(args.yaw) if args.yaw_deg else args.yaw
     with Simulation(world) as sim:
         for u in units:

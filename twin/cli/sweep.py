@@ -6,6 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
+from twin.cli.common import check_out_dir
 from twin.errors import InputError
 
 HELP = "run a sweep spec (static or mission mode) into DIR/results.sqlite, resumable"
@@ -36,9 +37,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--address", args.address, "only with --backend ray")
     check_backend(args.backend)
     spec = load_spec(args.spec)  # every error before anything is written
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(str(out), "--out", "a directory (a file is in the way)")
+    out = check_out_dir(Path(args.out))
     res = run_sweep(spec, out, workers=workers, backend=args.backend, address=args.address,
                     progress=not args.no_progress, retry_failed=not args.no_retry_failed)
     from twin.sweep.store import ResultStore

@@ -53,6 +53,7 @@ from twin.sweep import variants
 from twin.sweep.variants import ReflectorXY
 from twin.tools.validate import Node, check_float, check_vec, load_yaml
 from twin.world import World, load_world
+from twin.world.loader import footprint_conflict
 
 TOP_KEYS = ("name", "description", "base_world", "mode", "map_source", "phases", "seeds",
             "sampling", "params", "mission")
@@ -370,7 +371,7 @@ def _check_variants(spec: SweepSpec, base: World) -> None:
             if d is not None:
                 params["reflector_diameter_m"] = d
             world = _build(spec, params, lay, "params.reflector_diameter_m")
-            hit = variants.footprint_conflict(world)
+            hit = footprint_conflict(world)
             if hit is not None:
                 i, sid, gap = hit
                 raise InputError(spec.source, f"{lay.origins[i]}",

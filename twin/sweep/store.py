@@ -66,11 +66,34 @@ CREATE TABLE IF NOT EXISTS rows (
 
 
 def _connect(path: Path) -> sqlite3.Connection:
-    con = sqlite3.connect(str(path), isolation_level=None, timeout=30.0)
-    con.execute("PRAGMA journal_mode=WAL")
-    con.execute("PRAGMA synchronous=FULL")
-    con.execute("PRAGMA foreign_keys=ON")
+    try:
+        con = sqlite3.connect(str(path), isolation_level=None, timeout=30.0)
+        con.execute("PRAGMA journal_mode=WAL")
+        con.execute("PRAGMA synchronous=FULL")
+        con.execute("PRAGMA foreign_keys=ON")
+    except sqlite3.Error as exc:
+        raise _corrupt(path, exc) from None
     return con
+
+
+def _corrupt(path: Path, exc: Exception) -> InputError:
+    return InputError(str(path), "<file>", f"a sweep results database ({exc}); move it away "
+                      "or choose another --out")
+
+
+def _check_store(con: sqlite3.Connection, path: Path) -> None:
+    """A results database of this format: the tables and the format entry are there."""
+    try:
+        tables = {t for (t,) in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        fmt = (con.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()
+               if "meta" in tables else None)
+    except sqlite3.Error as exc:
+        con.close()
+        raise _corrupt(path, exc) from None
+    if not {"meta", "runs", "rows"} <= tables or fmt is None or fmt[0] != STORE_FORMAT:
+        con.close()
+        raise InputError(str(path), "meta.format", f"a sweep results database of format "
+                         f"{STORE_FORMAT} (tables meta, runs, rows)")
 
 
 class ResultStore:
@@ -87,6 +110,9 @@ class ResultStore:
         path = out_dir / DB_NAME
         existing = path.is_file()
         if existing:
+            probe = _connect(path)
+            _check_store(probe, path)
+            probe.close()
             held = read_meta(path).get("spec_digest")
             if held != spec_digest:
                 raise InputError(str(out_dir), "--out", f"a new directory or the directory of "
@@ -108,7 +134,9 @@ class ResultStore:
         if not path.is_file():
             raise InputError(str(out_dir), DB_NAME, "a sweep directory (run `twin sweep SPEC "
                              "--out DIR` first)")
-        return cls(_connect(path), path)
+        con = _connect(path)
+        _check_store(con, path)
+        return cls(con, path)
 
     def close(self) -> None:
         self.con.close()

@@ -7,7 +7,8 @@ loader (reflectors off the walls, not coincident, scanner sample-rate limit, wal
 scan plane, ...) applies to every variant exactly as it does to a hand-written world.
 
 One rule is added here because the loader has no reason to know it: a reflector must stand
-clear of every station footprint (the robot would stand on it). :func:`footprint_conflict`
+clear of every station footprint (the robot would stand on it).
+:func:`twin.world.loader.footprint_conflict`
 checks it with the loader's own footprint distance.
 """
 
@@ -128,22 +129,6 @@ def build_world(doc: Mapping[str, Any], source: str) -> World:
         path.write_text(yaml.safe_dump(dict(doc), sort_keys=False))
         world = load_world(path)
     return dataclasses.replace(world, source=source)
-
-
-def footprint_conflict(world: World, margin_m: float | None = None
-                       ) -> tuple[int, str, float] | None:
-    """(reflector index, station id, gap) of the first reflector closer than the robot's
-    clearance to a station footprint, or None."""
-    L, W = world.robot.footprint_m
-    clear = world.robot.clearance_m if margin_m is None else margin_m
-    for i, r in enumerate(world.reflectors):
-        p = np.array([r.xy], dtype=float)
-        for s in world.stations:
-            gap = float(distance_to_footprint(p, s.xy[0], s.xy[1], s.yaw_rad, L, W)[0])
-            gap -= 0.5 * r.diameter_m
-            if gap < clear:
-                return i, s.id, gap
-    return None
 
 
 def placement_ok(world: World, xy: tuple[float, float], diameter_m: float,

@@ -35,9 +35,13 @@ from twin.core.landmarks import LandmarkMap
 from twin.core.mapping import LOSSES, METHODS, MapResult
 from twin.core.survey import Measurement, Survey
 from twin.errors import InputError
-from twin.tools.validate import Node, check_float, check_vec, load_yaml
+from twin.tools.validate import MAX_COORD_M, Node, check_float, check_vec, load_yaml
+from twin.world.loader import MAX_REFLECTOR_M
 
 FloatArray = NDArray[np.float64]
+#: Largest survey distance sigma (m). Assumption: a tape measure is good to 0.01 m, a
+#: distance known to worse than 1 m is not a survey.
+MAX_SIGMA_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -131,14 +135,15 @@ def load_map_file(path: str | Path) -> MapFile:
         if not sym or c[0][0] < 0 or c[1][1] < 0 or c[0][0] * c[1][1] - c[0][1] ** 2 < -1e-18:
             raise n.error("cov", "a symmetric positive semi-definite 2x2 covariance")
         ids.append(rid)
-        rows.append((n.num("diameter_m", lo=0.0, lo_open=True), *n.vec("initial", 2),
+        rows.append((n.num("diameter_m", lo=0.0, lo_open=True, hi=MAX_REFLECTOR_M),
+                     *n.vec("initial", 2),
                      *n.vec("optimized", 2), c[0][0], c[0][1], c[1][0], c[1][1]))
     if len(ids) < 3:
         raise root.error("reflectors", "at least 3 reflectors")
     known = set(ids)
     gauge = root.raw("gauge")
     if (not isinstance(gauge, list) or len(gauge) != 2 or gauge[0] == gauge[1]
-            or any(g not in known for g in gauge)):
+            or any(not isinstance(g, str) or g not in known for g in gauge)):
         raise root.error("gauge", f"two distinct known reflector ids, got {gauge!r}")
     good: list[Measurement] = []
     blunders: list[Measurement] = []
@@ -149,13 +154,15 @@ def load_map_file(path: str | Path) -> MapFile:
             if end not in known:
                 raise n.error(k, f"a known reflector id, got {end!r}")
         m = Measurement(a, b, check_float(src, n.sub("distance_m"), n.raw("distance_m"),
-                                          lo=0.0, lo_open=True),
-                        n.num("sigma_m", lo=0.0, lo_open=True))
+                                          lo=0.0, lo_open=True, abs_max=MAX_COORD_M),
+                        n.num("sigma_m", lo=0.0, lo_open=True, hi=MAX_SIGMA_M))
         flag = n.raw("blunder", False)
         if not isinstance(flag, bool):
             raise n.error("blunder", f"true or false, got {flag!r}")
         (blunders if flag else good).append(m)
     arr = np.array(rows, dtype=float)
+    _check_apart(root, ids, arr[:, 0], arr[:, 3:5], "optimized")
+    _check_apart(root, ids, arr[:, 0], arr[:, 1:3], "initial")
     return MapFile(
         ids=tuple(ids), diameter_m=arr[:, 0], initial_xy_m=arr[:, 1:3],
         optimized_xy_m=arr[:, 3:5], cov_xy=arr[:, 5:9].reshape(-1, 2, 2),
@@ -163,6 +170,20 @@ def load_map_file(path: str | Path) -> MapFile:
         iterations=sn.integer("iterations", lo=0), rms_m=sn.num("rms_m", lo=0.0),
         method=sn.text("method", choices=METHODS), loss=sn.text("loss", choices=LOSSES),
     )
+
+
+def _check_apart(root: Node, ids: list[str], diameter_m: FloatArray, xy_m: FloatArray,
+                 which: str) -> None:
+    """Two reflectors closer than their radii sum are one reflector twice (the matcher would
+    pair one detection with both)."""
+    d = np.linalg.norm(xy_m[:, None, :] - xy_m[None, :, :], axis=2)
+    limit = 0.5 * (diameter_m[:, None] + diameter_m[None, :])
+    close = np.argwhere(np.triu(d < limit, k=1))
+    if close.size:
+        i, j = (int(v) for v in close[0])
+        raise root.error(f"reflectors[{j}].{which}", f"a position apart from {ids[i]} "
+                         f"({ids[i]} and {ids[j]} are {d[i, j]:.3f} m apart, less than their "
+                         f"radii)")
 
 
 def load_map(path: str | Path, source: str = "optimized") -> LandmarkMap:

@@ -19,6 +19,10 @@ import numpy as np
 
 from twin.core.scan import Scan
 from twin.errors import InputError
+from twin.tools.validate import MAX_COORD_M, check_float, read_text
+
+SCAN_KEYS = ("name", "pose_world", "t_s", "angles_rad", "ranges_m", "intensity", "flag",
+             "self_hit")
 
 
 def _nullable(a: np.ndarray) -> list[float | None]:
@@ -28,7 +32,8 @@ def _nullable(a: np.ndarray) -> list[float | None]:
 def scan_to_dict(scan: Scan) -> dict[str, Any]:
     return {
         "name": scan.scanner,
-        "pose_world": [round(float(v), 9) for v in scan.pose_world],
+        "pose_world": [None if not math.isfinite(v) else round(float(v), 9)
+                       for v in scan.pose_world],
         "t_s": scan.t_s,
         "angles_rad": [float(v) for v in scan.angles_rad],
         "ranges_m": _nullable(scan.ranges_m),
@@ -56,22 +61,42 @@ def write_scans(path: str | Path, scans: Sequence[Scan]) -> None:
     write_json_atomic(path, {"scanners": [scan_to_dict(s) for s in scans]})
 
 
-def _numbers(src: str, key: str, v: list[Any]) -> np.ndarray:
-    try:
-        return np.array([np.nan if x is None else float(x) for x in v])
-    except (TypeError, ValueError):
-        raise InputError(src, key, "numbers or null") from None
+def _reject_constant(name: str) -> float:
+    raise ValueError(name)
+
+
+def _numbers(src: str, key: str, v: Any, n: int, *, nullable: bool,
+             lo: float | None = None) -> np.ndarray:
+    """A list of ``n`` finite numbers (``null`` for no value where ``nullable``)."""
+    if not isinstance(v, list) or len(v) != n:
+        raise InputError(src, key, f"a list of {n} numbers" + (" or null" if nullable else ""))
+    out = np.full(n, np.nan)
+    for i, x in enumerate(v):
+        if x is None and nullable:
+            continue
+        out[i] = check_float(src, f"{key}[{i}]", x, lo=lo, abs_max=MAX_COORD_M)
+    return out
+
+
+def _bools(src: str, key: str, v: Any, n: int) -> np.ndarray:
+    if not isinstance(v, list) or len(v) != n or not all(isinstance(x, bool) for x in v):
+        raise InputError(src, key, f"a list of {n} booleans like angles_rad")
+    return np.array(v, dtype=bool)
 
 
 def read_scans(path: str | Path) -> list[Scan]:
-    """Read a scan file; any malformed field is an InputError naming it."""
+    """Read a scan file; any malformed field is an InputError naming it. NaN and Infinity
+    (not JSON) are rejected: a beam without a return is ``null``."""
     src = str(path)
+    text = read_text(path)
     try:
-        raw = json.loads(Path(path).read_text())
-    except OSError as exc:
-        raise InputError(src, "<file>", f"a readable file ({exc.strerror})") from None
+        raw = json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as exc:
         raise InputError(src, f"line {exc.lineno}", "valid JSON") from None
+    except ValueError as exc:
+        raise InputError(src, "<file>", f"JSON without {exc} (a missing value is null)") from None
+    except RecursionError:
+        raise InputError(src, "<file>", "JSON of sane nesting depth") from None
     if not isinstance(raw, dict) or not isinstance(raw.get("scanners"), list):
         raise InputError(src, "scanners", "a list of scans")
     out = []
@@ -79,25 +104,30 @@ def read_scans(path: str | Path) -> list[Scan]:
         key = f"scanners[{i}]"
         if not isinstance(s, dict):
             raise InputError(src, key, "a mapping")
-        try:
-            n = len(s["angles_rad"])
-            arrays = {k: s[k] for k in ("angles_rad", "ranges_m", "intensity", "flag")}
-        except (KeyError, TypeError) as exc:
-            raise InputError(src, f"{key}.{exc}", "a list (required key)") from None
-        for k, v in arrays.items():
-            if not isinstance(v, list) or len(v) != n:
-                raise InputError(src, f"{key}.{k}", f"a list of {n} values like angles_rad")
-
-
-        self_hit = s.get("self_hit", [False] * n)
-        pose = s.get("pose_world") or [math.nan] * 3
+        unknown = sorted(str(k) for k in s if k not in SCAN_KEYS)
+        if unknown:
+            raise InputError(src, f"{key}.{unknown[0]}", f"a known key (one of "
+                             f"{', '.join(SCAN_KEYS)})")
+        for k in ("angles_rad", "ranges_m", "intensity", "flag"):
+            if k not in s:
+                raise InputError(src, f"{key}.{k}", "a list (required key)")
+        angles = s["angles_rad"]
+        if not isinstance(angles, list) or not angles:
+            raise InputError(src, f"{key}.angles_rad", "a non-empty list of beam angles (rad)")
+        n = len(angles)
+        name = s.get("name", f"scanner_{i}")
+        if not isinstance(name, str) or not name:
+            raise InputError(src, f"{key}.name", "a scanner name (non-empty string)")
+        pose = s.get("pose_world")
         out.append(Scan(
-            scanner=str(s.get("name", f"scanner_{i}")), t_s=float(s.get("t_s", 0.0)),
-            angles_rad=_numbers(src, f"{key}.angles_rad", arrays["angles_rad"]),
-            ranges_m=_numbers(src, f"{key}.ranges_m", arrays["ranges_m"]),
-            intensity=_numbers(src, f"{key}.intensity", arrays["intensity"]),
-            flag=np.array([bool(x) for x in arrays["flag"]]),
-            self_hit=np.array([bool(x) for x in self_hit]),
-            pose_world=_numbers(src, f"{key}.pose_world", pose),
+            scanner=name,
+            t_s=check_float(src, f"{key}.t_s", s.get("t_s", 0.0), abs_max=1e9),
+            angles_rad=_numbers(src, f"{key}.angles_rad", angles, n, nullable=False),
+            ranges_m=_numbers(src, f"{key}.ranges_m", s["ranges_m"], n, nullable=True, lo=0.0),
+            intensity=_numbers(src, f"{key}.intensity", s["intensity"], n, nullable=True),
+            flag=_bools(src, f"{key}.flag", s["flag"], n),
+            self_hit=_bools(src, f"{key}.self_hit", s.get("self_hit", [False] * n), n),
+            pose_world=(np.full(3, np.nan) if pose is None else
+                        _numbers(src, f"{key}.pose_world", pose, 3, nullable=True)),
         ))
     return out

@@ -18,19 +18,101 @@ from twin.errors import InputError
 _MISSING = object()
 
 
-def load_yaml(path: str | Path) -> Any:
-    """Parse a YAML file; unreadable or malformed files raise InputError."""
+#: Largest input file read (bytes). Assumption: a world, map, spec or scan file of the
+#: project is at most a few MB (two 25200-beam scans in JSON are about 3 MB); beyond this
+#: it is not one of ours and reading it would only exhaust memory.
+MAX_FILE_BYTES = 64 * 1024 * 1024
+#: Largest magnitude of a coordinate or length in any input (metres). Assumption: a building
+#: site fits in a 10 km square (the R2000 sees 30 m); 1e300 would overflow the geometry.
+MAX_COORD_M = 1.0e4
+#: Deepest nesting of a YAML/JSON document. Assumption: our formats nest at most 5 levels.
+MAX_DEPTH = 64
+
+
+def read_text(path: str | Path) -> str:
+    """The text of a UTF-8 file; missing, unreadable, huge or undecodable files raise
+    InputError. The one place input files are opened."""
     p = Path(path)
     try:
-        text = p.read_text()
+        size = p.stat().st_size
+        if p.is_dir():
+            raise InputError(str(p), "<file>", "a file (this is a directory)")
+        if size > MAX_FILE_BYTES:
+            raise InputError(str(p), "<file>", f"a file of at most {MAX_FILE_BYTES} bytes "
+                             f"(this one has {size})")
+        data = p.read_bytes()
     except OSError as exc:
         raise InputError(str(p), "<file>", f"a readable file ({exc.strerror})") from None
+    except ValueError as exc:  # an embedded NUL in the path
+        raise InputError(str(p), "<file>", f"a valid path ({exc})") from None
     try:
-        return yaml.safe_load(text)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(str(p), f"byte {exc.start}", "UTF-8 text (the file is binary or in "
+                         "another encoding, e.g. UTF-16)") from None
+    if "\x00" in text:
+        raise InputError(str(p), f"character {text.index(chr(0))}", "text without NUL "
+                         "characters (the file is binary)")
+    return text.removeprefix("\ufeff")
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses anchors/aliases (alias bombs) and duplicate mapping keys."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            ev = self.peek_event()
+            raise _Reject(ev.start_mark, "no YAML aliases (*name); write the values out")
+        ev = self.peek_event()
+        if getattr(ev, "anchor", None) is not None:
+            raise _Reject(ev.start_mark, "no YAML anchors (&name); write the values out")
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _Reject(ev.start_mark, f"a document nested at most {MAX_DEPTH} levels")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            seen: set[Any] = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    dup = key in seen
+                except TypeError:
+                    raise _Reject(key_node.start_mark, "a plain key (string or number)"
+                                  ) from None
+                if dup:
+                    raise _Reject(key_node.start_mark, f"a key given once ({key!r} repeats)")
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+class _Reject(yaml.YAMLError):
+    def __init__(self, mark: Any, expected: str) -> None:
+        super().__init__(expected)
+        self.problem_mark = mark
+        self.expected = expected
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Parse a YAML file strictly (UTF-8, no aliases, no duplicate keys); any problem raises
+    InputError naming the file and the line."""
+    p = Path(path)
+    text = read_text(p)
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "<file>"
-        raise InputError(str(p), where, "valid YAML") from None
+        raise InputError(str(p), where, getattr(exc, "expected", "valid YAML")) from None
+    except RecursionError:
+        raise InputError(str(p), "<file>", f"a document nested at most {MAX_DEPTH} levels"
+                         ) from None
+    except (ValueError, OverflowError):  # e.g. an integer of more than 4300 digits
+        raise InputError(str(p), "<file>", "valid YAML with numbers of sane size") from None
 
 
 class Node:
@@ -80,15 +162,18 @@ class Node:
         return [(self.sub(k) + f"[{i}]", e) for i, e in enumerate(v)]
 
     def num(self, k: str, default: Any = _MISSING, *, lo: float | None = None,
-              hi: float | None = None, lo_open: bool = False) -> float:
+            hi: float | None = None, lo_open: bool = False,
+            abs_max: float | None = None) -> float:
         v = self.raw(k, default)
-        return check_float(self.source, self.sub(k), v, lo=lo, hi=hi, lo_open=lo_open)
+        return check_float(self.source, self.sub(k), v, lo=lo, hi=hi, lo_open=lo_open,
+                           abs_max=abs_max)
 
-    def opt_num(self, k: str, *, lo: float | None = None, lo_open: bool = False) -> float | None:
+    def opt_num(self, k: str, *, lo: float | None = None, hi: float | None = None,
+                lo_open: bool = False) -> float | None:
         v = self.raw(k, None)
         if v is None:
             return None
-        return check_float(self.source, self.sub(k), v, lo=lo, lo_open=lo_open)
+        return check_float(self.source, self.sub(k), v, lo=lo, hi=hi, lo_open=lo_open)
 
     def integer(self, k: str, default: Any = _MISSING, *, lo: int | None = None,
             hi: int | None = None) -> int:
@@ -113,26 +198,37 @@ class Node:
             raise self.error(k, f"true or false, got {_kind(v)}")
         return v
 
-    def vec(self, k: str, n: int, default: Any = _MISSING) -> tuple[float, ...]:
-        return check_vec(self.source, self.sub(k), self.raw(k, default), n)
+    def vec(self, k: str, n: int, default: Any = _MISSING,
+            abs_max: float | None = MAX_COORD_M) -> tuple[float, ...]:
+        return check_vec(self.source, self.sub(k), self.raw(k, default), n, abs_max)
 
 
 def check_float(source: str, key: str, v: Any, *, lo: float | None = None,
-                hi: float | None = None, lo_open: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                hi: float | None = None, lo_open: bool = False,
+                abs_max: float | None = None) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise InputError(source, key, f"a finite number, got {_kind(v)}")
-    f = float(v)
+    try:
+        f = float(v)
+    except OverflowError:
+        f = math.inf
+    if not math.isfinite(f):
+        raise InputError(source, key, f"a finite number, got {_kind(v)}")
     if lo is not None and (f < lo or (lo_open and f == lo)):
         raise InputError(source, key, f"a number {'>' if lo_open else '>='} {lo}, got {f}")
     if hi is not None and f > hi:
         raise InputError(source, key, f"a number <= {hi}, got {f}")
+    if abs_max is not None and abs(f) > abs_max:
+        raise InputError(source, key, f"a number of magnitude at most {abs_max:g}, got {f:g}")
     return f
 
 
-def check_vec(source: str, key: str, v: Any, n: int) -> tuple[float, ...]:
+def check_vec(source: str, key: str, v: Any, n: int,
+              abs_max: float | None = MAX_COORD_M) -> tuple[float, ...]:
+    """A list of ``n`` finite numbers, each at most ``abs_max`` in magnitude (coordinates)."""
     if not isinstance(v, list) or len(v) != n:
         raise InputError(source, key, f"a list of {n} numbers, got {_kind(v)}")
-    return tuple(check_float(source, f"{key}[{i}]", e) for i, e in enumerate(v))
+    return tuple(check_float(source, f"{key}[{i}]", e, abs_max=abs_max) for i, e in enumerate(v))
 
 
 def _kind(v: Any) -> str:
@@ -140,8 +236,10 @@ def _kind(v: Any) -> str:
         return "nothing"
     if isinstance(v, bool):
         return f"boolean {v}"
-    if isinstance(v, (int, float)):
+    if isinstance(v, float):
         return f"number {v}"
+    if isinstance(v, int):
+        return f"number {v}" if abs(v) < 10**15 else "a huge integer"
     if isinstance(v, str):
         return f"string {v!r}" if len(v) < 40 else "a string"
     if isinstance(v, list):

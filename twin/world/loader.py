@@ -6,15 +6,17 @@ what was expected; nothing is half-built.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import numpy as np
 
 from twin.errors import InputError
-from twin.tools.validate import Node, check_vec, load_yaml
+from twin.tools.validate import MAX_COORD_M, Node, check_vec, load_yaml, read_text
 from twin.world.schema import (
     IntensityModel,
     Plan,
@@ -33,6 +35,21 @@ from twin.world.units import UNIT_PARAMS, UNIT_TYPES, distance_to_footprint, uni
 TOP_KEYS = ("name", "description", "robot", "scanner", "reflector_defaults", "reflectors",
             "survey", "plan", "walls", "units", "stations", "home", "objects")
 SIDES = {"left": 1, "right": -1, "gauge": 0}
+#: Largest plan side (m). Assumption: one building of a printing robot, not a city block;
+#: the scanners see 30 m and the builder lays out geoms over the plan.
+MAX_PLAN_M = 1000.0
+#: Smallest wall segment (m): a unit's polyline vertices closer than this are degenerate
+#: (assumption: about half the wall thickness 0.12 m, the nozzle cannot print shorter).
+MIN_SEGMENT_M = 0.05
+#: Largest scanner range (m). Datasheet: Pepperl+Fuchs R2000 HD, 60 m on reflectors; 250 m
+#: leaves room for other models while keeping ray lengths sane.
+MAX_RANGE_M = 250.0
+#: Largest exponent of the intensity model (assumption: physical fits are 0..4).
+MAX_EXPONENT = 10.0
+#: Largest reflector diameter (m). Assumption: reflector posts are 0.03-0.3 m; 1 m is a drum.
+MAX_REFLECTOR_M = 1.0
+#: Largest angle in degrees (assumption: yaws are within a few turns; 1e300 loses all digits).
+MAX_ANGLE_DEG = 3600.0
 
 
 def load_world(path: str | Path) -> World:
@@ -46,8 +63,8 @@ def load_world(path: str | Path) -> World:
     survey = _survey(root, {r.id for r in reflectors})
     pn = root.child("plan", ("origin_m", "size_m"))
     size = pn.vec("size_m", 2)
-    if min(size) <= 0:
-        raise pn.error("size_m", "two positive lengths")
+    if min(size) <= 0 or max(size) > MAX_PLAN_M:
+        raise pn.error("size_m", f"two positive lengths of at most {MAX_PLAN_M:g} m")
     plan = Plan(pn.vec("origin_m", 2), size)  # type: ignore[arg-type]
     wn = root.child("walls", ("thickness_m", "layer_height_m", "height_m", "reflectivity"), {})
     d = WallConfig()
@@ -63,7 +80,7 @@ def load_world(path: str | Path) -> World:
     stations = _stations(root, {u.id for u in units})
     hn = root.child("home", ("xy", "yaw_deg"))
     hxy = hn.vec("xy", 2)
-    home = (hxy[0], hxy[1], math.radians(hn.num("yaw_deg", 0.0)))
+    home = (hxy[0], hxy[1], math.radians(hn.num("yaw_deg", 0.0, abs_max=MAX_ANGLE_DEG)))
     objects = _objects(root)
     world = World(
         name=root.text("name"), source=src, robot=robot, scanner=scanner,
@@ -76,9 +93,7 @@ def load_world(path: str | Path) -> World:
 
 def _robot(root: Node, base: Path) -> RobotConfig:
     n = root.child("robot", ("model", "footprint_m", "arm_base_xy_m", "reach_m", "clearance_m"))
-    model = (base / n.text("model")).resolve()
-    if not model.is_file():
-        raise n.error("model", f"an existing MJCF file (no file at {model})")
+    model = _mjcf(n, base)
     d = RobotConfig(model=str(model))
     reach = n.vec("reach_m", 2, list(d.reach_m))
     if not 0 <= reach[0] < reach[1]:
@@ -88,32 +103,77 @@ def _robot(root: Node, base: Path) -> RobotConfig:
         footprint_m=n.vec("footprint_m", 2, list(d.footprint_m)),  # type: ignore[arg-type]
         arm_base_xy_m=n.vec("arm_base_xy_m", 2, list(d.arm_base_xy_m)),  # type: ignore[arg-type]
         reach_m=reach,  # type: ignore[arg-type]
-        clearance_m=n.num("clearance_m", d.clearance_m, lo=0.0),
+        clearance_m=n.num("clearance_m", d.clearance_m, lo=0.0, hi=10.0),
     )
 
 
+def _mjcf(n: Node, base: Path) -> Path:
+    """The robot model path, checked to be an MJCF file (``<mujoco>`` root, well-formed XML)."""
+    try:
+        model = (base / n.text("model")).resolve()
+        exists = model.is_file()
+    except (OSError, ValueError):
+        raise n.error("model", "a valid file path") from None
+    if not exists:
+        raise n.error("model", f"an existing MJCF file (no file at {model})")
+    try:
+        root_tag = ElementTree.fromstring(read_text(model)).tag
+    except ElementTree.ParseError as exc:
+        raise n.error("model", f"an MJCF file (XML), {model} is not XML ({exc})") from None
+    except InputError as err:
+        raise n.error("model", f"an MJCF file ({err})") from None
+    if root_tag != "mujoco":
+        raise n.error("model", f"an MJCF file (<mujoco> root), {model} has <{root_tag}>")
+    return model
+
+
+SCANNER_KEYS = ("height_m", "samples", "rate_hz", "range_min_m", "range_max_m",
+                "range_sigma_m", "intensity")
+
+
 def _scanner(root: Node) -> ScannerConfig:
-    keys = ("height_m", "samples", "rate_hz", "range_min_m", "range_max_m", "range_sigma_m",
-            "intensity")
-    n = root.child("scanner", keys, {})
-    d = ScannerConfig()
+    return scanner_config(root.child("scanner", SCANNER_KEYS, {}), ScannerConfig())
+
+
+def with_scanner_overrides(world: World, values: dict[str, Any], option_names: dict[str, str]
+                           ) -> World:
+    """``world`` with scanner values replaced (e.g. ``--samples``), checked by the same rules
+    as the world file's ``scanner:`` section; errors name the option (``option_names``)."""
+    given = {k: v for k, v in values.items() if v is not None}
+    if not given:
+        return world
+    sc = world.scanner
+    doc: dict[str, Any] = {k: getattr(sc, k) for k in SCANNER_KEYS if k != "intensity"}
+    doc.update(given)
+    try:
+        cfg = scanner_config(Node("command line", "", doc, SCANNER_KEYS), sc)
+    except InputError as err:
+        key = option_names.get(err.key, err.key)
+        raise InputError(key, str(doc.get(err.key, "")), err.expected) from None
+    return dataclasses.replace(world, scanner=dataclasses.replace(cfg, intensity=sc.intensity))
+
+
+def scanner_config(n: Node, d: ScannerConfig) -> ScannerConfig:
+    """One scanner's settings from a ``scanner:`` mapping, defaults from ``d``."""
     inn = n.child("intensity", ("r_ref_m", "range_exponent", "incidence_exponent", "noise_rel",
                                 "threshold"), {})
-    di = IntensityModel()
+    di = d.intensity
     intensity = IntensityModel(
-        inn.num("r_ref_m", di.r_ref_m, lo=0.0, lo_open=True),
-        inn.num("range_exponent", di.range_exponent, lo=0.0),
-        inn.num("incidence_exponent", di.incidence_exponent, lo=0.0),
-        inn.num("noise_rel", di.noise_rel, lo=0.0),
+        inn.num("r_ref_m", di.r_ref_m, lo=0.0, lo_open=True, hi=MAX_RANGE_M),
+        inn.num("range_exponent", di.range_exponent, lo=0.0, hi=MAX_EXPONENT),
+        inn.num("incidence_exponent", di.incidence_exponent, lo=0.0,
+                hi=MAX_EXPONENT),
+        inn.num("noise_rel", di.noise_rel, lo=0.0, hi=1.0),
         inn.num("threshold", di.threshold, lo=32.0, hi=4095.0),
     )
     cfg = ScannerConfig(
         height_m=n.num("height_m", d.height_m, lo=0.05, hi=3.0),
         samples=n.integer("samples", d.samples, lo=72, hi=25200),
         rate_hz=n.num("rate_hz", d.rate_hz, lo=10.0, hi=50.0),
-        range_min_m=n.num("range_min_m", d.range_min_m, lo=0.0),
-        range_max_m=n.num("range_max_m", d.range_max_m, lo=0.0, lo_open=True),
-        range_sigma_m=n.num("range_sigma_m", d.range_sigma_m, lo=0.0),
+        range_min_m=n.num("range_min_m", d.range_min_m, lo=0.0, hi=MAX_RANGE_M),
+        range_max_m=n.num("range_max_m", d.range_max_m, lo=0.0, lo_open=True,
+                          hi=MAX_RANGE_M),
+        range_sigma_m=n.num("range_sigma_m", d.range_sigma_m, lo=0.0, hi=1.0),
         intensity=intensity,
     )
     # R2000: the sample rate is capped near 252 kHz (sensors-and-peers.md).
@@ -127,8 +187,8 @@ def _scanner(root: Node) -> ScannerConfig:
 
 def _reflectors(root: Node) -> list[Reflector]:
     dn = root.child("reflector_defaults", ("diameter_m", "height_m", "reflectivity"), {})
-    dd = dn.num("diameter_m", 0.08, lo=0.0, lo_open=True)
-    dh = dn.num("height_m", 1.2, lo=0.0, lo_open=True)
+    dd = dn.num("diameter_m", 0.08, lo=0.0, lo_open=True, hi=MAX_REFLECTOR_M)
+    dh = dn.num("height_m", 1.2, lo=0.0, lo_open=True, hi=MAX_REFLECTOR_M * 10)
     dr = dn.num("reflectivity", 1.0, lo=0.0, hi=1.0)
     out: list[Reflector] = []
     for key, raw in root.items("reflectors"):
@@ -136,8 +196,8 @@ def _reflectors(root: Node) -> list[Reflector]:
                                          "reflectivity"))
         out.append(Reflector(
             id=n.text("id"), xy=n.vec("xy", 2),  # type: ignore[arg-type]
-            diameter_m=n.num("diameter_m", dd, lo=0.0, lo_open=True),
-            height_m=n.num("height_m", dh, lo=0.0, lo_open=True),
+            diameter_m=n.num("diameter_m", dd, lo=0.0, lo_open=True, hi=MAX_REFLECTOR_M),
+            height_m=n.num("height_m", dh, lo=0.0, lo_open=True, hi=MAX_REFLECTOR_M * 10),
             reflectivity=n.num("reflectivity", dr, lo=0.0, hi=1.0),
             side=SIDES[n.text("side", choices=tuple(SIDES))],
         ))
@@ -167,9 +227,9 @@ def _survey(root: Node, ids: set[str]) -> SurveyConfig:
                                  f"a pair of distinct known reflector ids, got {raw}")
             pairs.append((str(raw[0]), str(raw[1])))
     return SurveyConfig(
-        sigma_m=n.num("sigma_m", d.sigma_m, lo=0.0),
-        sigma_rel=n.num("sigma_rel", d.sigma_rel, lo=0.0),
-        max_range_m=n.opt_num("max_range_m", lo=0.0, lo_open=True),
+        sigma_m=n.num("sigma_m", d.sigma_m, lo=0.0, hi=1.0),
+        sigma_rel=n.num("sigma_rel", d.sigma_rel, lo=0.0, hi=1.0),
+        max_range_m=n.opt_num("max_range_m", lo=0.0, lo_open=True, hi=MAX_COORD_M),
         pairs=tuple(pairs) if pairs is not None else None,
         gauge=(str(gauge[0]), str(gauge[1])),
     )
@@ -194,14 +254,36 @@ def _units(root: Node) -> list[Unit]:
                 params[p] = [check_vec(root.source, f"{key}.{p}[{i}]", v, 2)
                              for i, v in enumerate(verts)]
             elif p == "radius_m":
-                params[p] = n.num(p, lo=0.0, lo_open=True)
-            else:
-                params[p] = n.num(p)
-        if "end" in params and math.dist(params["start"], params["end"]) < 0.05:
-            raise n.error("end", "a point at least 0.05 m from start")
+                params[p] = n.num(p, lo=MIN_SEGMENT_M, hi=MAX_PLAN_M)
+            elif p in ("start_deg", "end_deg"):
+                params[p] = n.num(p, abs_max=MAX_ANGLE_DEG)
+            else:  # stem_m (signed), flange_m
+                params[p] = n.num(p, abs_max=MAX_PLAN_M)
+                if abs(params[p]) < MIN_SEGMENT_M:
+                    raise n.error(p, f"a length of at least {MIN_SEGMENT_M} m")
+        _check_unit_shape(n, params)
         out.append(Unit(id=n.text("id"), type=str(typ), geometry=unit_geometry(str(typ), params)))
     _unique(root.source, "units", [u.id for u in out])
     return out
+
+
+def _check_unit_shape(n: Node, params: dict[str, Any]) -> None:
+    """Reject degenerate shapes: coincident ends or vertices, a flat triangle, an empty arc."""
+    if "end" in params and math.dist(params["start"], params["end"]) < MIN_SEGMENT_M:
+        raise n.error("end", f"a point at least {MIN_SEGMENT_M} m from start")
+    if "vertices" in params:
+        a, b, c = (np.asarray(v) for v in params["vertices"])
+        sides = [float(np.linalg.norm(q - r)) for q, r in ((a, b), (b, c), (c, a))]
+        (ux, uy), (vx, vy) = b - a, c - a
+        area2 = abs(float(ux * vy - uy * vx))
+        if min(sides) < MIN_SEGMENT_M or area2 / max(sides) < MIN_SEGMENT_M:
+            raise n.error("vertices", f"three distinct, non-collinear vertices (each side and "
+                          f"height at least {MIN_SEGMENT_M} m)")
+    if "start_deg" in params:
+        sweep = abs(params["end_deg"] - params["start_deg"])
+        if math.radians(sweep) * params["radius_m"] < MIN_SEGMENT_M or sweep > 360.0:
+            raise n.error("end_deg", f"an arc of 0..360 deg from start_deg, at least "
+                          f"{MIN_SEGMENT_M} m long (got {sweep:g} deg)")
 
 
 def _stations(root: Node, unit_ids: set[str]) -> list[Station]:
@@ -211,7 +293,8 @@ def _stations(root: Node, unit_ids: set[str]) -> list[Station]:
         unit = n.text("unit")
         if unit not in unit_ids:
             raise n.error("unit", f"the id of a unit in 'units', got {unit!r}")
-        out.append(Station(n.text("id"), n.vec("xy", 2), math.radians(n.num("yaw_deg")), unit))  # type: ignore[arg-type]
+        yaw_rad = math.radians(n.num("yaw_deg", abs_max=MAX_ANGLE_DEG))
+        out.append(Station(n.text("id"), n.vec("xy", 2), yaw_rad, unit))  # type: ignore[arg-type]
     if not out:
         raise InputError(root.source, "stations", "at least one station")
     _unique(root.source, "stations", [s.id for s in out])
@@ -228,7 +311,7 @@ def _objects(root: Node) -> list[WorldObject]:
         if min(size) <= 0:
             raise n.error("size", "positive half sizes")
         out.append(WorldObject(n.text("id"), shape, n.vec("pos", 3), size,  # type: ignore[arg-type]
-                               math.radians(n.num("yaw_deg", 0.0)),
+                               math.radians(n.num("yaw_deg", 0.0, abs_max=MAX_ANGLE_DEG)),
                                n.num("reflectivity", lo=0.0, hi=1.0)))
     _unique(root.source, "objects", [o.id for o in out])
     return out
@@ -279,6 +362,28 @@ def _check_layout(w: World) -> None:
             gap = np.linalg.norm(pts[u.id] - np.asarray(r.xy), axis=1).min()
             if gap < half_t + r.diameter_m / 2:
                 raise InputError(w.source, f"reflectors[{i}].xy", f"a place off wall unit {u.id}")
+    hit = footprint_conflict(w, margin_m=0.0)
+    if hit is not None:
+        i, sid, gap = hit
+        raise InputError(w.source, f"reflectors[{i}]", f"a place clear of the station "
+                         f"footprints (reflector {w.reflectors[i].id} is {-gap:.2f} m inside "
+                         f"station {sid}'s footprint)")
+
+
+def footprint_conflict(world: World, margin_m: float | None = None
+                       ) -> tuple[int, str, float] | None:
+    """(reflector index, station id, gap) of the first reflector closer than the robot's
+    clearance to a station footprint, or None."""
+    L, W = world.robot.footprint_m
+    clear = world.robot.clearance_m if margin_m is None else margin_m
+    for i, r in enumerate(world.reflectors):
+        p = np.array([r.xy], dtype=float)
+        for s in world.stations:
+            gap = float(distance_to_footprint(p, s.xy[0], s.xy[1], s.yaw_rad, L, W)[0])
+            gap -= 0.5 * r.diameter_m
+            if gap < clear:
+                return i, s.id, gap
+    return None
 
 
 def _corners(xy: tuple[float, float], yaw: float, L: float, W: float) -> list[tuple[float, float]]:
