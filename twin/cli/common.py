@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import os
 import shutil
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -44,8 +45,18 @@ def _writable_parent(path: Path, option: str) -> None:
         anc = anc.parent
     if not anc.is_dir():
         raise InputError(option, str(path), f"a path under a directory ({anc} is a file)")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise InputError(option, str(path), f"a writable place ({anc} is read-only)")
+    _probe(anc, option, path)
+
+
+def _probe(directory: Path, option: str, path: Path) -> None:
+    """Create (and drop) a temporary file in ``directory``: the only test of writability that
+    also holds for root and read-only file systems."""
+    try:
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as exc:
+        raise InputError(option, str(path), f"a writable place ({directory}: "
+                         f"{exc.strerror})") from None
 
 
 def check_out_file(path: str | Path, option: str = "--out", *,
@@ -55,7 +66,7 @@ def check_out_file(path: str | Path, option: str = "--out", *,
     if p.is_dir():
         raise InputError(option, str(p), "a file name (this is an existing directory)")
     if parent_must_exist and not p.absolute().parent.is_dir():
-        raise InputError(str(p), "<file>", f"a path in an existing directory ({p.parent})")
+        raise InputError(option, str(p), f"a path in an existing directory ({p.parent})")
     _writable_parent(p, option)
     if p.exists() and not os.access(p, os.W_OK):
         raise InputError(option, str(p), "a writable file (it is read-only)")
@@ -68,8 +79,7 @@ def check_out_dir(path: str | Path, option: str = "--out") -> Path:
     if p.exists() and not p.is_dir():
         raise InputError(option, str(p), "a directory (a file is in the way)")
     if p.is_dir():
-        if not os.access(p, os.W_OK | os.X_OK):
-            raise InputError(option, str(p), "a writable directory (it is read-only)")
+        _probe(p, option, p)
     else:
         _writable_parent(p, option)
     return p

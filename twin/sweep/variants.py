@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from twin.tools.validate import dump_yaml
 from twin.world import World, load_world
 from twin.world.units import distance_to_footprint
 
@@ -126,7 +126,7 @@ def build_world(doc: Mapping[str, Any], source: str) -> World:
     """
     with tempfile.TemporaryDirectory(prefix="twin-sweep-") as tmp:
         path = Path(tmp) / "world.yaml"
-        path.write_text(yaml.safe_dump(dict(doc), sort_keys=False))
+        path.write_text(dump_yaml(dict(doc), sort_keys=False))
         world = load_world(path)
     return dataclasses.replace(world, source=source)
 

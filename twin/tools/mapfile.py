@@ -28,14 +28,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
 from twin.core.landmarks import LandmarkMap
 from twin.core.mapping import LOSSES, METHODS, MapResult
 from twin.core.survey import Measurement, Survey
 from twin.errors import InputError
-from twin.tools.validate import MAX_COORD_M, Node, check_float, check_vec, load_yaml
+from twin.tools.validate import MAX_COORD_M, Node, check_float, check_vec, dump_yaml, load_yaml
 from twin.world.loader import MAX_REFLECTOR_M
 
 FloatArray = NDArray[np.float64]
@@ -97,7 +96,7 @@ def write_map(path: str | Path, result: MapResult,
             for m in result.measurements
         ],
     }
-    text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)
+    text = dump_yaml(doc, sort_keys=False, default_flow_style=None, width=100)
     try:
         fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".",
                                    prefix=f".{p.name}.", suffix=".tmp")

@@ -97,6 +97,17 @@ class _Reject(yaml.YAMLError):
         self.expected = expected
 
 
+class _NoAliasDumper(yaml.SafeDumper):
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def dump_yaml(doc: Any, **kwargs: Any) -> str:
+    """YAML text of ``doc`` that :func:`load_yaml` reads back: shared objects are written out
+    in full, never as anchors/aliases."""
+    return yaml.dump(doc, Dumper=_NoAliasDumper, **kwargs)
+
+
 def load_yaml(path: str | Path) -> Any:
     """Parse a YAML file strictly (UTF-8, no aliases, no duplicate keys); any problem raises
     InputError naming the file and the line."""

@@ -214,15 +214,17 @@ def _reflectors(root: Node) -> list[Reflector]:
 def _survey(root: Node, ids: set[str]) -> SurveyConfig:
     n = root.child("survey", ("sigma_m", "sigma_rel", "max_range_m", "pairs", "gauge"), {})
     d = SurveyConfig()
-    gauge = tuple(n.raw("gauge", list(d.gauge)))
-    if len(gauge) != 2 or any(g not in ids for g in gauge) or gauge[0] == gauge[1]:
+    raw_gauge = n.raw("gauge", list(d.gauge))
+    gauge = tuple(raw_gauge) if isinstance(raw_gauge, list) else ()
+    if (len(gauge) != 2 or any(not isinstance(g, str) or g not in ids for g in gauge)
+            or gauge[0] == gauge[1]):
         raise n.error("gauge", f"two distinct reflector ids, got {list(gauge)}")
     pairs = None
     if n.raw("pairs", None) is not None:
         pairs = []
         for key, raw in n.items("pairs"):
             if (not isinstance(raw, list) or len(raw) != 2 or raw[0] == raw[1]
-                    or any(x not in ids for x in raw)):
+                    or any(not isinstance(x, str) or x not in ids for x in raw)):
                 raise InputError(root.source, key,
                                  f"a pair of distinct known reflector ids, got {raw}")
             pairs.append((str(raw[0]), str(raw[1])))
