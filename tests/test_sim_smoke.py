@@ -29,3 +29,17 @@ def test_world_compiles_and_steps_without_warnings(path):
                             for i in range(len(data.warning)) if data.warning[i].number}
                 assert not warnings, warnings
             assert np.all(np.isfinite(sim.data.qpos))
+
+
+def test_each_scanner_casts_into_its_own_mjdata(paper_sim):
+    """mj_multiRay allocates on the mjData's stack (not thread-safe): scanners that cast on
+    the thread pool must not share one mjData (the cause of a rare non-determinism, issue 16)."""
+    import numpy as np
+
+    datas = paper_sim.scan_datas
+    assert len(datas) == len(paper_sim.scanners)
+    assert len({id(d) for d in datas}) == len(datas)
+    paper_sim.sync_scan_model()
+    for d in datas[1:]:
+        np.testing.assert_array_equal(d.qpos, datas[0].qpos)
+        np.testing.assert_array_equal(d.site_xpos, datas[0].site_xpos)

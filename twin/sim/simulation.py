@@ -40,6 +40,13 @@ class Simulation:
                                                 (self.scan_model, self.scan_data)])
         self.scanners = [ScannerSim(self.scan_model, b, world.scanner, ROBOT_ROOT)
                          for b in SCANNER_BODIES]
+        # One MjData per scanner: mj_multiRay allocates its per-geom bounding angles and
+        # elimination flags on the mjData's stack (mj_markStack/mj_freeStack, not thread-safe
+        # without a bound MuJoCo thread pool). Two scanners casting on the pool into ONE
+        # mjData raced on that stack: rarely, one cast overwrote the other's buffers and a
+        # scan differed between runs of one seed (issue 16, item 5).
+        self.scan_datas = [self.scan_data] + [mujoco.MjData(self.scan_model)
+                                              for _ in self.scanners[1:]]
         self.base_qpos = np.array([self.model.joint(j).qposadr[0] for j in BASE_JOINTS])
         self.base_dof = np.array([self.model.joint(j).dofadr[0] for j in BASE_JOINTS])
         self.arm_qpos = np.array([self.model.joint(j).qposadr[0] for j in ARM_JOINTS])
@@ -111,9 +118,10 @@ class Simulation:
 
     def sync_scan_model(self) -> None:
         """Copy the robot's joint state into the scan model and refresh its kinematics."""
-        self.scan_data.qpos[:] = self.data.qpos
-        self.scan_data.time = self.data.time
-        mujoco.mj_kinematics(self.scan_model, self.scan_data)
+        for d in self.scan_datas:
+            d.qpos[:] = self.data.qpos
+            d.time = self.data.time
+            mujoco.mj_kinematics(self.scan_model, d)
 
     def scan(self, rng: np.random.Generator) -> list[Scan]:
         """One scan of every scanner at the current state (kinematics refreshed first)."""
@@ -122,12 +130,13 @@ class Simulation:
         seeds = rng.integers(0, 2**63 - 1, size=len(self.scanners))
         gens = [np.random.default_rng(int(s)) for s in seeds]
         if self._pool is None:
-            return [s.scan(self.scan_model, self.scan_data, t, g)
-                    for s, g in zip(self.scanners, gens, strict=True)]
+            return [s.scan(self.scan_model, d, t, g)
+                    for s, d, g in zip(self.scanners, self.scan_datas, gens, strict=True)]
         # the first scanner on the calling thread, the others on the pool: the caller is
         # running already, while waking an idle worker costs ~0.5 ms on this VM (measured:
         # 2.3 ms per double scan in a tight loop, 3.3 ms with 1.4 ms idle between scans)
-        futures = [self._pool.submit(s.scan, self.scan_model, self.scan_data, t, g)
-                   for s, g in zip(self.scanners[1:], gens[1:], strict=True)]
-        first = self.scanners[0].scan(self.scan_model, self.scan_data, t, gens[0])
+        futures = [self._pool.submit(s.scan, self.scan_model, d, t, g)
+                   for s, d, g in zip(self.scanners[1:], self.scan_datas[1:], gens[1:],
+                                      strict=True)]
+        first = self.scanners[0].scan(self.scan_model, self.scan_datas[0], t, gens[0])
         return [first] + [f.result() for f in futures]
