@@ -156,7 +156,8 @@ def test_to_dict_is_json() -> None:
     T = np.array([3.0, 6.0, 1.0])
     est = LOC.localize(synth_robot_scans(WORLD, T, np.random.default_rng(0)))
     d = json.loads(json.dumps(est.to_dict()))
-    assert set(d) == {"x", "y", "yaw", "cov", "status", "used", "residual_m"}
+    assert set(d) == {"x", "y", "yaw", "cov", "status", "used", "residual_m",
+                      "protection_level_m", "excluded", "decoys"}
     assert d["status"] == "ok" and len(d["cov"]) == 3
     empty = dataclasses.replace(WORLD, reflectors_xy=np.zeros((0, 2)))
     lost = LOC.localize(synth_robot_scans(empty, T, np.random.default_rng(0)))

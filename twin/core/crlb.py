@@ -76,8 +76,12 @@ def gdop_from_jacobian(J_pose: FloatArray) -> float:
             return float("inf")
         (a, b), (_, d) = HtH[:2, :2].tolist()
         return math.sqrt((a + d) / (a * d - b * b))  # trace of the 2x2 inverse
-    Ci = inv_sym3(HtH)
-    return math.sqrt(float(Ci[0, 0] + Ci[1, 1]))
+    try:
+        Ci = inv_sym3(HtH)
+    except np.linalg.LinAlgError:  # singular (or not finite) geometry: no dilution bound
+        return float("inf")
+    v = float(Ci[0, 0] + Ci[1, 1])
+    return math.sqrt(v) if v >= 0.0 and math.isfinite(v) else float("inf")
 
 
 def _blocked(p0: FloatArray, p1: FloatArray, half: tuple[float, float]) -> bool:

@@ -5,12 +5,14 @@ yields ``"ok"``, whatever the covariance says."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.core.consistency import DECOY_RADIUS_M
+from twin.core.raim import RaimConfig
 from twin.core.smallmat import eigvalsh_sym2
 
 Status = Literal["ok", "degraded", "lost", "ambiguous"]
@@ -24,14 +26,31 @@ class IntegrityConfig:
     max_yaw_sigma_rad: float = float(np.deg2rad(0.5))
     max_mean_nis: float = 6.0  # mean normalised residual per observation (chi2 2 dof has mean 2)
     max_residual_m: float = 0.05
+    # Print tolerance: a fix whose protection level (twin/core/raim.py) exceeds it is not "ok".
+    # Assumption: a quarter of the 0.12 m printed wall thickness (worlds/README.md), so a wall
+    # placed with this error still overlaps its foundation and neighbours by three quarters;
+    # the paper states no tolerance. Set it per site in the localizer config.
+    print_tolerance_m: float = 0.03
+    raim: bool = True  # solution-separation test and protection level on every fix
+    raim_config: RaimConfig = field(default_factory=RaimConfig)
+    # Assumption: two faulty reflectors at one station (a moved one and a decoy) at most;
+    # beyond that the fix is not trusted (status degraded).
+    max_exclusions: int = 2
+    decoy_radius_m: float = DECOY_RADIUS_M
 
 
 def assess(n_reflectors: int, cov: NDArray[np.float64], gdop: float, mean_nis: float,
-           residual_m: float, cfg: IntegrityConfig) -> tuple[Status, tuple[str, ...]]:
-    """Status and the reasons for anything short of "ok"."""
+           residual_m: float, cfg: IntegrityConfig, protection_level_m: float = math.nan,
+           extra: tuple[str, ...] = ()) -> tuple[Status, tuple[str, ...]]:
+    """Status and the reasons for anything short of "ok". ``protection_level_m`` (NaN: not
+    computed) above ``cfg.print_tolerance_m`` and any ``extra`` reason (an unresolved fault,
+    singular geometry) make the status "degraded"."""
     if n_reflectors == 0:
         return "lost", ("no reflector matched",)
-    reasons: list[str] = []
+    reasons: list[str] = list(extra)
+    if not math.isnan(protection_level_m) and not protection_level_m <= cfg.print_tolerance_m:
+        reasons.append(f"protection level {protection_level_m * 1e3:.1f} mm above the print "
+                       f"tolerance {cfg.print_tolerance_m * 1e3:.1f} mm")
     if n_reflectors < cfg.min_reflectors:
         reasons.append(f"only {n_reflectors} reflectors")
     if not np.all(np.isfinite(cov)):

@@ -17,11 +17,14 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.core.consistency import doubled_reflectors
 from twin.core.crlb import gdop, gdop_from_jacobian
 from twin.core.detection import DetectionBatch, DetectionConfig, detect_batch
+from twin.core.geometry import transform_points
 from twin.core.integrity import IntegrityConfig, Status, assess
 from twin.core.landmarks import LandmarkMap
 from twin.core.matching import MatchingConfig, TriangleIndex, associate_tracking, match_global
+from twin.core.raim import solution_separation
 from twin.core.scan import Scan, ScannerExtrinsics
 from twin.core.trilateration import Observations, RefineResult, refine_pose
 
@@ -69,6 +72,12 @@ class PoseEstimate:
     gdop: float = float("inf")
     mean_nis: float = float("nan")
     reasons: tuple[str, ...] = ()
+    # integrity (twin/core/raim.py, twin/core/consistency.py): the horizontal position error
+    # the residuals cannot rule out (NaN: not computed), reflectors left out as inconsistent
+    # with the others (moved, wrong in the map), reflectors left out for a decoy beside them
+    protection_level_m: float = float("nan")
+    excluded: tuple[str, ...] = ()
+    decoys: tuple[str, ...] = ()
 
     @property
     def pose(self) -> FloatArray:
@@ -80,7 +89,9 @@ class PoseEstimate:
             return float(v) if math.isfinite(v) else None
         return {"x": num(self.x), "y": num(self.y), "yaw": num(self.yaw),
                 "cov": [[num(float(v)) for v in row] for row in np.asarray(self.cov)],
-                "status": self.status, "used": list(self.used), "residual_m": num(self.residual_m)}
+                "status": self.status, "used": list(self.used), "residual_m": num(self.residual_m),
+                "protection_level_m": num(self.protection_level_m),
+                "excluded": list(self.excluded), "decoys": list(self.decoys)}
 
 
 @dataclass(frozen=True)
@@ -98,6 +109,14 @@ class Detections:
 
 
 Pairs = list[tuple[int, int]]
+
+
+@dataclass(frozen=True)
+class _Checks:
+    protection_level_m: float
+    excluded: tuple[str, ...]
+    decoys: tuple[str, ...]
+    reasons: tuple[str, ...]  # unresolved faults: the status cannot be "ok"
 
 
 class Localizer:
@@ -212,9 +231,14 @@ class Localizer:
             status: Status = "ambiguous" if ambiguous else "lost"
             pose = P0[0] if P0 is not None else np.full(3, np.nan)
             cov = P0[1] if P0 is not None else np.full((3, 3), np.nan)
+            why: tuple[str, ...] = ("global matching ambiguous",) if ambiguous else ()
+            if P0 is not None:
+                why += ("no fix: the pose given is the prior, not a measurement",)
             return PoseEstimate(float(pose[0]), float(pose[1]), float(pose[2]), cov, status, (),
                                 float("nan"), n_det, self._reports(counts, {}), "none",
-                                reasons=("global matching ambiguous",) if ambiguous else ())
+                                reasons=why)
+        solve_prior = P0 if method == "prior" else None
+        result, checks = self._integrity(dets, result, solve_prior)
         res, pairs, obs = result
         reports_used: dict[str, int] = {}
         for s in obs.scanner:
@@ -230,10 +254,64 @@ class Localizer:
         g = gdop_from_jacobian(res.J_pose) if res.J_pose is not None else gdop(
             T, obs.T_base_scanner, obs.landmark_xy_m)
         mean_nis = float(res.nis.sum()) / len(res.nis)
-        status, reasons = assess(len(used), res.cov, g, mean_nis, residual, cfg.integrity)
+        status, reasons = assess(len(used), res.cov, g, mean_nis, residual, cfg.integrity,
+                                 checks.protection_level_m, checks.reasons)
         return PoseEstimate(float(T[0]), float(T[1]), float(T[2]), res.cov, status, used, residual,
                             n_det, self._reports(counts, reports_used), method, g, mean_nis,
-                            reasons)
+                            reasons, checks.protection_level_m, checks.excluded, checks.decoys)
+
+    def _integrity(self, dets: Detections, result: tuple[RefineResult, Pairs, Observations],
+                   prior: tuple[FloatArray, FloatArray] | None
+                   ) -> tuple[tuple[RefineResult, Pairs, Observations], _Checks]:
+        """Decoys out, then fault detection and exclusion by solution separation (one
+        reflector at a time, at most ``max_exclusions``), then the protection level."""
+        cfg = self.config
+        icfg = cfg.integrity
+        ids = self.landmarks.ids
+        res, pairs, obs = result
+        reasons: list[str] = []
+        pts_map = transform_points(res.T_map_base, dets.points_base)
+        used_rows = set(obs.landmark_index.tolist())
+        doubled = [m for m in doubled_reflectors(pts_map, dets.scan_id, self.landmarks.xy_m,
+                                                 icfg.decoy_radius_m) if m in used_rows]
+        decoys: list[str] = []
+        if doubled:
+            kept = [p for p in pairs if p[1] not in doubled]
+            if len({m for _, m in kept}) >= icfg.min_reflectors:
+                decoys = [ids[m] for m in doubled]
+                res, pairs, obs = self._solve(dets, kept, res.T_map_base, prior)
+            else:
+                reasons.append("a second target beside reflector(s) "
+                               f"{', '.join(ids[m] for m in doubled)} (decoy?) and too few "
+                               "other reflectors to leave them out")
+        if res.singular:
+            reasons.append("singular geometry: the reflectors do not fix the pose")
+        if not icfg.raim:
+            return (res, pairs, obs), _Checks(float("nan"), (), tuple(decoys), tuple(reasons))
+
+        def solve(o: Observations, T0: FloatArray) -> RefineResult:
+            return refine_pose(o, T0, map_cov=self._map_cov, prior=prior,
+                               iterations=cfg.refine_iterations, tol=cfg.refine_tol)
+
+        excluded: list[str] = []
+        while True:
+            rr = solution_separation(obs, res, solve, icfg.raim_config)
+            worst = rr.worst
+            if worst is None:
+                break
+            n_left = len(set(obs.landmark_index.tolist())) - 1
+            name = ids[worst.landmark]
+            if n_left < icfg.min_reflectors or len(excluded) >= icfg.max_exclusions:
+                reasons.append(f"reflector {name} inconsistent with the others (separation "
+                               f"{worst.separation_m * 1e3:.1f} mm > "
+                               f"{worst.threshold_m * 1e3:.1f} mm) and cannot be excluded")
+                break
+            excluded.append(name)
+            pairs = [p for p in pairs if p[1] != worst.landmark]
+            res, pairs, obs = self._solve(dets, pairs, res.T_map_base, prior)
+        # excluded reflectors are named in PoseEstimate.excluded; the fix without them may be ok
+        return (res, pairs, obs), _Checks(rr.protection_level_m, tuple(excluded), tuple(decoys),
+                                          tuple(reasons))
 
     def observations(self, scans: Sequence[Scan], T_map_base: FloatArray,
                      cov: FloatArray | None = None) -> Observations:

@@ -138,6 +138,7 @@ class RefineResult:
     chi2: float
     iterations: int
     J_pose: FloatArray | None = None  # (n, 2, 3) d(range, bearing)/d(pose) at T_map_base
+    singular: bool = False  # the observations do not fix the pose (covariance not finite)
 
 
 def _linearize(T: FloatArray, B: NDArray[np.complex128], L: NDArray[np.complex128],
@@ -261,10 +262,11 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
     n = len(obs)
     B, L, zr, E = _complex_obs(obs)
     same = _shared(obs, map_cov)
-    Pi = None if prior is None else inv_sym3(np.asarray(prior[1], float))
+    Pi = None if prior is None else _inv_or_pinv(np.asarray(prior[1], float))
     M_fixed = _whitener(obs.cov_rb) if map_cov is None else None
     it = 0
     W = M = None
+    singular = False
     while True:
         res, J, u, v = _linearize(T, B, L, zr, E)
         if map_cov is None:
@@ -273,7 +275,7 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
             Jm = _landmark_jacobian(u, v)
             M = _whitener(obs.cov_rb + Jm @ map_cov[obs.landmark_index] @ Jm.transpose(0, 2, 1))
         else:
-            W = np.linalg.inv(_meas_cov_full(obs, _landmark_jacobian(u, v), map_cov, same))
+            W = _inv_or_pinv(_meas_cov_full(obs, _landmark_jacobian(u, v), map_cov, same))
         Jf = J.reshape(2 * n, 3)
         if M is not None:
             Jw = (M @ J).reshape(2 * n, 3)
@@ -291,7 +293,10 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
             g = g + Pi @ dp
         if it >= iterations:
             break
-        step = solve_sym3(H + _EPS_EYE3, g)
+        step = _step(H, g)
+        if step is None:  # not finite: keep the last pose, report the singular geometry
+            singular = True
+            break
         T = T + step
         T[2] = (T[2] + np.pi) % (2 * np.pi) - np.pi
         it += 1
@@ -312,7 +317,32 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         chi2 = float(e @ W @ e)
     try:
         cov = inv_sym3(H)
-    except np.linalg.LinAlgError:  # unobservable without a prior: pseudo-inverse
-        cov = np.asarray(np.linalg.pinv(H), dtype=float)
+    except np.linalg.LinAlgError:  # unobservable without a prior: no finite covariance
+        singular = True
+        cov = np.full((3, 3), np.inf)
+    if not np.all(np.isfinite(cov)):
+        singular = True
     return RefineResult(T_map_base=T, cov=cov, residuals=res, nis=nis, chi2=chi2,
-                        iterations=it, J_pose=J)
+                        iterations=it, J_pose=J, singular=singular)
+
+
+def _inv_or_pinv(A: FloatArray) -> FloatArray:
+    """Inverse of a symmetric matrix; its pseudo-inverse when singular (a zero-variance prior
+    or measurement carries no usable weight), NaN/inf entries replaced by zero weight."""
+    if not np.all(np.isfinite(A)):
+        return np.zeros_like(A)
+    try:
+        return inv_sym3(A) if A.shape == (3, 3) else np.asarray(np.linalg.inv(A), float)
+    except np.linalg.LinAlgError:
+        return np.asarray(np.linalg.pinv(A), float)
+
+
+def _step(H: FloatArray, g: FloatArray) -> FloatArray | None:
+    """Gauss-Newton step ``H^-1 g``; the minimum-norm step when ``H`` is singular (the pose
+    direction the observations do not fix stays put); None when H or g is not finite."""
+    if not (np.all(np.isfinite(H)) and np.all(np.isfinite(g))):
+        return None
+    try:
+        return solve_sym3(H + _EPS_EYE3, g)
+    except np.linalg.LinAlgError:
+        return np.asarray(np.linalg.pinv(H) @ g, float)
