@@ -37,6 +37,9 @@ class IntegrityConfig:
     # beyond that the fix is not trusted (status degraded).
     max_exclusions: int = 2
     decoy_radius_m: float = DECOY_RADIUS_M
+    # Assumption: a forklift knocks a reflector 0.3-1 m (issue 16); an unassociated detection
+    # this close (1 m and a margin) to a mapped reflector not in the fix names it as moved.
+    moved_search_m: float = 1.5
 
 
 def assess(n_reflectors: int, cov: NDArray[np.float64], gdop: float, mean_nis: float,

@@ -201,6 +201,7 @@ class Localizer:
         method: Literal["global", "tracking", "prior", "none"] = "none"
         result: tuple[RefineResult, Pairs, Observations] | None = None
         track_pairs: Pairs = []
+        cand: Pairs = []  # the associated pairs the fix started from
         P0: tuple[FloatArray, FloatArray] | None = None
         if prior is not None:
             P0 = (np.asarray(prior[0], float), np.asarray(prior[1], float))
@@ -210,7 +211,7 @@ class Localizer:
             if len({m for _, m in track_pairs}) >= 3:
                 r = self._solve(dets, track_pairs, P0[0], None)
                 if float(r[0].nis.sum()) <= cfg.max_tracking_mean_nis * len(r[0].nis):
-                    result, method = r, "tracking"
+                    result, method, cand = r, "tracking", track_pairs
         ambiguous = False
         if result is None:
             latest = np.flatnonzero(dets.latest)
@@ -224,9 +225,11 @@ class Localizer:
                 if len({m for _, m in pairs}) < 3:
                     pairs = [(int(latest[d]), m) for d, m in match.pairs]
                 result, method = self._solve(dets, pairs, match.T_map_base, None), "global"
+                cand = pairs
             ambiguous = match.status == "ambiguous"
         if result is None and P0 is not None and track_pairs:
             result, method = self._solve(dets, track_pairs, P0[0], P0), "prior"
+            cand = track_pairs
         if result is None:
             status: Status = "ambiguous" if ambiguous else "lost"
             pose = P0[0] if P0 is not None else np.full(3, np.nan)
@@ -238,7 +241,7 @@ class Localizer:
                                 float("nan"), n_det, self._reports(counts, {}), "none",
                                 reasons=why)
         solve_prior = P0 if method == "prior" else None
-        result, checks = self._integrity(dets, result, solve_prior)
+        result, checks = self._integrity(dets, result, solve_prior, cand)
         res, pairs, obs = result
         reports_used: dict[str, int] = {}
         for s in obs.scanner:
@@ -261,15 +264,18 @@ class Localizer:
                             reasons, checks.protection_level_m, checks.excluded, checks.decoys)
 
     def _integrity(self, dets: Detections, result: tuple[RefineResult, Pairs, Observations],
-                   prior: tuple[FloatArray, FloatArray] | None
+                   prior: tuple[FloatArray, FloatArray] | None, cand: Pairs
                    ) -> tuple[tuple[RefineResult, Pairs, Observations], _Checks]:
         """Decoys out, then fault detection and exclusion by solution separation (one
-        reflector at a time, at most ``max_exclusions``), then the protection level."""
+        reflector at a time, at most ``max_exclusions``), then the protection level. Every
+        reflector associated but left out (residual test, separation test) is named, and so
+        is one not associated while a detection stands within ``moved_search_m`` of it."""
         cfg = self.config
         icfg = cfg.integrity
         ids = self.landmarks.ids
         res, pairs, obs = result
         reasons: list[str] = []
+        excluded = self._rejected(dets, res, pairs, cand)
         pts_map = transform_points(res.T_map_base, dets.points_base)
         used_rows = set(obs.landmark_index.tolist())
         doubled = [m for m in doubled_reflectors(pts_map, dets.scan_id, self.landmarks.xy_m,
@@ -287,13 +293,14 @@ class Localizer:
         if res.singular:
             reasons.append("singular geometry: the reflectors do not fix the pose")
         if not icfg.raim:
-            return (res, pairs, obs), _Checks(float("nan"), (), tuple(decoys), tuple(reasons))
+            return (res, pairs, obs), _Checks(float("nan"), tuple(excluded), tuple(decoys),
+                                              tuple(reasons))
 
         def solve(o: Observations, T0: FloatArray) -> RefineResult:
             return refine_pose(o, T0, map_cov=self._map_cov, prior=prior,
                                iterations=cfg.refine_iterations, tol=cfg.refine_tol)
 
-        excluded: list[str] = []
+        n_excl = 0
         while True:
             rr = solution_separation(obs, res, solve, icfg.raim_config)
             worst = rr.worst
@@ -301,17 +308,38 @@ class Localizer:
                 break
             n_left = len(set(obs.landmark_index.tolist())) - 1
             name = ids[worst.landmark]
-            if n_left < icfg.min_reflectors or len(excluded) >= icfg.max_exclusions:
+            if n_left < icfg.min_reflectors or n_excl >= icfg.max_exclusions:
                 reasons.append(f"reflector {name} inconsistent with the others (separation "
                                f"{worst.separation_m * 1e3:.1f} mm > "
                                f"{worst.threshold_m * 1e3:.1f} mm) and cannot be excluded")
                 break
             excluded.append(name)
+            n_excl += 1
             pairs = [p for p in pairs if p[1] != worst.landmark]
             res, pairs, obs = self._solve(dets, pairs, res.T_map_base, prior)
         # excluded reflectors are named in PoseEstimate.excluded; the fix without them may be ok
         return (res, pairs, obs), _Checks(rr.protection_level_m, tuple(excluded), tuple(decoys),
                                           tuple(reasons))
+
+    def _rejected(self, dets: Detections, res: RefineResult, pairs: Pairs, cand: Pairs
+                  ) -> list[str]:
+        """Reflectors associated in ``cand`` but left out by the residual test, and mapped
+        reflectors not in the fix with an unassociated detection near them (moved?)."""
+        ids = self.landmarks.ids
+        in_fix = {m for _, m in pairs}
+        out = {m for _, m in cand} - in_fix
+        used_det = {d for d, _ in pairs}
+        free = [d for d in range(len(dets.batch)) if d not in used_det]
+        r = self.config.integrity.moved_search_m
+        if free and r > 0:
+            pts = transform_points(res.T_map_base, dets.points_base[free])
+            dist = np.linalg.norm(pts[:, None, :] - self.landmarks.xy_m[None, :, :], axis=2)
+            near = np.argmin(dist, axis=1)
+            for k, m in enumerate(near.tolist()):
+                gap = float(dist[k, m])
+                if m not in in_fix and self.config.integrity.decoy_radius_m * 0.1 < gap <= r:
+                    out.add(m)
+        return [ids[m] for m in sorted(out)]
 
     def observations(self, scans: Sequence[Scan], T_map_base: FloatArray,
                      cov: FloatArray | None = None) -> Observations:

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import circular_mean, compose, inverse, wrap_angle
-from twin.core.smallmat import inv_sym3, solve_sym3
+from twin.core.smallmat import eigvalsh_sym3_min, inv_sym3, solve_sym3
 
 FloatArray = NDArray[np.float64]
 _S = np.array([[0.0, -1.0], [1.0, 0.0]])  # d rot2(a) / da = S rot2(a)
@@ -315,13 +315,17 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         nis = np.einsum("na,nab,nb->n", res, _inv2(blocks), res)
         e = res.reshape(2 * n)
         chi2 = float(e @ W @ e)
-    try:
-        cov = inv_sym3(H)
-    except np.linalg.LinAlgError:  # unobservable without a prior: no finite covariance
+    # Observable only if H is well conditioned: relative eigenvalue floor 1e-12 (assumption:
+    # ~1e4 above double rounding on H's scale; one reflector seen twice gives ~1e-17).
+    if not np.all(np.isfinite(H)) or eigvalsh_sym3_min(H) <= 1e-12 * float(np.trace(H)):
         singular = True
+    else:
+        try:
+            cov = inv_sym3(H)
+        except np.linalg.LinAlgError:
+            singular = True
+    if singular:  # unobservable without a prior: no finite covariance
         cov = np.full((3, 3), np.inf)
-    if not np.all(np.isfinite(cov)):
-        singular = True
     return RefineResult(T_map_base=T, cov=cov, residuals=res, nis=nis, chi2=chi2,
                         iterations=it, J_pose=J, singular=singular)
 
