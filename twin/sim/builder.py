@@ -12,11 +12,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from twin.errors import InputError
 from twin.sim.walls import GROUP_OFF_PLANE, GROUP_STATIC, add_walls
 from twin.world.schema import World
 
-#: Scanner bodies of the robot model, in the order scans are reported.
-SCANNER_BODIES = ("scanner_front_left", "scanner_rear_right")
 ROBOT_ROOT = "base_link"
 ROBOT_REFLECTIVITY = 0.15  # painted steel, diffuse (assumption)
 OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 4, 2
@@ -33,11 +32,16 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
     layers off the scan plane, collision boxes, cameras): ``mj_multiRay`` costs time per
     geom and beam, so scans run on this lighter twin of the model (see ``Simulation``)."""
     scene = Path(world.robot.model).with_name("scene.xml")
-    spec = mujoco.MjSpec.from_file(str(scene))
+    try:
+        spec = mujoco.MjSpec.from_file(str(scene))
+    except ValueError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "no message"
+        raise InputError(world.robot.model, "<file>", f"an MJCF model MuJoCo loads ({first})"
+                         ) from None
     spec.nuser_geom = 1
-    for name in SCANNER_BODIES:
+    for name in world.robot.scanners:  # the scanner bodies the world loader found in the model
         body = spec.body(name)
-        body.pos = [body.pos[0], body.pos[1], world.scanner.height_m]
+        body.pos = [body.pos[0], body.pos[1], world.scanner_for(name).height_m]
     for g in spec.geoms:
         g.userdata = [ROBOT_REFLECTIVITY]
     if for_scans:
@@ -65,6 +69,7 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
                     quat=_yaw_quat(o.yaw_rad), rgba=[0.3, 0.6, 0.9, 1.0],
                     contype=OBSTACLE_CONTYPE, conaffinity=OBSTACLE_CONAFFINITY,
                     group=GROUP_STATIC, userdata=[o.reflectivity])
+    add_fault_geoms(spec, world)
     if not for_scans:
         _add_decor(spec, world)
     add_walls(spec, world, chunk_m, scan_plane_only=for_scans)
@@ -81,6 +86,25 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
         for g in spec.geoms:
             g.contype, g.conaffinity = 1, 1
     return spec
+
+
+def fault_geom_name(fault_index: int, k: int = 0) -> str:
+    """Geom of a reflector a fault adds (``reflector_added``, ``spurious_targets``)."""
+    return f"fault_{fault_index:02d}_{k:02d}"
+
+
+def add_fault_geoms(spec: mujoco.MjSpec, world: World) -> None:
+    """Cylinders for the reflectors faults add later, hidden (alpha 0 and no material: rays
+    skip them; no collision) until :mod:`twin.sim.faults` shows them: no recompile."""
+    for f in world.faults:
+        if f.kind not in ("reflector_added", "spurious_targets"):
+            continue
+        for k, (x, y) in enumerate(f.xy):
+            spec.worldbody.add_geom(
+                name=fault_geom_name(f.index, k), type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                size=[0.5 * f.diameter_m, 0.5 * f.height_m, 0], pos=[x, y, 0.5 * f.height_m],
+                rgba=[0.92, 0.92, 0.95, 0.0], contype=0, conaffinity=0,
+                group=GROUP_STATIC, userdata=[f.reflectivity])
 
 
 def _drop_unscannable_robot_geoms(spec: mujoco.MjSpec, scan_height_m: float) -> None:

@@ -8,6 +8,8 @@ amplitude threshold. Any shiny surface can therefore raise false flags, as on a 
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +44,11 @@ class ScannerSim:
         self._geom_is_robot = in_robot[model.geom_bodyid]
         self._reflectivity = model.geom_user[:, 0].copy() if model.nuser_geom else np.zeros(
             model.ngeom)
+        # run-time state (faults, twin/sim/faults.py): no returns at all; extra range noise
+        # (1 sigma, m) and a fraction of beams dropped
+        self.blind = False
+        self.extra_sigma_m = 0.0
+        self.dropout = 0.0
         self._geomid = np.empty(n, np.int32)
         self._dist = np.empty(n)
         self._normal = np.empty(3 * n)
@@ -72,7 +79,8 @@ class ScannerSim:
         cfg = self.config
         dist, gid, cos_inc = self.cast(model, data)
         hit = np.isfinite(dist) & (dist <= cfg.range_max_m) & (dist >= cfg.range_min_m)
-        noisy = dist + rng.normal(0.0, cfg.range_sigma_m, dist.shape)
+        sigma = math.hypot(cfg.range_sigma_m, self.extra_sigma_m)
+        noisy = dist + rng.normal(0.0, sigma, dist.shape)
         ranges = np.where(hit, noisy, np.nan)
         g = np.maximum(gid, 0)
         im = cfg.intensity
@@ -84,6 +92,13 @@ class ScannerSim:
         intensity = np.where(hit, amp, np.nan)
         flag = hit & (amp >= im.threshold)
         self_hit = hit & self._geom_is_robot[g]
+        if self.blind or self.dropout > 0.0:
+            # drawn from the generator after the noise: a healthy scanner's stream is unchanged
+            lost = (np.ones(hit.shape, bool) if self.blind
+                    else rng.random(hit.shape) < self.dropout)
+            ranges = np.where(lost, np.nan, ranges)
+            intensity = np.where(lost, np.nan, intensity)
+            flag, self_hit = flag & ~lost, self_hit & ~lost
         return Scan(scanner=self.name, t_s=float(t_s), angles_rad=self.angles_rad.copy(),
                     ranges_m=ranges, intensity=intensity, flag=flag, self_hit=self_hit,
                     pose_world=self.pose_world(data))

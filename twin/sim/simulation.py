@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from twin.core.geometry import compose, inverse
 from twin.core.scan import Scan, ScannerExtrinsics
-from twin.sim.builder import DEFAULT_CHUNK_M, ROBOT_ROOT, SCANNER_BODIES, build_model
+from twin.sim.builder import DEFAULT_CHUNK_M, ROBOT_ROOT, build_model
 from twin.sim.scanner import ScannerSim
 from twin.sim.walls import WallState
 from twin.world.schema import World
@@ -38,8 +38,10 @@ class Simulation:
             raise RuntimeError("scan model and simulation model disagree on the robot's joints")
         self.walls = WallState(world, chunk_m, [(self.model, self.data),
                                                 (self.scan_model, self.scan_data)])
-        self.scanners = [ScannerSim(self.scan_model, b, world.scanner, ROBOT_ROOT)
-                         for b in SCANNER_BODIES]
+        self.scanners = [ScannerSim(self.scan_model, b, world.scanner_for(b), ROBOT_ROOT)
+                         for b in world.robot.scanners]
+        for s in self.scanners:  # `enabled: false` in the world: a scanner without returns
+            s.blind = not world.scanner_enabled(s.name)
         # One MjData per scanner: mj_multiRay allocates its per-geom bounding angles and
         # elimination flags on the mjData's stack (mj_markStack/mj_freeStack, not thread-safe
         # without a bound MuJoCo thread pool). Two scanners casting on the pool into ONE

@@ -17,12 +17,14 @@ import numpy as np
 
 from twin.errors import InputError
 from twin.tools.validate import MAX_COORD_M, Node, check_vec, load_yaml, read_text
+from twin.world.faults import parse_faults
 from twin.world.schema import (
     IntensityModel,
     Plan,
     Reflector,
     RobotConfig,
     ScannerConfig,
+    ScannerOverride,
     Station,
     SurveyConfig,
     Unit,
@@ -32,8 +34,9 @@ from twin.world.schema import (
 )
 from twin.world.units import UNIT_PARAMS, UNIT_TYPES, distance_to_footprint, unit_geometry
 
-TOP_KEYS = ("name", "description", "robot", "scanner", "reflector_defaults", "reflectors",
-            "survey", "plan", "walls", "units", "stations", "home", "objects")
+TOP_KEYS = ("name", "description", "robot", "scanner", "scanners", "reflector_defaults",
+            "reflectors", "survey", "plan", "walls", "units", "stations", "home", "objects",
+            "faults")
 SIDES = {"left": 1, "right": -1, "gauge": 0}
 #: Largest plan side (m). Assumption: one building of a printing robot, not a city block;
 #: the scanners see 30 m and the builder lays out geoms over the plan.
@@ -82,10 +85,14 @@ def load_world(path: str | Path) -> World:
     hxy = hn.vec("xy", 2)
     home = (hxy[0], hxy[1], math.radians(hn.num("yaw_deg", 0.0, abs_max=MAX_ANGLE_DEG)))
     objects = _objects(root)
+    overrides = _scanner_overrides(root, scanner, robot.scanners)
+    faults = parse_faults(root, {r.id: (r.diameter_m, r.height_m, r.reflectivity)
+                                 for r in reflectors}, [s.id for s in stations], robot.scanners)
     world = World(
         name=root.text("name"), source=src, robot=robot, scanner=scanner,
         reflectors=tuple(reflectors), survey=survey, plan=plan, walls=walls,
         units=tuple(units), stations=tuple(stations), home=home, objects=tuple(objects),
+        scanner_overrides=overrides, faults=faults,
     )
     _check_layout(world)
     return world
@@ -93,7 +100,7 @@ def load_world(path: str | Path) -> World:
 
 def _robot(root: Node, base: Path) -> RobotConfig:
     n = root.child("robot", ("model", "footprint_m", "arm_base_xy_m", "reach_m", "clearance_m"))
-    model = _mjcf(n, base)
+    model, scanners = _mjcf(n, base)
     d = RobotConfig(model=str(model))
     reach = n.vec("reach_m", 2, list(d.reach_m))
     if not 0 <= reach[0] < reach[1]:
@@ -104,11 +111,14 @@ def _robot(root: Node, base: Path) -> RobotConfig:
         arm_base_xy_m=n.vec("arm_base_xy_m", 2, list(d.arm_base_xy_m)),  # type: ignore[arg-type]
         reach_m=reach,  # type: ignore[arg-type]
         clearance_m=n.num("clearance_m", d.clearance_m, lo=0.0, hi=10.0),
+        scanners=scanners,
     )
 
 
-def _mjcf(n: Node, base: Path) -> Path:
-    """The robot model path, checked to be an MJCF file (``<mujoco>`` root, well-formed XML)."""
+def _mjcf(n: Node, base: Path) -> tuple[Path, tuple[str, ...]]:
+    """The robot model path, checked to be an MJCF file (``<mujoco>`` root, well-formed XML),
+    its ``scene.xml`` beside it, and the model's scanner bodies: every body NAME with a site
+    NAME_site (in model order)."""
     try:
         model = (base / n.text("model")).resolve()
         exists = model.is_file()
@@ -117,14 +127,40 @@ def _mjcf(n: Node, base: Path) -> Path:
     if not exists:
         raise n.error("model", f"an existing MJCF file (no file at {model})")
     try:
-        root_tag = ElementTree.fromstring(read_text(model)).tag
+        xml = ElementTree.fromstring(read_text(model))
+        root_tag = xml.tag
     except ElementTree.ParseError as exc:
         raise n.error("model", f"an MJCF file (XML), {model} is not XML ({exc})") from None
     except InputError as err:
         raise n.error("model", f"an MJCF file ({err})") from None
     if root_tag != "mujoco":
         raise n.error("model", f"an MJCF file (<mujoco> root), {model} has <{root_tag}>")
-    return model
+    if not model.with_name("scene.xml").is_file():
+        raise n.error("model", f"a model with scene.xml beside it (none in {model.parent})")
+    scanners = tuple(b.get("name", "") for b in xml.iter("body")
+                     if any(s.get("name") == f"{b.get('name')}_site" for s in b.findall("site")))
+    if not scanners:
+        raise n.error("model", "a robot model with scanner bodies (a body NAME with a site "
+                      "NAME_site)")
+    return model, scanners
+
+
+def _scanner_overrides(root: Node, default: ScannerConfig, names: tuple[str, ...]
+                       ) -> tuple[ScannerOverride, ...]:
+    """``scanners: {NAME: {enabled, <scanner keys>}}``: each scanner's own settings over the
+    ``scanner:`` defaults, validated by the same rules (merged)."""
+    sn = root.child("scanners", names, {})
+    out = []
+    for name in names:
+        if not sn.has(name):
+            continue
+        n = sn.child(name, (*SCANNER_KEYS, "enabled"))
+        merged = scanner_config(n, default)
+        values = tuple((k, getattr(merged, k)) for k in SCANNER_KEYS if n.has(k))
+        out.append(ScannerOverride(name, values, n.boolean("enabled", True)))
+    if out and not any(o.enabled for o in out) and len(out) == len(names):
+        raise sn.error(out[0].name, "at least one scanner enabled")
+    return tuple(out)
 
 
 SCANNER_KEYS = ("height_m", "samples", "rate_hz", "range_min_m", "range_max_m",

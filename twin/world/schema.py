@@ -6,8 +6,9 @@ Every number here carries its unit in its name. Defaults are assumptions, docume
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
+from twin.world.faults import Fault
 from twin.world.units import UnitGeometry
 
 
@@ -51,7 +52,8 @@ class IntensityModel:
 
 @dataclass(frozen=True)
 class ScannerConfig:
-    """Both R2000 scanners share this configuration."""
+    """One R2000's settings: the world's ``scanner:`` section is the default of every scanner,
+    a ``scanners: {NAME: {...}}`` entry overrides it for one (see :meth:`World.scanner_for`)."""
 
     height_m: float = 0.40
     samples: int = 3600
@@ -71,6 +73,17 @@ class RobotConfig:
     arm_base_xy_m: tuple[float, float] = (0.2, 0.0)  # A1 axis in the base frame
     reach_m: tuple[float, float] = (0.9, 2.7)  # horizontal nozzle reach from A1 (min, max)
     clearance_m: float = 0.1  # free gap kept between the footprint and any wall
+    # scanner bodies of the model (a body NAME with a site NAME_site), in model order
+    scanners: tuple[str, ...] = ("scanner_front_left", "scanner_rear_right")
+
+
+@dataclass(frozen=True)
+class ScannerOverride:
+    """A ``scanners:`` entry: the keys it sets (over the default ``scanner:``) and on/off."""
+
+    name: str
+    values: tuple[tuple[str, object], ...] = ()
+    enabled: bool = True
 
 
 @dataclass(frozen=True)
@@ -139,6 +152,18 @@ class World:
     stations: tuple[Station, ...]
     home: tuple[float, float, float]
     objects: tuple[WorldObject, ...] = ()
+    scanner_overrides: tuple[ScannerOverride, ...] = ()
+    faults: tuple[Fault, ...] = ()
+
+    def scanner_for(self, name: str) -> ScannerConfig:
+        """The settings of scanner ``name``: :attr:`scanner` with its own entry's keys."""
+        for o in self.scanner_overrides:
+            if o.name == name:
+                return replace(self.scanner, **dict(o.values))  # type: ignore[arg-type]
+        return self.scanner
+
+    def scanner_enabled(self, name: str) -> bool:
+        return all(o.enabled for o in self.scanner_overrides if o.name == name)
 
     def reflector(self, rid: str) -> Reflector:
         return next(r for r in self.reflectors if r.id == rid)
