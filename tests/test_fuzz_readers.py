@@ -32,6 +32,14 @@ from twin.world import load_world  # noqa: E402
 
 WORLD: dict[str, Any] = yaml.safe_load(PAPER_WORLD.read_text())
 WORLD["robot"]["model"] = str(ROOT / "models" / "robot" / "robot.xml")
+WORLD["scanners"] = {"scanner_rear_right": {"enabled": False, "range_sigma_m": 0.01}}
+WORLD["faults"] = [
+    {"kind": "reflector_moved", "reflector": "l4", "xy": [7.1, 8.3], "at": {"station": "S2"}},
+    {"kind": "scanner_degraded", "scanner": "scanner_front_left", "range_sigma_m": 0.05,
+     "dropout": 0.5, "at": {"time_s": 40}, "until": {"station": "S4"}},
+    {"kind": "spurious_targets", "xy": [[0.3, 1.0]], "at": {"time_s": 50}},
+    {"kind": "kidnap", "dxy_m": [0.4, -0.2], "dyaw_deg": 5, "at": {"time_s": 70}},
+]
 MAP: dict[str, Any] = {
     "gauge": ["l1", "l2"],
     "solver": {"iterations": 3, "rms_m": 0.005, "method": "lm", "loss": "linear"},

@@ -37,14 +37,16 @@ FloatArray = NDArray[np.float64]
 class RaimConfig:
     """Multipliers of the test; each is a standard normal quantile of a chosen probability.
 
-    Assumption (ARAIM-like budget, one fix per station): false alarm 1e-3 (two-sided:
-    K_fa = 3.29), missed detection 1e-3 (K_md = 3.09), fault-free integrity 1e-7 per axis
-    (K_ff = 5.33, GNSS vertical-alert practice).
+    Assumption (one print decision per station, integrity risk budget 1e-3 per station, not
+    aviation's 1e-7): fault-free part 1e-3 two-sided (K_ff = 3.29); false alarm 1e-3
+    two-sided (K_fa = 3.29); missed detection 0.1 (K_md = 1.28), with a prior of 1e-2 that a
+    reflector is disturbed at a station (a site where one reflector-station in a hundred is
+    knocked, taped over or blocked) P_md x P_fault = 1e-3.
     """
 
     k_fa: float = 3.29
-    k_md: float = 3.09
-    k_ff: float = 5.33
+    k_md: float = 1.28
+    k_ff: float = 3.29
     # Assumption: below 0.5 mm the separation test is at the solver's own rounding (the GN stop
     # tolerance is 1e-4 m); a floor keeps T_j from being 0 when P_j == P_0 numerically.
     min_threshold_m: float = 5e-4
