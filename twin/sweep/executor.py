@@ -11,10 +11,12 @@ fork of a parent holding threads or an open SQLite handle), ``workers`` processe
 window of tasks in flight. A worker that dies (segfault, OOM kill) breaks the pool: the runs in
 flight are recorded as failed ("worker process died") and a new pool takes the rest.
 
-Ray backend: ``import ray`` happens only here; ``address`` joins an existing cluster (the repo
-and its virtualenv must exist at the same path on every node), otherwise ``ray.init`` starts a
-local instance with ``num_cpus=workers``. Each run is a ``num_cpus=1`` task; the same
-``run_task`` runs, so the results are the same as local ones.
+Ray backend: ``import ray`` happens only here; ``address`` joins an existing cluster, the
+``twin`` package shipped as a runtime-environment module and the robot model's files inside
+every task (:mod:`twin.sweep.payload`), so a node needs only Python with the dependencies, no
+copy of the repository; otherwise ``ray.init`` starts a local instance with
+``num_cpus=workers``. Each run is a ``num_cpus=1`` task, retried up to 3 times when its node or
+worker dies; the same ``run_task`` runs, so the results are the same as local ones.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from tqdm import tqdm
 
 from twin.errors import InputError
 from twin.sweep.params import Run
+from twin.sweep.payload import model_files
 from twin.sweep.runner import RunResult, run_task
 
 BACKENDS = ("local", "ray")
@@ -49,9 +52,14 @@ class Outcome:
     wall_s: float
 
 
-def make_task(run: Run, base_doc: dict[str, Any], base_world: str) -> dict[str, Any]:
-    return {"kind": "run", "run_key": run.run_key, "seed": run.seed, "params": run.params,
+def make_task(run: Run, base_doc: dict[str, Any], base_world: str,
+              model_files: dict[str, str] | None = None) -> dict[str, Any]:
+    """One run's task; ``model_files`` (:mod:`twin.sweep.payload`) travel with it on Ray."""
+    task = {"kind": "run", "run_key": run.run_key, "seed": run.seed, "params": run.params,
             "base_doc": base_doc, "base_world": base_world}
+    if model_files is not None:
+        task["model_files"] = model_files
+    return task
 
 
 def _failed(task: dict[str, Any], why: str) -> RunResult:
@@ -115,11 +123,17 @@ def ray_results(tasks: Sequence[dict[str, Any]], workers: int, address: str | No
     except ImportError:
         raise InputError("--backend", "ray", RAY_HINT) from None
     if address:
-        ray.init(address=address, log_to_driver=False)
+        # the twin package travels as a runtime-env module: nodes need no repository copy
+        import twin
+
+        ray.init(address=address, log_to_driver=False,
+                 runtime_env={"py_modules": [str(Path(twin.__file__).parent)]})
     else:
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(run_task)
+        # a task lost with its node (or its worker process) is re-run elsewhere, up to 3 times;
+        # an exception inside run_task is not retried (it is a result: status failed)
+        remote = ray.remote(num_cpus=1, max_retries=3)(run_task)
         cpus = int(ray.cluster_resources().get("CPU", workers)) if address else workers
         window = 2 * max(cpus, 1)
         pending = deque(tasks)
@@ -185,7 +199,9 @@ def run_sweep(spec: Any, out_dir: Path, *, workers: int, backend: str = "local",
             spec_copy.write_text(Path(spec.source).read_text())
         done = store.finished_keys(include_failed=not retry_failed)
         todo = [r for r in runs if r.run_key not in done]
-        tasks = [make_task(r, spec.base_doc, spec.base_world) for r in todo]
+        files = (model_files(str(spec.base_doc["robot"]["model"])) if backend == "ray"
+                 else None)
+        tasks = [make_task(r, spec.base_doc, spec.base_world, files) for r in todo]
         return execute(todo, tasks, store, total=len(runs), skipped=len(runs) - len(todo),
                        workers=workers, backend=backend, address=address, progress=progress)
 

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from twin.sweep.payload import localize_model
 from twin.sweep.variants import build_world, digest, world_document
 
 SURVEY_STREAM = 1
@@ -200,7 +201,10 @@ def _execute(task: dict[str, Any]) -> tuple[list, dict]:
     if params["layout"].get("inject_failure"):
         raise RuntimeError(f"injected failure (layout {params['layout']['name']!r} has "
                            "inject_failure: true)")
-    doc = world_document(task["base_doc"], params)
+    base = task["base_doc"]
+    if "model_files" in task:  # carried by the task (Ray): no repository on this node
+        base = localize_model(base, task["model_files"])
+    doc = world_document(base, params)
     world = build_world(doc, task["base_world"])
     if params["mode"] == "mission":
         return _mission(task, world)
