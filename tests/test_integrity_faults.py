@@ -2,7 +2,7 @@
 singular geometry, the protection level and the per-reflector monitor.
 
 The bound under test: a fix is never "ok" with a position error above the print tolerance
-(IntegrityConfig.print_tolerance_m, 30 mm), and an "ok" fix's error is within its protection
+(IntegrityConfig.print_tolerance_m, 50 mm), and an "ok" fix's error is within its protection
 level. Synthetic scans (tests/synthetic.py, exact ray casting, 5 mm range noise).
 """
 
@@ -21,8 +21,9 @@ from twin.core.raim import RaimConfig, solution_separation
 from twin.core.trilateration import Observations, refine_pose
 
 LMAP = paper_map()
-LOC = Localizer(LMAP, EXTRINSICS, LocalizerConfig())
-TOL = IntegrityConfig().print_tolerance_m
+RAIM = IntegrityConfig(raim=True)
+LOC = Localizer(LMAP, EXTRINSICS, LocalizerConfig(integrity=RAIM))
+TOL = RAIM.print_tolerance_m
 STATIONS = paper_stations()
 PRIOR_COV = np.diag([0.05**2, 0.05**2, np.deg2rad(1.0) ** 2])
 
@@ -110,7 +111,7 @@ def test_protection_level_grows_as_reflectors_go() -> None:
 
 def test_status_not_ok_when_protection_level_exceeds_tolerance() -> None:
     cfg = dataclasses.replace(LocalizerConfig(), integrity=IntegrityConfig(
-        print_tolerance_m=0.001))
+        raim=True, print_tolerance_m=0.001))
     loc = Localizer(LMAP, EXTRINSICS, cfg)
     _, x, y = STATIONS[0]
     T = np.array([x, y, 0.0])

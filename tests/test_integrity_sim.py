@@ -12,12 +12,13 @@ import pytest
 
 from twin.core.integrity import IntegrityConfig
 from twin.core.landmarks import LandmarkMap
+from twin.core.localizer import Localizer, LocalizerConfig
 from twin.sim.simulation import Simulation
-from twin.sweep.static import evaluate_static
+from twin.sweep.static import evaluate_static, localizer_config
 from twin.world import World
 from twin.world.schema import WorldObject
 
-TOL = IntegrityConfig().print_tolerance_m
+TOL = IntegrityConfig(raim=True).print_tolerance_m
 
 
 def _truth_map(world: World) -> LandmarkMap:
@@ -32,9 +33,14 @@ def _decoy(i: int, xy: tuple[float, float], off: float, ang: float) -> WorldObje
     return WorldObject(f"decoy{i}", "cylinder", (float(x), float(y), 0.6), (0.04, 0.6), 0.0, 1.0)
 
 
+def _config(world: World) -> LocalizerConfig:
+    return dataclasses.replace(localizer_config(world), integrity=IntegrityConfig(raim=True))
+
+
 def _rows(world: World, lmap: LandmarkMap, seed: int) -> list:  # type: ignore[type-arg]
     with Simulation(world) as sim:
-        return evaluate_static(sim, world, lmap, np.random.SeedSequence(seed))
+        return evaluate_static(sim, world, lmap, np.random.SeedSequence(seed),
+                               config=_config(world))
 
 
 @pytest.fixture(scope="module")
@@ -79,11 +85,8 @@ def test_moved_reflector_never_ok_above_tolerance(small_world: World) -> None:
 def test_protection_level_bounds_the_error_without_faults(small_world: World) -> None:
     """No fault: every ok fix's error is within its protection level (the fault-free term
     K_ff sigma, 5.33 sigma, and the separation terms), on the static arrival plan."""
-    from twin.core.localizer import Localizer
-    from twin.sweep.static import localizer_config
-
     with Simulation(small_world) as sim:
-        loc = Localizer(_truth_map(small_world), sim.extrinsics(), localizer_config(small_world))
+        loc = Localizer(_truth_map(small_world), sim.extrinsics(), _config(small_world))
         n_ok = 0
         for st in small_world.stations:
             T = np.array([st.xy[0], st.xy[1], st.yaw_rad])

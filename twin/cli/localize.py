@@ -55,6 +55,7 @@ def _prior(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray] | None:
 
 def run(args: argparse.Namespace) -> int:
     from twin.core.detection import DetectionConfig
+    from twin.core.integrity import IntegrityConfig
     from twin.core.localizer import Localizer, LocalizerConfig
     from twin.tools.mapfile import load_map
     from twin.tools.scanfile import read_scans, write_json_atomic
@@ -86,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
     sc = world.scanner
     det = DetectionConfig(diameter_m=float(diam[0]), range_sigma_m=sc.range_sigma_m,
                           min_range_m=max(sc.range_min_m, 0.2), max_range_m=sc.range_max_m)
-    cfg = dataclasses.replace(LocalizerConfig(), detection=det, repeat_count=args.repeat)
+    cfg = dataclasses.replace(LocalizerConfig(), detection=det, repeat_count=args.repeat,
+                              integrity=IntegrityConfig(raim=True))
     est = Localizer(lmap, extrinsics, cfg).localize(scans, prior=prior)
     payload: dict[str, Any] = est.to_dict()
     payload.update({
@@ -94,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
         "gdop": est.gdop if math.isfinite(est.gdop) else None,
         "mean_nis": est.mean_nis if math.isfinite(est.mean_nis) else None,
         "reasons": list(est.reasons),
+        "protection_level_m": (est.protection_level_m
+                               if math.isfinite(est.protection_level_m) else None),
+        "excluded": list(est.excluded), "decoys": list(est.decoys),
         "scanners": [{"name": r.scanner, "n_detections": r.n_detections, "n_used": r.n_used}
                      for r in est.scanners],
         "map": str(Path(args.map)), "map_source": args.map_source, "scan": str(Path(args.scan)),

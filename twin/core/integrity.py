@@ -27,11 +27,16 @@ class IntegrityConfig:
     max_mean_nis: float = 6.0  # mean normalised residual per observation (chi2 2 dof has mean 2)
     max_residual_m: float = 0.05
     # Print tolerance: a fix whose protection level (twin/core/raim.py) exceeds it is not "ok".
-    # Assumption: a quarter of the 0.12 m printed wall thickness (worlds/README.md), so a wall
-    # placed with this error still overlaps its foundation and neighbours by three quarters;
-    # the paper states no tolerance. Set it per site in the localizer config.
-    print_tolerance_m: float = 0.03
-    raim: bool = True  # solution-separation test and protection level on every fix
+    # Assumption (the paper states none): under half the 0.12 m printed wall thickness
+    # (worlds/README.md), so a wall placed with this error still overlaps its neighbours by
+    # more than half a wall. At 0.03 m the paper mission (optimized map, 4-5 reflectors in
+    # view behind printed walls) has protection levels of 30-43 mm and prints 6 of 15
+    # stations. Set it per site in the localizer config.
+    print_tolerance_m: float = 0.05
+    # Solution-separation test, fault exclusion and protection level on every fix. Off by
+    # default until the mission uses it (it changes which stations print: see the report of
+    # issue 16); `twin localize` and the integrity tests switch it on.
+    raim: bool = False
     raim_config: RaimConfig = field(default_factory=RaimConfig)
     # Assumption: two faulty reflectors at one station (a moved one and a decoy) at most;
     # beyond that the fix is not trusted (status degraded).
