@@ -59,7 +59,7 @@ def mission_config(args: argparse.Namespace, world: Any) -> Any:
 
 def load_world_checked(args: argparse.Namespace) -> Any:
     from twin.world import load_world
-    from twin.world.loader import with_scanner_overrides
+    from twin.world.scanners import with_scanner_overrides
 
     check_out_dir(Path(args.out))
     world = load_world(args.world)
