@@ -18,7 +18,6 @@ from dataclasses import replace
 import numpy as np
 
 from twin.errors import InputError
-from twin.sim.builder import SCANNER_BODIES
 from twin.sim.calibrated import CalibratedSimulation
 from twin.sim.simulation import Simulation
 from twin.sweep.static import evaluate_static
@@ -41,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.samples is not None:
             world = replace(world, scanner=replace(world.scanner, samples=args.samples))
         lmap = load_map(args.map, args.map_source)
-        cal = load_calibration_for(args.calibration, SCANNER_BODIES)
+        cal = load_calibration_for(args.calibration, world.robot.scanners)
     except InputError as err:
         print(f"calibration_effect: error: {err}", file=sys.stderr)
         return 2

@@ -31,7 +31,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.plan.candidates import drives
-from twin.sim.builder import SCANNER_BODIES
 from twin.sim.simulation import Simulation
 from twin.sim.walls import RAY_GROUPS
 from twin.sweep.static import MIN_HITS, phase_plan
@@ -194,7 +193,7 @@ def compute_visibility(world: World, cand_xy: FloatArray, poses: Sequence[EvalPo
         if own:
             sim.close()
     T_bs = np.array([e.T_base_scanner for e in ext], dtype=float)
-    return Visibility(tuple(poses), tuple(SCANNER_BODIES), T_bs, vis,
+    return Visibility(tuple(poses), tuple(world.robot.scanners), T_bs, vis,
                       time.perf_counter() - t0, n_rays, t_build)
 
 
@@ -237,9 +236,9 @@ def compute_visibility_parallel(world: World, cand_xy: FloatArray, poses: Sequen
              for j, idx in enumerate(chunks) if len(idx)]
     results = (ray_results(tasks, workers, address) if backend == "ray"
                else local_results(tasks, workers))
-    vis = np.zeros((len(poses), len(SCANNER_BODIES), len(cand_xy)), dtype=bool)
+    vis = np.zeros((len(poses), len(world.robot.scanners), len(cand_xy)), dtype=bool)
     n_rays = 0
-    T_bs = np.zeros((len(SCANNER_BODIES), 3))
+    T_bs = np.zeros((len(world.robot.scanners), 3))
     for _, res in results:
         if res.status != "ok":
             raise RuntimeError(f"visibility chunk {res.run_key} failed: {res.error}")
@@ -247,5 +246,5 @@ def compute_visibility_parallel(world: World, cand_xy: FloatArray, poses: Sequen
             vis[int(row["i"])] = row["vis"]
             n_rays += int(row["n_rays"])
             T_bs = np.asarray(row["T_bs"], dtype=float)
-    return Visibility(tuple(poses), tuple(SCANNER_BODIES), T_bs, vis,
+    return Visibility(tuple(poses), tuple(world.robot.scanners), T_bs, vis,
                       time.perf_counter() - t0, n_rays)

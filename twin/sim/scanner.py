@@ -8,6 +8,9 @@ amplitude threshold. Any shiny surface can therefore raise false flags, as on a 
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -47,6 +50,11 @@ class ScannerSim:
         self._geom_is_robot = in_robot[model.geom_bodyid]
         self._reflectivity = model.geom_user[:, 0].copy() if model.nuser_geom else np.zeros(
             model.ngeom)
+        # run-time state (faults, twin/sim/faults.py): no returns at all; extra range noise
+        # (1 sigma, m) and a fraction of beams dropped
+        self.blind = False
+        self.extra_sigma_m = 0.0
+        self.dropout = 0.0
         self._geomid = np.empty(n, np.int32)
         self._dist = np.empty(n)
         self._normal = np.empty(3 * n)
@@ -101,15 +109,16 @@ class ScannerSim:
         cfg = self.config
         if self.imperfect is not None:
             im = cfg.intensity
-            return imperfect_scan(
+            return self._faulted(imperfect_scan(
                 self.name, model, data, self.site_id, self.base_id, self.angles_rad,
                 lambda o, v: self.cast_from(model, data, o, v), self.amplitude,
-                self._geom_is_robot, cfg.range_sigma_m, cfg.rate_hz,
-                (cfg.range_min_m, cfg.range_max_m), im.threshold, im.noise_rel,
-                self.imperfect[0], self.imperfect[1], ctx or ScanContext(), t_s, rng)
+                self._geom_is_robot, math.hypot(cfg.range_sigma_m, self.extra_sigma_m),
+                cfg.rate_hz, (cfg.range_min_m, cfg.range_max_m), im.threshold, im.noise_rel,
+                self.imperfect[0], self.imperfect[1], ctx or ScanContext(), t_s, rng), rng)
         dist, gid, cos_inc = self.cast(model, data)
         hit = np.isfinite(dist) & (dist <= cfg.range_max_m) & (dist >= cfg.range_min_m)
-        noisy = dist + rng.normal(0.0, cfg.range_sigma_m, dist.shape)
+        sigma = math.hypot(cfg.range_sigma_m, self.extra_sigma_m)
+        noisy = dist + rng.normal(0.0, sigma, dist.shape)
         ranges = np.where(hit, noisy, np.nan)
         g = np.maximum(gid, 0)
         im = cfg.intensity
@@ -121,6 +130,18 @@ class ScannerSim:
         intensity = np.where(hit, amp, np.nan)
         flag = hit & (amp >= im.threshold)
         self_hit = hit & self._geom_is_robot[g]
-        return Scan(scanner=self.name, t_s=float(t_s), angles_rad=self.angles_rad.copy(),
-                    ranges_m=ranges, intensity=intensity, flag=flag, self_hit=self_hit,
-                    pose_world=self.pose_world(data))
+        return self._faulted(Scan(
+            scanner=self.name, t_s=float(t_s), angles_rad=self.angles_rad.copy(),
+            ranges_m=ranges, intensity=intensity, flag=flag, self_hit=self_hit,
+            pose_world=self.pose_world(data)), rng)
+
+    def _faulted(self, scan: Scan, rng: np.random.Generator) -> Scan:
+        """A dead (``blind``) or degraded (``dropout``) scanner's losses, drawn from the
+        generator after the noise: a healthy scanner's stream is unchanged."""
+        if not (self.blind or self.dropout > 0.0):
+            return scan
+        shape = scan.ranges_m.shape
+        lost = np.ones(shape, bool) if self.blind else rng.random(shape) < self.dropout
+        return replace(scan, ranges_m=np.where(lost, np.nan, scan.ranges_m),
+                       intensity=np.where(lost, np.nan, scan.intensity),
+                       flag=scan.flag & ~lost, self_hit=scan.self_hit & ~lost)

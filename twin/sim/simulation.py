@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from twin.core.geometry import compose, inverse
 from twin.core.scan import Scan, ScannerExtrinsics
 from twin.errors import InputError
-from twin.sim.builder import DEFAULT_CHUNK_M, ROBOT_ROOT, SCANNER_BODIES, build_model
+from twin.sim.builder import DEFAULT_CHUNK_M, ROBOT_ROOT, build_model
 from twin.sim.imperfect_scan import ScanContext
 from twin.sim.scanner import ScannerSim
 from twin.sim.site import floor_tilt
@@ -42,14 +42,24 @@ class Simulation:
         self.walls = WallState(world, chunk_m, [(self.model, self.data),
                                                 (self.scan_model, self.scan_data)])
         imp = world.imperfections
+        names = world.robot.scanners
         for name, _ in imp.scanners:
-            if name not in SCANNER_BODIES:
+            if name not in names:
                 raise InputError(world.source, f"imperfections.scanners.{name}",
-                                 f"a scanner body name (one of {', '.join(SCANNER_BODIES)})")
+                                 f"a scanner body name (one of {', '.join(names)})")
         self.imperfect = imp.scanner_active
-        self.scanners = [ScannerSim(self.scan_model, b, world.scanner, ROBOT_ROOT,
+        self.scanners = [ScannerSim(self.scan_model, b, world.scanner_for(b), ROBOT_ROOT,
                                     (imp.scanner, imp.terms(b)) if self.imperfect else None)
-                         for b in SCANNER_BODIES]
+                         for b in names]
+        for s in self.scanners:  # `enabled: false` in the world: a scanner without returns
+            s.blind = not world.scanner_enabled(s.name)
+        # One MjData per scanner: mj_multiRay allocates its per-geom bounding angles and
+        # elimination flags on the mjData's stack (mj_markStack/mj_freeStack, not thread-safe
+        # without a bound MuJoCo thread pool). Two scanners casting on the pool into ONE
+        # mjData raced on that stack: rarely, one cast overwrote the other's buffers and a
+        # scan differed between runs of one seed (issue 16, item 5).
+        self.scan_datas = [self.scan_data] + [mujoco.MjData(self.scan_model)
+                                              for _ in self.scanners[1:]]
         self.base_qpos = np.array([self.model.joint(j).qposadr[0] for j in BASE_JOINTS])
         self.base_dof = np.array([self.model.joint(j).dofadr[0] for j in BASE_JOINTS])
         self.arm_qpos = np.array([self.model.joint(j).qposadr[0] for j in ARM_JOINTS])
@@ -121,9 +131,10 @@ class Simulation:
 
     def sync_scan_model(self) -> None:
         """Copy the robot's joint state into the scan model and refresh its kinematics."""
-        self.scan_data.qpos[:] = self.data.qpos
-        self.scan_data.time = self.data.time
-        mujoco.mj_kinematics(self.scan_model, self.scan_data)
+        for d in self.scan_datas:
+            d.qpos[:] = self.data.qpos
+            d.time = self.data.time
+            mujoco.mj_kinematics(self.scan_model, d)
 
     def scan_context(self) -> ScanContext | None:
         """Base twist and floor tilt for the imperfect scanners (None when ideal)."""
@@ -141,12 +152,13 @@ class Simulation:
         gens = [np.random.default_rng(int(s)) for s in seeds]
         ctx = self.scan_context()
         if self._pool is None:
-            return [s.scan(self.scan_model, self.scan_data, t, g, ctx)
-                    for s, g in zip(self.scanners, gens, strict=True)]
+            return [s.scan(self.scan_model, d, t, g, ctx)
+                    for s, d, g in zip(self.scanners, self.scan_datas, gens, strict=True)]
         # the first scanner on the calling thread, the others on the pool: the caller is
         # running already, while waking an idle worker costs ~0.5 ms on this VM (measured:
         # 2.3 ms per double scan in a tight loop, 3.3 ms with 1.4 ms idle between scans)
-        futures = [self._pool.submit(s.scan, self.scan_model, self.scan_data, t, g, ctx)
-                   for s, g in zip(self.scanners[1:], gens[1:], strict=True)]
-        first = self.scanners[0].scan(self.scan_model, self.scan_data, t, gens[0], ctx)
+        futures = [self._pool.submit(s.scan, self.scan_model, d, t, g, ctx)
+                   for s, d, g in zip(self.scanners[1:], self.scan_datas[1:], gens[1:],
+                                      strict=True)]
+        first = self.scanners[0].scan(self.scan_model, self.scan_datas[0], t, gens[0], ctx)
         return [first] + [f.result() for f in futures]
