@@ -7,8 +7,9 @@ arm motion) and replays exactly the same ``mj_step`` calls and ``Simulation.scan
 second Simulation, timing only those calls ("bare cost"):
 
 * during the mission every control tick's integration state (``mj_getState``) is recorded
-  before its ``mj_step``, with the tick of every scan and of every change the mission makes to
-  the model (wall progress and offsets, support legs);
+  before its ``mj_step`` (the mission's injectable stepper), with the tick of every scan (an
+  observer) and of every change the mission makes to the model (wall progress and offsets,
+  support legs: the plant's change listeners); nothing is monkeypatched;
 * after each station (``station_hook``) the replay catches up: per tick it applies the model
   changes due, restores the state (untimed) and times ``mj_step`` with the same ``nstep``, and
   times the scans cast after that tick. The physics is bit-identical to the mission's and the
@@ -25,18 +26,17 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
 import mujoco
 import numpy as np
 
-import twin.mission.loop as loop
 from twin.core.scan import Scan
 from twin.mission.config import MissionConfig
+from twin.mission.loop import mission_world, run_mission
 from twin.mission.maps import landmark_maps, survey_map
-from twin.sim import legs
+from twin.mission.observer import MissionObserver
 from twin.sim.simulation import Simulation
 from twin.world import load_world
 
@@ -44,9 +44,9 @@ ROOT = Path(__file__).resolve().parents[1]
 KIND = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
-class Recorder:
-    """Stands in for the ``mujoco`` module inside the mission loop and logs, per control tick,
-    the state before ``mj_step``; model changes and scans are logged with their tick."""
+class Recorder(MissionObserver):
+    """The mission's stepper, change listener and observer: logs, per control tick, the state
+    before ``mj_step``; model changes and scans are logged with their tick."""
 
     def __init__(self, sim: Simulation) -> None:
         self.sim = sim
@@ -57,40 +57,20 @@ class Recorder:
         self.scans: list[int] = []  # ticks after which a scan was cast
         self.record_s = 0.0
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(mujoco, name)
-
-    def mj_step(self, m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
-        if d is self.sim.data:
-            t0 = time.perf_counter()
-            state = np.empty(self.size)
-            mujoco.mj_getState(m, d, state, KIND)
-            self.ticks.append((state, nstep))
-            self.n_ticks += 1
-            self.record_s += time.perf_counter() - t0
+    def step(self, m: mujoco.MjModel, d: mujoco.MjData, nstep: int) -> None:
+        t0 = time.perf_counter()
+        state = np.empty(self.size)
+        mujoco.mj_getState(m, d, state, KIND)
+        self.ticks.append((state, nstep))
+        self.n_ticks += 1
+        self.record_s += time.perf_counter() - t0
         mujoco.mj_step(m, d, nstep=nstep)
 
-    def watch(self) -> None:
-        """Log the model changes (walls, legs) and the scans of the mission's Simulation."""
-        sim, walls = self.sim, self.sim.walls
-        progress, offset, scan = walls.set_progress, walls.set_offset, sim.scan
+    def changed(self, change: Callable[[Simulation], None]) -> None:
+        self.events.append((self.n_ticks, change))
 
-        def set_progress(uid: str, printed_m: float) -> None:
-            self.events.append((self.n_ticks, lambda s: s.walls.set_progress(uid, printed_m)))
-            progress(uid, printed_m)
-
-        def set_offset(uid: str, T: np.ndarray) -> None:
-            T = np.array(T, float)
-            self.events.append((self.n_ticks, lambda s: s.walls.set_offset(uid, T)))
-            offset(uid, T)
-
-        def counted_scan(rng: np.random.Generator) -> list[Scan]:
-            self.scans.append(self.n_ticks)
-            return scan(rng)
-
-        walls.set_progress = set_progress  # type: ignore[method-assign]
-        walls.set_offset = set_offset  # type: ignore[method-assign]
-        sim.scan = counted_scan  # type: ignore[method-assign]
+    def on_scans(self, t_s: float, scans: Sequence[Scan]) -> None:
+        self.scans.append(self.n_ticks)
 
 
 class Replay:
@@ -144,17 +124,10 @@ def main() -> int:
     order = tuple(s.id for s in world.stations)[: args.stations]
     cfg = MissionConfig(fast_print=args.fast, station_order=order)
     maps = landmark_maps(world, survey_map(world, args.seed))
-    mworld = loop.mission_world(world, cfg)
-    deploy = legs.deploy
+    mworld = mission_world(world, cfg)
     with Simulation(mworld) as sim, Simulation(mworld) as bare:
         rec = Recorder(sim)
-        rec.watch()
         replay = Replay(bare, rec)
-
-        def logged_deploy(s: Simulation) -> None:  # the weld target is model data
-            rec.events.append((rec.n_ticks, deploy))
-            deploy(s)
-
         hook_s = [0.0]
 
         def hook(_s: Simulation, _sid: str) -> object:
@@ -163,14 +136,9 @@ def main() -> int:
             hook_s[0] += time.perf_counter() - t0
             return None
 
-        loop.mujoco = rec  # type: ignore[assignment]
-        legs.deploy = logged_deploy
-        try:
-            r = loop.run_mission(world, maps["optimized"], cfg, args.seed, progress=True,
-                                 sim=sim, station_hook=hook)
-        finally:
-            loop.mujoco = mujoco
-            legs.deploy = deploy
+        r = run_mission(world, maps["optimized"], cfg, args.seed, progress=True, sim=sim,
+                        station_hook=hook, observers=[rec], stepper=rec.step,
+                        change_listeners=[rec.changed])
         replay.catch_up()  # whatever came after the last station
     assert replay.n_steps == r.n_physics_steps and replay.n_scan == r.n_scans
     wall = r.wall_s - hook_s[0] - rec.record_s

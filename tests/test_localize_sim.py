@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from twin.core.crlb import crlb
-from twin.core.detection import DetectionConfig
 from twin.core.geometry import wrap_angle
 from twin.core.landmarks import LandmarkMap
-from twin.core.localizer import Localizer, LocalizerConfig, PoseEstimate
+from twin.core.localizer import Localizer, PoseEstimate
+from twin.world.localization import localizer_config
 from twin.world.schema import World, WorldObject
 
 HEADINGS_DEG = (0.0, 37.0, 180.0)
@@ -34,10 +34,7 @@ def true_map(world: World) -> LandmarkMap:
 
 
 def make_localizer(world: World, extrinsics: list, lmap: LandmarkMap) -> Localizer:
-    sc = world.scanner
-    det = DetectionConfig(diameter_m=float(lmap.diameter_m[0]), range_sigma_m=sc.range_sigma_m,
-                          max_range_m=sc.range_max_m)
-    return Localizer(lmap, extrinsics, dataclasses.replace(LocalizerConfig(), detection=det))
+    return Localizer(lmap, extrinsics, localizer_config(world, lmap))
 
 
 def station_pose(world: World, sid: str, dyaw_deg: float) -> np.ndarray:

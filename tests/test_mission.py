@@ -1,12 +1,17 @@
 """Closed-loop mission regression tests (reduced setting for CI: 720 beams at 10 Hz, fast print).
 
-Measured with seed 1 (survey and mission) on the paper world, the world's survey noise
-(sigma 0.01 m), after the support legs and the stacked EKF update went in (`twin compare --seed 1
---fast --samples 720 --scan-rate 10`): initial map mean 9.5 mm / max 22.1 mm, optimized map mean
-3.0 mm / max 10.4 mm (15 stations, 12 resp. 13 printed; the skipped ones are occluded by earlier
-walls, and the max is a skipped station's estimate from a single reflector). Bounds below:
-1.5x the measured mean and max (margin for platform-dependent floating point in the physics and
-ray casts), and the paper's 21 % reduction.
+Every bound follows from a reason, never from one run's figures (measured values, seed 1 on
+the locked install, are quoted only for orientation):
+- a station estimate that is ``ok`` is a weighted least-squares fit on >= 3 map reflectors, so
+  the map's errors move it by at most about the largest reflector error of that map (a common
+  shift moves it by exactly that much; independent errors partly cancel) plus its own
+  measurement noise (3 x the reported sigma);
+- the mean station error is at most the map's mean reflector error (same reason, averaged);
+- the paper's result: the optimized map reduces the mean station error by >= 21 %;
+- printing follows the arrival contract (``StationPolicy``): every ``ok`` station is printed
+  (offsets after the re-approaches are far inside the reach-derived limits) and only ``ok``
+  stations are; the paper world boxes in S12-S14 (north end) with earlier walls, so only those
+  may lose their third reflector and be skipped.
 """
 
 from __future__ import annotations
@@ -19,9 +24,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from twin.core.landmarks import LandmarkMap
 from twin.mission import MissionConfig, MissionResult
 from twin.mission.loop import run_mission
 from twin.mission.maps import landmark_maps, survey_map
+from twin.mission.policy import arrival_limits
 from twin.mission.report import STATION_COLUMNS, write_mission
 from twin.world import World, load_world
 
@@ -40,46 +47,70 @@ def world() -> World:
 
 
 @pytest.fixture(scope="module")
-def missions(world: World) -> dict[str, MissionResult]:
-    maps = landmark_maps(world, survey_map(world, SEED))
+def maps(world: World) -> dict[str, LandmarkMap]:
+    return landmark_maps(world, survey_map(world, SEED))
+
+
+@pytest.fixture(scope="module")
+def missions(world: World, maps: dict[str, LandmarkMap]) -> dict[str, MissionResult]:
     cfg = MissionConfig(fast_print=True)
     return {name: run_mission(world, maps[name], cfg, SEED, progress=False, map_name=name)
             for name in ("initial", "optimized")}
 
 
-def test_station_errors_within_bounds(missions: dict[str, MissionResult]) -> None:
-    ini, opt = missions["initial"].error_stats(), missions["optimized"].error_stats()
-    for r in missions.values():
+def _map_errors_m(world: World, lmap: LandmarkMap) -> np.ndarray:
+    truth = np.array([world.reflector(i).xy for i in lmap.ids], float)
+    return np.hypot(*(lmap.xy_m - truth).T)
+
+
+BOXED_IN = {"S12", "S13", "S14"}  # stations behind earlier walls (north end of the paper world)
+
+
+def test_station_errors_within_bounds(missions: dict[str, MissionResult], world: World,
+                                      maps: dict[str, LandmarkMap]) -> None:
+    for name, r in missions.items():
+        map_err = _map_errors_m(world, maps[name])
         assert len(r.stations) == 15
         assert len(r.errors_m()) >= 14  # at most one station without any estimate
-    assert ini["mean_error_m"] < 0.0145  # measured 9.5 mm
-    assert ini["max_error_m"] < 0.033  # measured 22.1 mm
-    assert opt["mean_error_m"] < 0.0045  # measured 3.0 mm
-    assert opt["max_error_m"] < 0.016  # measured 10.4 mm
+        for s in r.stations:
+            if s.status == "ok":  # measured: initial max 17.9 mm, optimized 4.2 mm
+                assert s.pos_error_m <= map_err.max() + 3.0 * s.pos_sigma_m, s.id
+        # measured mean: initial 9.5 mm (map 19.5 mm), optimized 2.9 mm (map 5.0 mm)
+        assert r.error_stats()["mean_error_m"] <= map_err.mean(), name
+        assert {s.id for s in r.stations if not s.printed} <= BOXED_IN, name
+    ini, opt = missions["initial"].error_stats(), missions["optimized"].error_stats()
     # the paper's result: the optimized map reduces the mean station error by >= 21 %
     assert opt["mean_error_m"] < (1.0 - 0.21) * ini["mean_error_m"]
-    assert missions["optimized"].n_printed >= 12
-    assert missions["initial"].n_printed >= 10
 
 
-def test_printed_stations_reached_their_targets(missions: dict[str, MissionResult]) -> None:
-    """Judged on the estimate within the tolerance; the truth is off by the estimate's error."""
-    cfg = MissionConfig()
+def test_printed_stations_keep_the_arrival_contract(missions: dict[str, MissionResult],
+                                                    world: World) -> None:
+    """What the code guarantees (``StationPolicy``), judged on the estimate: a printed station's
+    estimate is within the arrival tolerance, or, after every re-approach, within the offset
+    the arm still reaches; the reported offset is the estimate's distance to the target; the
+    truth is off the estimate by the estimate's own error (triangle inequality)."""
+    arr = MissionConfig().arrival
     for r in missions.values():
         for s in r.stations:
+            d_est = np.hypot(s.est[0] - s.target[0], s.est[1] - s.target[1])
+            np.testing.assert_allclose(s.arrival_offset_m, d_est, rtol=1e-9, atol=1e-12)
+            assert 1 <= s.n_approaches <= 1 + arr.max_reapproaches
             if not s.printed:
                 assert s.skip_reason
                 assert np.isnan(s.placement_error_m)
                 continue
-            d_est = np.hypot(s.est[0] - s.target[0], s.est[1] - s.target[1])
-            d_true = np.hypot(s.truth[0] - s.target[0], s.truth[1] - s.target[1])
-            assert d_est <= cfg.pos_tol_m + 1e-9
-            assert d_true <= cfg.pos_tol_m + s.pos_error_m + 1e-9
-            assert d_true <= 0.03  # measured max 20 mm (initial map)
-            assert abs(s.truth[2] - s.target[2]) <= cfg.yaw_tol_rad + abs(s.yaw_error_rad) + 1e-9
-            # a rigid misplacement by the pose error: the placement error is of its size
-            assert s.placement_error_m <= s.pos_error_m + 2.7 * abs(s.yaw_error_rad) + 1e-6
             assert s.status == "ok" and s.n_matched >= 3
+            lim = arrival_limits(arr, world, world.station(s.id))
+            yaw_off = abs(s.arrival_yaw_offset_rad)
+            if d_est > arr.pos_tol_m or yaw_off > arr.yaw_tol_rad:
+                assert s.n_approaches == 1 + arr.max_reapproaches  # re-approached all it may
+            assert d_est <= lim.max_offset_m and yaw_off <= lim.max_yaw_rad
+            d_true = np.hypot(s.truth[0] - s.target[0], s.truth[1] - s.target[1])
+            assert d_true <= d_est + s.pos_error_m + 1e-9
+            # a rigid misplacement by the pose error, lever arm at most the reach (2.7 m)
+            assert s.placement_error_m <= s.pos_error_m + 2.7 * abs(s.yaw_error_rad) + 1e-6
+        ok = {s.id for s in r.stations if s.status == "ok"}
+        assert {s.id for s in r.stations if s.printed} == ok
     assert missions["optimized"].n_collisions == 0
 
 

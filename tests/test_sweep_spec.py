@@ -76,16 +76,6 @@ def test_unknown_base_world(tmp_path: Path) -> None:
     assert "an existing world file" in err.expected
 
 
-def test_mission_mode_without_the_mission_module(tmp_path: Path, monkeypatch) -> None:
-    import twin.sweep.spec as spec_mod
-
-    real = spec_mod.importlib.util.find_spec
-    monkeypatch.setattr(spec_mod.importlib.util, "find_spec",
-                        lambda name, *a: None if name.startswith("twin.mission") else real(name))
-    err = error_of(write(tmp_path, "mode: mission\n"))
-    assert err.key == "mode" and "twin.mission.loop" in err.expected
-
-
 def test_cli_bad_spec_exit_2_nothing_written(tmp_path: Path) -> None:
     p = write(tmp_path, "params: {layouts: [{name: a, add: [{id: w1, xy: [2.0, 2.5]}]}]}\n")
     out = tmp_path / "out"

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from twin.core.landmarks import LandmarkMap
+from twin.mission.results import StationResult
 from twin.sweep.runner import mission_rows, seed_sequence
 from twin.sweep.static import evaluate_static, phase_plan
 
@@ -48,18 +49,25 @@ def test_walls_only_take_reflectors_away(rows, paper_world) -> None:
     assert np.all(np.diff(vis, axis=1) <= 1)
 
 
+def _station(sid: str, err: float, printed: bool) -> StationResult:
+    return StationResult(
+        id=sid, unit="U1", target=(1.0, 2.0, 0.0), est=(1.0, 2.0, 0.0), truth=(1.0, 2.0, 0.0),
+        pos_error_m=err, yaw_error_rad=-0.001, n_matched=4, used=("l1", "l2", "l3", "l4"),
+        status="ok" if printed else "degraded", printed=printed,
+        skip_reason="" if printed else "estimate degraded: only 2 reflectors",
+        placement_error_m=0.001 if printed else float("nan"), n_visible=5, n_detections=6,
+        drive_s=10.0, print_s=5.0, pos_sigma_m=0.002, gdop=1.7 if printed else float("inf"),
+        residual_m=0.004)
+
+
 def test_mission_rows_adapter(paper_world) -> None:
-    class St:
-        def __init__(self, sid: str, err: float, printed: bool) -> None:
-            self.id, self.pos_error_m, self.yaw_error_rad = sid, err, -0.001
-            self.n_matched, self.used, self.status = 4, ("l1", "l2", "l3", "l4"), "ok"
-            self.printed, self.skip_reason, self.n_visible, self.n_detections = printed, "", 5, 6
+    class Res:  # the only attribute mission_rows reads
+        stations = (_station("S1", 0.002, True), _station("S2", float("nan"), False))
 
-    class Res:
-        stations = (St("S1", 0.002, True), St("S2", float("nan"), False))
-
-    rows = mission_rows(Res(), paper_world)
+    rows = mission_rows(Res(), paper_world)  # type: ignore[arg-type]
     assert [r["station"] for r in rows] == ["S1", "S2"] and [r["phase"] for r in rows] == [0, 1]
     assert rows[0]["pos_error_m"] == 0.002 and rows[0]["heading_error_rad"] == 0.001
     assert rows[1]["pos_error_m"] is None and rows[1]["printed"] is False
     assert rows[0]["matched_ids"] == "l1,l2,l3,l4" and rows[0]["skip_reason"] is None
+    assert rows[0]["gdop_used"] == 1.7 and rows[0]["residual_m"] == 0.004
+    assert rows[1]["gdop_used"] is None and rows[1]["skip_reason"].startswith("estimate")

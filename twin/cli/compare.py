@@ -8,7 +8,6 @@ writes DIR/initial/, DIR/optimized/ and DIR/summary.json and prints a Table 3-li
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
 from pathlib import Path
 from typing import Any
@@ -24,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--survey-sigma", type=float, default=None, metavar="S",
                         help="survey distance noise sigma in metres (default: the world's)")
     parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=True,
-                        help="matplotlib figures under DIR/renders (when available)")
+                        help="matplotlib figures under DIR/renders")
 
 
 def table3(res: dict[str, Any]) -> str:
@@ -90,15 +89,9 @@ def run(args: argparse.Namespace) -> int:
     if red is not None:
         print(f"mean station error reduced by {red:.1f} % with the optimized map (paper: 21 %)")
     if args.plots:
-        try:
-            plots = importlib.import_module("twin.mission.plots")
-        except ModuleNotFoundError as exc:
-            if exc.name != "twin.mission.plots":
-                raise
-            plots = None
-        if plots is not None and hasattr(plots, "make_plots"):
-            paths = plots.make_plots(out, world)
-            for p in paths:
-                print(f"plot: {p}")
+        from twin.mission.plots import make_plots
+
+        for p in make_plots(out, world):
+            print(f"plot: {p}")
     print(f"wrote {out}/map.yaml, initial/, optimized/, summary.json")
     return 0

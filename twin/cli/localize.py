@@ -8,7 +8,6 @@ come from the world's robot model (``Simulation(world).extrinsics()``).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -53,11 +52,11 @@ def _prior(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.core.detection import DetectionConfig
-    from twin.core.localizer import Localizer, LocalizerConfig
+    from twin.core.localizer import Localizer
     from twin.tools.mapfile import load_map
     from twin.tools.scanfile import read_scans, write_json_atomic
     from twin.world import load_world
+    from twin.world.localization import localizer_config
 
     prior = _prior(args)
     if args.repeat < 1:
@@ -81,10 +80,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(args.scan, f"scanners[{i}].name",
                              f"a scanner of the robot ({', '.join(sorted(known))}), "
                              f"got {s.scanner!r}")
-    sc = world.scanner
-    det = DetectionConfig(diameter_m=float(diam[0]), range_sigma_m=sc.range_sigma_m,
-                          min_range_m=max(sc.range_min_m, 0.2), max_range_m=sc.range_max_m)
-    cfg = dataclasses.replace(LocalizerConfig(), detection=det, repeat_count=args.repeat)
+    cfg = localizer_config(world, lmap, args.repeat)
     est = Localizer(lmap, extrinsics, cfg).localize(scans, prior=prior)
     payload: dict[str, Any] = est.to_dict()
     payload.update({

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -78,23 +77,17 @@ def load_world_checked(args: argparse.Namespace) -> Any:
 
 @contextlib.contextmanager
 def recorder(args: argparse.Namespace, sim_model: Any, out_dir: Path) -> Iterator[Any]:
-    """The lead's ``VideoRecorder`` when ``--video`` is on and the module exists, else None."""
+    """The ``VideoRecorder`` when ``--video`` is on, else None."""
     if not args.video:
         yield None
         return
-    try:
-        video = importlib.import_module("twin.mission.video")
-    except ModuleNotFoundError as exc:
-        if exc.name != "twin.mission.video":
-            raise
-        print("video: twin.mission.video not available, skipped")
-        yield None
-        return
+    from twin.mission.video import VideoRecorder
+
     path = out_dir / "renders" / "mission.mp4"
     path.parent.mkdir(parents=True, exist_ok=True)
     stills = [s.strip() for s in args.stills.split(",") if s.strip()]
-    rec = video.VideoRecorder(sim_model, path, args.fps, args.width, args.height, args.camera,
-                              stills_dir=out_dir / "renders", still_stations=stills)
+    rec = VideoRecorder(sim_model, path, args.fps, args.width, args.height, args.camera,
+                        stills_dir=out_dir / "renders", still_stations=stills)
     with rec as r:
         yield r
 

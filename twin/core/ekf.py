@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import wrap_angle
+from twin.core.integrity import CHI2_GATE_2DOF
 from twin.core.trilateration import Observations, refine_pose, residuals_and_jacobian
 
 FloatArray = NDArray[np.float64]
@@ -26,7 +27,7 @@ class EkfConfig:
     odom_sigma_frac: tuple[float, float] = (0.02, 0.02)  # vx, vy sigma / |v|
     odom_sigma_floor: tuple[float, float] = (0.002, 0.002)  # m/s
     gyro_sigma_rad_s: float = 0.002
-    nis_gate_chi2: float = 13.8  # chi2(2 dof) 99.9 %
+    nis_gate_chi2: float = CHI2_GATE_2DOF
 
 
 @dataclass(frozen=True)

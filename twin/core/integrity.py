@@ -15,6 +15,10 @@ from twin.core.smallmat import eigvalsh_sym2
 
 Status = Literal["ok", "degraded", "lost", "ambiguous"]
 
+CHI2_GATE_2DOF = 13.8
+"""The one chi-square gate of a 2-dof residual (range, bearing or x, y): chi2(2) 99.9 % is
+13.82; 13.8 (rounded) is what every gate and outlier test of the package uses."""
+
 
 @dataclass(frozen=True)
 class IntegrityConfig:

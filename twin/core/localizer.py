@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from twin.core.crlb import gdop, gdop_from_jacobian
 from twin.core.detection import DetectionBatch, DetectionConfig, detect_batch
-from twin.core.integrity import IntegrityConfig, Status, assess
+from twin.core.integrity import CHI2_GATE_2DOF, IntegrityConfig, Status, assess
 from twin.core.landmarks import LandmarkMap
 from twin.core.matching import MatchingConfig, TriangleIndex, associate_tracking, match_global
 from twin.core.scan import Scan, ScannerExtrinsics
@@ -33,8 +33,8 @@ class LocalizerConfig:
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     matching: MatchingConfig = field(default_factory=MatchingConfig)
     integrity: IntegrityConfig = field(default_factory=IntegrityConfig)
-    tracking_gate_chi2: float = 13.8  # chi2(2 dof) 99.9 %
-    outlier_nis: float = 13.8  # observations above this are dropped after refinement
+    tracking_gate_chi2: float = CHI2_GATE_2DOF
+    outlier_nis: float = CHI2_GATE_2DOF  # observations above this are dropped after refinement
     max_tracking_mean_nis: float = 6.0  # worse -> fall back to global matching
     refine_iterations: int = 10
     # GN stops after a step below this (m and rad): on mm residuals over metre ranges GN converges

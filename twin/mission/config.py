@@ -1,10 +1,56 @@
-"""Mission parameters: one frozen dataclass, every number with its unit in its name."""
+"""Mission parameters: frozen dataclasses, every number with its unit in its name.
+
+``MissionConfig`` COMPOSES the configurations of its parts instead of copying their fields:
+``controller`` (:class:`~twin.mission.controller.ControllerConfig`, base motion limits),
+``estimator`` (:class:`~twin.mission.estimator.EstimatorConfig`: EKF, gate, assumed map error,
+the localizer with its integrity limits, which are also the station skip limits) and
+``arrival`` (:class:`ArrivalConfig`, the station policy). The world- and map-dependent parts of
+the localizer (reflector diameter, range noise and limits, repeated measurement) are filled in
+by :func:`twin.world.localization.localizer_config`, the one place that does it.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from typing import Any
 
 from twin.core.odometry import GyroNoise, OdometryNoise
+from twin.mission.controller import ControllerConfig
+from twin.mission.estimator import EstimatorConfig
+
+
+@dataclass(frozen=True)
+class ArrivalConfig:
+    """The arrival contract (``StationPolicy``), judged on the ESTIMATE, never the truth.
+
+    The print path is planned in the estimated base frame, so an arrival offset (estimate vs
+    station target) does not misplace the wall as long as the arm still reaches the unit. The
+    robot re-approaches while the settled measurement is off the target by more than
+    ``pos_tol_m`` / ``yaw_tol_rad``, at most ``max_reapproaches`` times; then it prints anyway if
+    the offset is within ``max_arrival_offset_m`` / ``max_arrival_yaw_rad`` (reported per
+    station), else it skips. ``None`` limits are derived per station from the reach margin the
+    world loader checks (``twin.world.reach.reach_margin_m``): half of the margin for the
+    position offset, the other half for the heading offset at the unit's farthest point
+    (assumption: an even split keeps every path point inside the arm's reach ring).
+    """
+
+    pos_tol_m: float = 0.01
+    yaw_tol_rad: float = 0.005
+    max_reapproaches: int = 2  # as the mission did before the contract was written down
+    max_arrival_offset_m: float | None = None
+    max_arrival_yaw_rad: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("pos_tol_m", "yaw_tol_rad"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ArrivalConfig.{name} must be > 0")
+        if self.max_reapproaches < 0:
+            raise ValueError("ArrivalConfig.max_reapproaches must be >= 0")
+        for name in ("max_arrival_offset_m", "max_arrival_yaw_rad"):
+            v = getattr(self, name)
+            if v is not None and not v >= 0:
+                raise ValueError(f"ArrivalConfig.{name} must be >= 0 or None")
 
 
 @dataclass(frozen=True)
@@ -21,17 +67,9 @@ class MissionConfig:
     scan_hz_driving: float | None = None
     scan_hz_printing: float = 2.0
     samples: int | None = None
-    # base motion limits (body frame)
-    max_speed_m_s: float = 0.5
-    max_accel_m_s2: float = 0.5
-    max_yaw_rate_rad_s: float = 0.3
-    max_yaw_accel_rad_s2: float = 0.5
-    lookahead_m: float = 0.4
-    gain_pos_1_s: float = 1.2  # final approach: v = gain * error
-    gain_yaw_1_s: float = 1.5
-    # station arrival, judged on the estimate
-    pos_tol_m: float = 0.01
-    yaw_tol_rad: float = 0.005
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    arrival: ArrivalConfig = field(default_factory=ArrivalConfig)
     settle_s: float = 1.0
     repeat_count: int = 5  # scans per scanner in the repeated measurement (paper 3.2.2)
     drive_timeout_s: float = 120.0
@@ -46,10 +84,6 @@ class MissionConfig:
     travel_speed_rad_s: float = 0.5  # joint-space moves to / from the print path
     hold_gain_1_s: float = 0.0  # station keeping on the estimate while printing (0 = off)
     fast_layer_s: float = 0.2  # simulated time per layer in fast mode
-    # skipping: the station estimate must be "ok" and its covariance below these
-    max_pos_sigma_m: float = 0.03  # as the localizer's integrity check (NAV350-like)
-    max_yaw_sigma_rad: float = 0.0087  # 0.5 deg
-    map_sigma_m: float = 0.02  # assumed reflector error of a map without covariance
     # sensors (plant side noise models)
     odometry: OdometryNoise = field(default_factory=OdometryNoise)
     gyro: GyroNoise = field(default_factory=GyroNoise)
@@ -60,12 +94,46 @@ class MissionConfig:
     traj_hz: float = 10.0  # decimation of the recorded trajectories
 
     def __post_init__(self) -> None:
-        for name in ("control_hz", "scan_hz_printing", "max_speed_m_s", "max_accel_m_s2",
-                     "max_yaw_rate_rad_s", "print_speed_m_s", "grid_m", "pos_tol_m",
-                     "yaw_tol_rad", "traj_hz"):
+        for name in ("control_hz", "scan_hz_printing", "print_speed_m_s", "grid_m",
+                     "traj_hz", "travel_speed_rad_s", "ik_spacing_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"MissionConfig.{name} must be > 0")
         if self.repeat_count < 1:
             raise ValueError("MissionConfig.repeat_count must be >= 1")
         if self.layers is not None and self.layers < 1:
             raise ValueError("MissionConfig.layers must be >= 1 or None")
+
+
+def override_keys(cls: type = MissionConfig, prefix: str = "") -> list[str]:
+    """Every settable key of ``cls``: plain fields and dotted fields of nested configs
+    (``controller.max_speed_m_s``, ``estimator.localizer.integrity.max_gdop``)."""
+    keys: list[str] = []
+    for f in fields(cls):
+        default = f.default_factory() if callable(f.default_factory) else f.default
+        if is_dataclass(default) and not isinstance(default, type):
+            keys += override_keys(type(default), f"{prefix}{f.name}.")
+        else:
+            keys.append(prefix + f.name)
+    return keys
+
+
+def with_overrides(base: Any, overrides: Mapping[str, Any]) -> Any:
+    """``base`` with dotted-key overrides applied (lists become tuples); unknown keys raise
+    ``TypeError``, bad values ``ValueError`` (the configs' own checks)."""
+    top: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in overrides.items():
+        head, _, rest = key.partition(".")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            top[head] = tuple(value) if isinstance(value, list) else value
+    names = {f.name for f in fields(base)}
+    for head, sub in nested.items():
+        if head not in names or not is_dataclass(getattr(base, head)):
+            raise TypeError(f"{type(base).__name__} has no nested config {head!r}")
+        top[head] = with_overrides(getattr(base, head), sub)
+    unknown = sorted(set(top) - names)
+    if unknown:
+        raise TypeError(f"{type(base).__name__} has no field {unknown[0]!r}")
+    return replace(base, **top)

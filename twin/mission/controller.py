@@ -21,13 +21,21 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class ControllerConfig:
+    """Base motion limits (body frame) and gains; assumption: a slow site platform (paper 2.3)."""
+
     max_speed_m_s: float = 0.5
     max_accel_m_s2: float = 0.5
     max_yaw_rate_rad_s: float = 0.3
     max_yaw_accel_rad_s2: float = 0.5
     lookahead_m: float = 0.4
-    gain_pos_1_s: float = 1.2
+    gain_pos_1_s: float = 1.2  # final approach: v = gain * error
     gain_yaw_1_s: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed_m_s", "max_accel_m_s2", "max_yaw_rate_rad_s",
+                     "max_yaw_accel_rad_s2"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ControllerConfig.{name} must be > 0")
 
 
 def _project(path: FloatArray, p: FloatArray) -> tuple[int, float]:
@@ -77,9 +85,19 @@ class BaseController:
     def stop(self) -> None:
         self.cmd = np.zeros(3)
 
-    def remaining_m(self, est: FloatArray) -> float:
-        _, s = _project(self.path, np.asarray(est[:2], float))
-        return max(self.length_m - s, float(np.linalg.norm(self.path[-1] - est[:2])))
+    @property
+    def moving(self) -> bool:
+        return float(np.linalg.norm(self.cmd)) > 1e-6
+
+    def brake(self, dt_s: float) -> FloatArray:
+        """The command one tick nearer to standstill, within the acceleration limits."""
+        cfg, c = self.config, self.cmd
+        lim = cfg.max_accel_m_s2 * dt_s
+        n = float(np.linalg.norm(c[:2]))
+        c2 = c[:2] * max(0.0, n - lim) / n if n > 0 else c[:2]
+        w = float(np.sign(c[2]) * max(0.0, abs(c[2]) - cfg.max_yaw_accel_rad_s2 * dt_s))
+        self.cmd = np.array([c2[0], c2[1], w])
+        return self.cmd
 
     def step(self, est: FloatArray, dt_s: float) -> FloatArray:
         """Body-frame twist (vx_m_s, vy_m_s, wz_rad_s) from the estimated pose (x, y, yaw)."""

@@ -1,33 +1,103 @@
-"""Plant side of the base: a body-frame twist becomes world-frame joint velocity targets.
+"""Behaviour: drive to a station pose on the ESTIMATE (turn on the spot, plan, follow, brake).
 
-The base's joints are world-frame slides and a yaw hinge (notes section 2), so the wheels'
-physics is emulated by rotating the body twist with the TRUE yaw. This is the only place the
-commanded motion meets the truth, and it is the plant, not the controller.
+The planner knows the walls only where the robot meant to print them (their nominal place):
+where they really stand differs by its localization error, which the planner's clearance has to
+absorb. No ground truth here: the behaviour sees the closed loop's estimate and clock.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.sim.simulation import Simulation
+from twin.core.geometry import wrap_angle
+from twin.mission.closed_loop import ClosedLoop
+from twin.mission.controller import BaseController, ControllerConfig
+from twin.mission.planner import (
+    GridPlanner,
+    Obstacle,
+    PlanningError,
+    box_obstacle,
+    polyline_obstacle,
+)
+from twin.world.schema import Station, World
+
+FloatArray = NDArray[np.float64]
+TURN_FIRST_M = 0.3  # assumption: farther than this from the goal, turn on the spot first
 
 
-def apply_body_twist(sim: Simulation, twist_body: Sequence[float] | NDArray[np.float64]) -> None:
-    yaw = float(sim.data.qpos[sim.base_qpos[2]])
-    c, s = math.cos(yaw), math.sin(yaw)
-    vx, vy, wz = (float(v) for v in twist_body)
-    sim.data.ctrl[sim.base_actuators] = (c * vx - s * vy, s * vx + c * vy, wz)
+def site_planner(world: World, printed_units: list[str], grid_m: float) -> GridPlanner:
+    """Grid planner over the site with the printed walls (nominal), reflectors and objects."""
+    w, g = world, grid_m
+    obs: list[Obstacle] = []
+    for uid in printed_units:
+        for p in w.unit(uid).geometry.polylines:
+            obs.append(polyline_obstacle(p, 0.5 * w.walls.thickness_m, 0.5 * g))
+    for r in w.reflectors:
+        obs.append(Obstacle(np.array([r.xy], float), 0.5 * r.diameter_m))
+    for o in w.objects:
+        if o.shape == "box":
+            obs.append(box_obstacle(o.pos[:2], o.size[:2], o.yaw_rad, 0.5 * g))
+        else:
+            obs.append(Obstacle(np.array([o.pos[:2]], float), float(o.size[0])))
+    pts = [np.array(w.plan.origin_xy), np.array(w.plan.origin_xy) + w.plan.size_xy,
+           np.array(w.home[:2])] + [np.array(s.xy) for s in w.stations]
+    P = np.array(pts)
+    m = 0.5 * math.hypot(*w.robot.footprint_m) + 1.0
+    lo, hi = P.min(0) - m, P.max(0) + m
+    return GridPlanner((lo[0], lo[1], hi[0], hi[1]), obs, w.robot.footprint_m, g)
 
 
-def true_body_velocity(sim: Simulation) -> tuple[float, float, float]:
-    """True base-frame (vx, vy, wz): the input of the wheel-odometry sensor model (Python
-    floats: this runs twice per control tick)."""
-    d = sim.data
-    yaw = float(d.qpos[sim.base_qpos[2]])
-    vx, vy, wz = d.qvel[sim.base_dof].tolist()
-    c, s = math.cos(yaw), math.sin(yaw)
-    return c * vx + s * vy, -s * vx + c * vy, wz
+class Driver:
+    """Drives the closed loop to station poses; ``printed_units`` grows as walls are printed."""
+
+    def __init__(self, loop: ClosedLoop, world: World, controller: ControllerConfig,
+                 scan_hz: float, grid_m: float, clearance_m: float, timeout_s: float,
+                 pos_tol_m: float, yaw_tol_rad: float) -> None:
+        self.loop, self.world = loop, world
+        self.ctrl = BaseController(controller)
+        self.scan_hz, self.grid_m, self.clearance_m = scan_hz, grid_m, clearance_m
+        self.timeout_s = timeout_s
+        self.pos_tol_m, self.yaw_tol_rad = pos_tol_m, yaw_tol_rad
+        self.printed_units: list[str] = []
+
+    def follow(self, waypoints: FloatArray, yaw_rad: float, deadline_s: float) -> bool:
+        """Follow the path until the estimate is within half the arrival tolerance of its
+        end, then brake to standstill; False on the deadline."""
+        loop, ctrl = self.loop, self.ctrl
+        ctrl.set_path(waypoints, yaw_rad)
+        goal = waypoints[-1]
+        while loop.time_s < deadline_s:
+            e = loop.estimator.pose
+            if (float(np.linalg.norm(e[:2] - goal)) <= 0.5 * self.pos_tol_m
+                    and abs(float(wrap_angle(yaw_rad - e[2]))) <= 0.5 * self.yaw_tol_rad):
+                break
+            loop.tick(self.scan_hz, ctrl.step(e, loop.dt))
+        else:
+            ctrl.stop()
+            return False
+        while ctrl.moving and loop.time_s < deadline_s:
+            loop.tick(self.scan_hz, ctrl.brake(loop.dt))
+        return True
+
+    def drive_to(self, st: Station) -> str:
+        """Drive to a station on the estimate; '' or the reason it failed."""
+        loop = self.loop
+        deadline = loop.time_s + self.timeout_s
+        e = loop.estimator.pose
+        planner = site_planner(self.world, self.printed_units, self.grid_m)
+        if abs(float(wrap_angle(st.yaw_rad - e[2]))) > self.yaw_tol_rad and \
+                float(np.linalg.norm(e[:2] - np.array(st.xy))) > TURN_FIRST_M:
+            # turn on the spot first, then translate (a bump while turning counts as a
+            # collision tick in the report)
+            self.follow(np.array([e[:2], e[:2]]), st.yaw_rad, deadline)
+        try:
+            path = planner.plan(loop.estimator.pose[:2], st.xy, st.yaw_rad,
+                                (self.clearance_m, 0.5 * self.clearance_m, 0.0))
+        except PlanningError as exc:
+            return f"no path: {exc}"
+        if not self.follow(path.waypoints, st.yaw_rad, deadline):
+            return "drive timeout"
+        return ""

@@ -15,15 +15,16 @@ prior. Nothing here reads the ground truth.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.core.detection import DetectionConfig
 from twin.core.ekf import EkfConfig, EkfState, predict_step, reset, update_reflectors
 from twin.core.geometry import transform_points
+from twin.core.integrity import CHI2_GATE_2DOF
 from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import Localizer, LocalizerConfig, PoseEstimate
 from twin.core.matching import associate_tracking
@@ -34,22 +35,33 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class EstimatorConfig:
+    """The robot's estimator. ``localizer`` is the base configuration; its world- and map-
+    dependent parts are filled in by :func:`twin.world.localization.localizer_config`. Its
+    ``integrity`` limits decide a station's ``ok`` (and so the mission's skip limits)."""
+
     ekf: EkfConfig = field(default_factory=EkfConfig)
     localizer: LocalizerConfig = field(default_factory=LocalizerConfig)
-    map_sigma_m: float = 0.02  # assumed map error (1 sigma) when the map has no covariance
-    gate_chi2: float = 13.8
+    map_sigma_m: float = 0.02  # assumption: initial-map error 1 sigma (paper Table 2: ~1-3 cm)
+    gate_chi2: float = CHI2_GATE_2DOF
     relocalize_after: int = 25  # scans in a row without an accepted update
     min_update_reflectors: int = 2
 
 
-def configured(landmarks: LandmarkMap, range_sigma_m: float, repeat_count: int,
-               base: EstimatorConfig | None = None) -> EstimatorConfig:
-    """An estimator configuration matching the map's reflector diameter and the scanner."""
-    base = base or EstimatorConfig()
-    det = replace(base.localizer.detection, diameter_m=float(np.mean(landmarks.diameter_m)),
-                  range_sigma_m=range_sigma_m)
-    return replace(base, localizer=replace(base.localizer, detection=det,
-                                           repeat_count=repeat_count))
+def distinct_count(points: FloatArray, radius_m: float = 0.25) -> int:
+    """Number of distinct positions among base-frame detection centres (one reflector seen by
+    both scanners, or in several scans, is one position)."""
+    reps: list[FloatArray] = []
+    for p in points:
+        if all(float(np.linalg.norm(p - r)) > radius_m for r in reps):
+            reps.append(p)
+    return len(reps)
+
+
+def position_sigma_m(cov: FloatArray) -> float:
+    """Largest 1-sigma axis of the position covariance (inf when not finite)."""
+    if not np.all(np.isfinite(cov)):
+        return float("inf")
+    return math.sqrt(max(float(np.linalg.eigvalsh(cov[:2, :2]).max()), 0.0))
 
 
 class Estimator:
@@ -66,7 +78,6 @@ class Estimator:
             landmarks = replace(landmarks, cov_xy=self.map_cov)
         self.localizer = Localizer(landmarks, extrinsics, config.localizer)
         self.single = Localizer(landmarks, extrinsics, replace(config.localizer, repeat_count=1))
-        self.det_cfg: DetectionConfig = config.localizer.detection
         self.state = EkfState(np.zeros(3), np.eye(3))
         self.misses = 0
         self.n_updates = 0
@@ -120,6 +131,21 @@ class Estimator:
         J[:, 0, 0], J[:, 0, 1] = d[:, 0] / r, d[:, 1] / r
         J[:, 1, 0], J[:, 1, 1] = -J[:, 0, 1] / r, J[:, 0, 0] / r
         return np.asarray(J @ self.map_cov[mi] @ J.transpose(0, 2, 1))
+
+    def visible(self, scans: Sequence[Scan], est: PoseEstimate) -> tuple[int, int]:
+        """(map reflectors seen, distinct detections matching none) in ``scans`` at ``est``:
+        gated nearest neighbour around the estimate, as the tracking update associates."""
+        d, _ = self.single.detections(scans)
+        if not len(d.batch):
+            return 0, 0
+        pairs: list[tuple[int, int]] = []
+        if np.all(np.isfinite(est.pose)) and np.all(np.isfinite(est.cov)):
+            pairs = associate_tracking(d.points_base, d.cov_base, est.pose, est.cov,
+                                       self.landmarks.xy_m, self.config.gate_chi2, self.map_cov,
+                                       d.scan_id)
+        matched = {i for i, _ in pairs}
+        rest = np.array([p for i, p in enumerate(d.points_base) if i not in matched])
+        return len({m for _, m in pairs}), distinct_count(rest.reshape(-1, 2))
 
     def measure(self, scans: Sequence[Scan], use_prior: bool = True) -> PoseEstimate:
         """The paper's repeated measurement: latest ``repeat_count`` scans per scanner."""

@@ -16,7 +16,7 @@ from twin.tools.scanfile import write_json_atomic
 
 STATION_COLUMNS = ("station", "est_x", "est_y", "est_yaw", "true_x", "true_y", "true_yaw",
                    "pos_err_m", "yaw_err_deg", "n_matched", "status", "printed", "skip_reason",
-                   "placement_err_m")
+                   "placement_err_m", "arrival_offset_m", "arrival_yaw_offset_rad", "n_approaches")
 
 
 def _num(v: float) -> float | None:
@@ -65,7 +65,8 @@ def write_mission(result: MissionResult, out_dir: str | Path) -> dict[str, Any]:
                         f"{s.truth[0]:.5f}", f"{s.truth[1]:.5f}", f"{s.truth[2]:.6f}",
                         f"{s.pos_error_m:.5f}", f"{math.degrees(s.yaw_error_rad):.4f}",
                         s.n_matched, s.status, int(s.printed), s.skip_reason,
-                        f"{s.placement_error_m:.5f}"])
+                        f"{s.placement_error_m:.5f}", f"{s.arrival_offset_m:.5f}",
+                        f"{s.arrival_yaw_offset_rad:.6f}", s.n_approaches])
     doc = summary(result)
     write_json_atomic(out / "summary.json", doc)
     write_tum(out / "traj_est.tum", result.traj_est)

@@ -27,12 +27,18 @@ class StationResult:
     printed: bool
     skip_reason: str
     placement_error_m: float  # nan when skipped
-    n_visible: int  # distinct reflectors the scanners flagged (detections, before matching)
-    n_detections: int
+    n_visible: int  # map reflectors seen in the last scans (associated at the estimate)
+    n_detections: int  # detections of the repeated measurement (all scans, both scanners)
     drive_s: float
     print_s: float
     pos_sigma_m: float
     nozzle_rms_m: float = float("nan")  # nozzle tracking error while printing (real arm)
+    gdop: float = float("inf")  # of the repeated measurement's used reflectors
+    residual_m: float = float("nan")  # its mean reflector residual
+    n_unmatched: int = 0  # distinct detections in the last scans that match no reflector
+    arrival_offset_m: float = float("nan")  # |estimate - target| when the station was decided
+    arrival_yaw_offset_rad: float = float("nan")  # estimate yaw - target yaw (wrapped)
+    n_approaches: int = 1  # drives to the station (1 + re-approaches)
 
     @property
     def measured(self) -> bool:

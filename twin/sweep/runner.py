@@ -14,7 +14,6 @@ parallelizes over processes, and a per-scan thread pool would only oversubscribe
 
 from __future__ import annotations
 
-import importlib
 import os
 import socket
 import time
@@ -22,11 +21,14 @@ import traceback
 import warnings
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from twin.sweep.variants import build_world, digest, world_document
+
+if TYPE_CHECKING:
+    from twin.mission.results import MissionResult
 
 SURVEY_STREAM = 1
 MISSION_STREAM = 3
@@ -106,67 +108,43 @@ def _static(task: dict[str, Any], world: Any, doc: dict[str, Any]) -> tuple[list
     return [r.as_dict() for r in rows], info
 
 
-def _get(obj: Any, *names: str) -> Any:
-    for n in names:
-        if isinstance(obj, dict) and n in obj:
-            return obj[n]
-        if hasattr(obj, n):
-            return getattr(obj, n)
-    return None
+def _num(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
 
 
-def _num(v: Any) -> float | None:
-    return None if v is None or not np.isfinite(float(v)) else float(v)
-
-
-def mission_rows(result: Any, world: Any) -> list[dict[str, Any]]:
+def mission_rows(result: MissionResult, world: Any) -> list[dict[str, Any]]:
     """MissionResult.stations -> rows of the static format. ``phase`` = stations visited
-    before (what may stand on arrival; skipped stations print nothing). The mission's
-    ``n_visible`` counts flagged detections; the visible-set geometry (GDOP, CRLB) of the static
-    mode is not part of a mission result and stays empty."""
+    before (what may stand on arrival; skipped stations print nothing). ``gdop_used`` and
+    ``residual_m`` are the repeated measurement's; the visible-set geometry of the static mode
+    (true visible set, its GDOP and CRLB) needs the truth and stays empty."""
     from twin.sweep.static import StationPhaseRow
 
     order = {s.id: i for i, s in enumerate(world.stations)}
     rows = []
-    for k, st in enumerate(_get(result, "stations") or ()):
-        sid = str(_get(st, "id", "station", "station_id"))
-        head = _get(st, "yaw_error_rad", "heading_error_rad")
-        matched = _get(st, "n_matched", "matched")
-        used = _get(st, "used")
-        visible = _get(st, "n_visible")
-        n_det = _get(st, "n_detections")
-        printed = _get(st, "printed")
+    for k, st in enumerate(result.stations):
         rows.append(StationPhaseRow(
-            station=sid, station_index=order.get(sid, k), phase=k,
-            n_visible=None if visible is None else int(visible), visible_ids=None,
-            n_matched=None if matched is None else int(matched),
-            matched_ids=None if used is None else ",".join(map(str, used)), n_wrong=None,
-            n_detections=None if n_det is None else int(n_det),
-            pos_error_m=_num(_get(st, "pos_error_m", "position_error_m")),
-            heading_error_rad=_num(None if head is None else abs(float(head))),
-            status=str(_get(st, "status")), gdop_used=_num(_get(st, "gdop")),
-            gdop_visible=None, crlb_pos_sigma_m=None, residual_m=_num(_get(st, "residual_m")),
-            printed=None if printed is None else bool(printed),
-            skip_reason=_get(st, "skip_reason") or None).as_dict())
+            station=st.id, station_index=order.get(st.id, k), phase=k,
+            n_visible=int(st.n_visible), visible_ids=None, n_matched=int(st.n_matched),
+            matched_ids=",".join(st.used), n_wrong=None, n_detections=int(st.n_detections),
+            pos_error_m=_num(st.pos_error_m),
+            heading_error_rad=_num(abs(float(st.yaw_error_rad))),
+            status=st.status, gdop_used=_num(st.gdop), gdop_visible=None,
+            crlb_pos_sigma_m=None, residual_m=_num(st.residual_m), printed=bool(st.printed),
+            skip_reason=st.skip_reason or None).as_dict())
     return rows
 
 
 def _mission(task: dict[str, Any], world: Any) -> tuple[list, dict]:
-    try:
-        loop = importlib.import_module("twin.mission.loop")
-        cfg_mod = importlib.import_module("twin.mission.config")
-    except ModuleNotFoundError as exc:
-        raise RuntimeError(f"mode mission needs twin.mission.loop ({exc}); use mode: static"
-                           ) from None
+    from twin.mission.config import MissionConfig, with_overrides
+    from twin.mission.loop import run_mission
+
     params = task["params"]
     ss = seed_sequence(task["run_key"])
     landmarks, info = landmarks_for(world, params["map_source"], ss)
     seed = int(np.random.SeedSequence(ss.entropy, spawn_key=(MISSION_STREAM,))
                .generate_state(1)[0])
-    overrides = {k: tuple(v) if isinstance(v, list) else v
-                 for k, v in params.get("mission", {}).items()}
-    result = loop.run_mission(world, landmarks, cfg_mod.MissionConfig(**overrides), seed,
-                              progress=False)
+    cfg = with_overrides(MissionConfig(), params.get("mission", {}))
+    result = run_mission(world, landmarks, cfg, seed, progress=False)
     return mission_rows(result, world), info
 
 

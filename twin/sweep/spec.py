@@ -40,11 +40,9 @@ Errors are :class:`~twin.errors.InputError` naming the spec file and the dotted 
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import itertools
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -203,25 +201,22 @@ def _sampling(root: Node) -> Sampling:
 
 
 def _mission(root: Node, mode: str) -> dict[str, Any]:
-    if mode == "mission" and (importlib.util.find_spec("twin.mission") is None
-                              or importlib.util.find_spec("twin.mission.loop") is None):
-        raise root.error("mode", "static (mode mission needs twin.mission.loop, which is not "
-                         "available in this installation)")
+    """MissionConfig overrides: its field names, dotted for nested configs
+    (``controller.max_speed_m_s``, ``arrival.max_reapproaches``)."""
+    from twin.mission.config import MissionConfig, override_keys, with_overrides
+
     raw = root.raw("mission", None)
     if raw is None:
         return {}
     if mode != "mission":
         raise root.error("mission", "no mission overrides unless mode is mission")
-    cfg_mod = importlib.import_module("twin.mission.config")
-    known = [f.name for f in fields(cfg_mod.MissionConfig)]
-    node = Node(root.source, "mission", raw, known)
+    node = Node(root.source, "mission", raw, override_keys())
     for k, v in node.value.items():
         if isinstance(v, dict):
-            raise node.error(str(k), "a number, string, boolean or list (nested configs are "
-                             "not supported)")
+            raise node.error(str(k), "a number, string, boolean or list (nested configs by "
+                             "dotted keys, e.g. controller.max_speed_m_s)")
     try:
-        cfg_mod.MissionConfig(**{k: tuple(v) if isinstance(v, list) else v
-                                 for k, v in node.value.items()})
+        with_overrides(MissionConfig(), node.value)
     except (TypeError, ValueError) as exc:
         raise root.error("mission", f"valid MissionConfig values ({exc})") from None
     return dict(node.value)

@@ -32,13 +32,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from twin.core.crlb import crlb, gdop
-from twin.core.detection import DetectionConfig
 from twin.core.geometry import wrap_angle
 from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import Localizer, LocalizerConfig
 from twin.core.scan import Scan, ScannerExtrinsics
 from twin.sim.simulation import Simulation
 from twin.world import World
+from twin.world.localization import localizer_config
 
 MIN_HITS = 2
 HIT_MARGIN_M = 0.02
@@ -73,13 +73,6 @@ class StationPhaseRow:
 
 
 ROW_FIELDS = tuple(StationPhaseRow.__dataclass_fields__)
-
-
-def localizer_config(world: World) -> LocalizerConfig:
-    """The localizer as the robot would run it on this world (its diameter and range noise)."""
-    d = float(np.median([r.diameter_m for r in world.reflectors]))
-    return LocalizerConfig(detection=DetectionConfig(diameter_m=d,
-                                                     range_sigma_m=world.scanner.range_sigma_m))
 
 
 def _finite(v: float) -> float | None:
@@ -134,7 +127,7 @@ def evaluate_static(sim: Simulation, world: World, landmarks: LandmarkMap,
                     seed_seq: np.random.SeedSequence, phases: str = "arrival",
                     config: LocalizerConfig | None = None) -> list[StationPhaseRow]:
     """Rows for every (station, phase) of the plan; ``world.stations`` gives the order."""
-    cfg = config or localizer_config(world)
+    cfg = config or localizer_config(world, landmarks)
     sim.reset()
     sim.walls.set_all(0)
     extrinsics = sim.extrinsics()

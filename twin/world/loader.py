@@ -15,6 +15,7 @@ import numpy as np
 
 from twin.errors import InputError
 from twin.tools.validate import Node, check_vec, load_yaml
+from twin.world.reach import unit_distances_m
 from twin.world.schema import (
     IntensityModel,
     Plan,
@@ -266,14 +267,12 @@ def _check_layout(w: World) -> None:
             if gap < w.robot.clearance_m:
                 raise InputError(w.source, f"{key}.xy", f"a footprint at least "
                                  f"{w.robot.clearance_m} m clear of unit {u.id} (gap {gap:.3f} m)")
-        c, sn = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
-        ax, ay = w.robot.arm_base_xy_m
-        a1 = np.array([s.xy[0] + c * ax - sn * ay, s.xy[1] + sn * ax + c * ay])
-        r = np.linalg.norm(pts[s.unit] - a1, axis=1)
+        dist, _ = unit_distances_m(w, s)
         lo, hi = w.robot.reach_m
-        if r.min() < lo or r.max() > hi:
+        if dist.min() < lo or dist.max() > hi:
             raise InputError(w.source, f"{key}.unit", f"a unit within the arm's reach "
-                             f"[{lo}, {hi}] m (unit {s.unit}: {r.min():.2f}..{r.max():.2f} m)")
+                             f"[{lo}, {hi}] m (unit {s.unit}: "
+                             f"{dist.min():.2f}..{dist.max():.2f} m)")
     for i, r in enumerate(w.reflectors):
         for u in w.units:
             gap = np.linalg.norm(pts[u.id] - np.asarray(r.xy), axis=1).min()

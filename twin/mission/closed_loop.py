@@ -1,0 +1,86 @@
+"""The plant and the estimator wired together: what every behaviour drives.
+
+Per control tick: the plant applies the command and advances physics, the EKF predicts on the
+MEASURED odometry/gyro, and when a scan is due both scanners' scans are fused. Observers
+(:class:`~twin.mission.observer.MissionObserver`) hear, in simulation-time order, the odometry,
+the truth, the scans and each new estimate; the trajectories are decimated to ``traj_hz``.
+Behaviours read the estimate (``estimator.pose``) and the plant's clock, nothing else of the
+truth.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.core.localizer import PoseEstimate
+from twin.core.scan import Scan
+from twin.mission.estimator import Estimator
+from twin.mission.observer import MissionObserver
+from twin.mission.plant import Plant
+
+FloatArray = NDArray[np.float64]
+
+
+class ClosedLoop:
+    def __init__(self, plant: Plant, estimator: Estimator, repeat_count: int, traj_hz: float,
+                 observers: Sequence[MissionObserver] = ()) -> None:
+        self.plant = plant
+        self.estimator = estimator
+        self.repeat_count = repeat_count
+        self.observers = tuple(observers)
+        self.n_scanners = len(plant.sim.scanners)
+        self.recent: list[Scan] = []  # the latest scans (enough for one repeated measurement)
+        self.traj_dt = 1.0 / traj_hz
+        self.next_traj = 0.0
+        self.traj_est: list[tuple[float, float, float, float]] = []
+        self.traj_truth: list[tuple[float, float, float, float]] = []
+
+    @property
+    def time_s(self) -> float:
+        return self.plant.time_s
+
+    @property
+    def dt(self) -> float:
+        return self.plant.dt
+
+    def tick(self, scan_hz: float, twist: FloatArray | None = None,
+             arm: tuple[FloatArray, FloatArray] | None = None) -> None:
+        s = self.plant.tick(scan_hz, twist, arm)
+        est, t = self.estimator, s.t_s
+        est.predict(s.v_xy_base_m_s, s.wz_rad_s, s.dt_s)
+        truth = self.plant.base_pose() if (self.observers or t + 1e-9 >= self.next_traj) \
+            else None
+        for o in self.observers:
+            o.on_odometry(t, s.v_xy_base_m_s, s.wz_rad_s, s.dt_s)
+            o.on_truth(t, truth)  # type: ignore[arg-type]
+        if s.scans is not None:
+            est.update(s.scans)
+            self.recent = (self.recent + list(s.scans))[-2 * len(s.scans) * self.repeat_count:]
+            for o in self.observers:
+                o.on_scans(t, s.scans)
+                o.on_estimate(t, est.pose.copy(), est.state.cov.copy(), "tracking")
+        if t + 1e-9 >= self.next_traj:
+            e, tr = est.pose, truth
+            assert tr is not None
+            self.traj_est.append((t, float(e[0]), float(e[1]), float(e[2])))
+            self.traj_truth.append((t, float(tr[0]), float(tr[1]), float(tr[2])))
+            self.next_traj += self.traj_dt
+
+    def measure(self, use_prior: bool = True) -> PoseEstimate:
+        """The repeated measurement on the latest ``repeat_count`` scans per scanner."""
+        est = self.estimator.measure(self.recent[-self.repeat_count * self.n_scanners:],
+                                     use_prior=use_prior)
+        for o in self.observers:
+            o.on_estimate(self.time_s, est.pose, est.cov, est.status)
+        return est
+
+    def reset_to(self, est: PoseEstimate) -> None:
+        """The filter restarts from a station measurement."""
+        self.estimator.reset_to(est, self.time_s)
+
+    def event(self, station: str, kind: str, detail: str = "") -> None:
+        for o in self.observers:
+            o.on_event(self.time_s, station, kind, detail)

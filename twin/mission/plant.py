@@ -1,0 +1,187 @@
+"""The plant: the simulated robot and site as the mission drives them, and the only reader of
+the truth besides the report.
+
+One :meth:`Plant.tick` applies a body twist (through the TRUE yaw: the base's joints are
+world-frame slides and a yaw hinge, notes section 2, so the wheels' physics is emulated here and
+not in the controller) and an arm command, advances physics ``nstep`` steps in one call of the
+injectable ``stepper`` (default ``mujoco.mj_step``), runs the per-tick ``hooks`` (the place for
+fault schedules and as-built printing), counts contacts and returns the measured odometry/gyro
+(:class:`~twin.mission.sensors.OdometrySensor` on the true motion) and the scans when one is
+due. Changes to the model (walls, support legs) go through :meth:`Plant.change`, so listeners
+(a benchmark's replay) see each of them; wall time is read from the injectable ``clock``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.core.odometry import GyroNoise, OdometryNoise
+from twin.core.scan import Scan
+from twin.mission.printing import print_offset
+from twin.mission.sensors import OdometrySensor
+from twin.sim import legs
+from twin.sim.simulation import Simulation
+
+FloatArray = NDArray[np.float64]
+Stepper = Callable[[mujoco.MjModel, mujoco.MjData, int], None]
+ModelChange = Callable[[Simulation], None]
+TickHook = Callable[["Plant", float], None]
+SERVO_LEAD_S = 0.01  # arm servos: kv / kp (models/robot README): velocity feed-forward
+
+
+def mj_stepper(model: mujoco.MjModel, data: mujoco.MjData, nstep: int) -> None:
+    mujoco.mj_step(model, data, nstep=nstep)
+
+
+@dataclass
+class PlantCounters:
+    n_steps: int = 0
+    n_ticks: int = 0
+    n_scans: int = 0  # scan instants (each casts every scanner)
+    n_collide: int = 0  # ticks with a contact while driving
+    n_arm_contact: int = 0  # ticks with a contact while the legs are down (printing)
+    physics_wall_s: float = 0.0  # wall time inside the stepper
+    scan_wall_s: float = 0.0  # wall time inside the ray casts
+
+
+@dataclass(frozen=True)
+class TickSample:
+    t_s: float
+    v_xy_base_m_s: tuple[float, float]  # measured wheel odometry
+    wz_rad_s: float  # measured gyro yaw rate
+    dt_s: float
+    scans: tuple[Scan, ...] | None  # every scanner's scan when one was due, else None
+
+
+class Plant:
+    def __init__(self, sim: Simulation, control_hz: float, odometry: OdometryNoise,
+                 gyro: GyroNoise, seed: int, stepper: Stepper = mj_stepper,
+                 clock: Callable[[], float] = time.perf_counter) -> None:
+        self.sim = sim
+        r_scan, r_odom, r_gyro = (np.random.default_rng(s)
+                                  for s in np.random.SeedSequence(seed).spawn(3))
+        self.rng_scan = r_scan
+        self.sensor = OdometrySensor(odometry, gyro, r_odom, r_gyro)
+        self.nstep = max(1, int(round(1.0 / (control_hz * sim.model.opt.timestep))))
+        self.dt = self.nstep * sim.model.opt.timestep
+        self.stepper, self.clock = stepper, clock
+        self.hooks: list[TickHook] = []
+        self.change_listeners: list[Callable[[ModelChange], None]] = []
+        self.counters = PlantCounters()
+        self.legs_down = False
+        self.next_scan = 0.0
+        self._v_last = (0.0, 0.0, 0.0)
+        self._v_last_t = -1.0
+        sim.reset("home")
+        self.nozzle_site = sim.model.site("nozzle_site").id
+
+    # -- truth (plant side only) --------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        return self.sim.time_s
+
+    def base_pose(self) -> FloatArray:
+        return self.sim.base_pose()
+
+    def nozzle_xyz(self) -> FloatArray:
+        """The nozzle's true world position (a live view: read it, do not keep it)."""
+        return self.sim.data.site_xpos[self.nozzle_site]
+
+    def arm_q(self) -> FloatArray:
+        return self.sim.data.qpos[self.sim.arm_qpos].copy()
+
+    def arm_command(self) -> FloatArray:
+        return self.sim.data.ctrl[self.sim.arm_actuators].copy()
+
+    def set_arm_command(self, q: FloatArray) -> None:
+        self.sim.data.ctrl[self.sim.arm_actuators] = q
+
+    # -- model changes ----------------------------------------------------------------------
+    def change(self, fn: ModelChange) -> None:
+        """Apply a change of the model (walls, legs) and tell the listeners."""
+        for listener in self.change_listeners:
+            listener(fn)
+        fn(self.sim)
+
+    def place_base(self, T_world_base: Sequence[float]) -> None:
+        self.sim.set_base_pose(T_world_base)
+        self._v_last_t = -1.0  # placed: no cached wheel velocity
+
+    def deploy_legs(self) -> None:
+        """Support legs down where the base stands (paper 2.3.1); the base stops."""
+        self.change(legs.deploy)
+        self.legs_down = True
+        self._v_last_t = -1.0
+
+    def retract_legs(self) -> None:
+        self.change(legs.retract)
+        self.legs_down = False
+
+    def set_wall_layers(self, unit: str, layers: int) -> None:
+        self.change(lambda s: s.walls.set_layers(unit, layers))
+
+    def set_wall_progress(self, unit: str, printed_m: float) -> None:
+        self.change(lambda s: s.walls.set_progress(unit, printed_m))
+
+    def place_unit(self, unit: str, T_map_base_est: FloatArray) -> FloatArray:
+        """Where a unit printed from the believed pose really lands: the rigid offset
+        ``T_true * inv(T_est)`` is applied to its wall; returned for the report."""
+        offset = print_offset(self.base_pose(), T_map_base_est)
+        self.change(lambda s: s.walls.set_offset(unit, offset))
+        return offset
+
+    # -- one control tick -------------------------------------------------------------------
+    def _body_velocity(self) -> tuple[float, float, float]:
+        """True base-frame (vx, vy, wz): the wheel-odometry sensor model's input."""
+        d, sim = self.sim.data, self.sim
+        yaw = float(d.qpos[sim.base_qpos[2]])
+        vx, vy, wz = d.qvel[sim.base_dof].tolist()
+        c, s = math.cos(yaw), math.sin(yaw)
+        return c * vx + s * vy, -s * vx + c * vy, wz
+
+    def tick(self, scan_hz: float, twist: FloatArray | None = None,
+             arm: tuple[FloatArray, FloatArray] | None = None) -> TickSample:
+        sim, data, k = self.sim, self.sim.data, self.counters
+        if twist is not None:  # body twist -> world-frame joint velocity targets
+            yaw = float(data.qpos[sim.base_qpos[2]])
+            c, s = math.cos(yaw), math.sin(yaw)
+            vx, vy, wz = (float(v) for v in twist)
+            data.ctrl[sim.base_actuators] = (c * vx - s * vy, s * vx + c * vy, wz)
+        if arm is not None:
+            q, dq = arm
+            data.ctrl[sim.arm_actuators] = q + SERVO_LEAD_S * dq
+        # the wheels' velocity at the start of this tick is where the last tick left it,
+        # unless the base was placed in between (reset, teleport, legs)
+        v0 = self._v_last if self._v_last_t == float(data.time) else self._body_velocity()
+        c0 = self.clock()
+        self.stepper(sim.model, data, self.nstep)
+        k.physics_wall_s += self.clock() - c0
+        k.n_steps += self.nstep
+        k.n_ticks += 1
+        t = float(data.time)
+        for hook in self.hooks:
+            hook(self, t)
+        if data.ncon:
+            if self.legs_down:
+                k.n_arm_contact += 1
+            else:
+                k.n_collide += 1
+        v1 = self._body_velocity()
+        self._v_last, self._v_last_t = v1, t
+        vxy, wz = self.sensor.measure((0.5 * (v0[0] + v1[0]), 0.5 * (v0[1] + v1[1]),
+                                       0.5 * (v0[2] + v1[2])), self.dt)
+        scans = None
+        if t + 1e-9 >= self.next_scan:
+            c0 = self.clock()
+            scans = tuple(sim.scan(self.rng_scan))
+            k.scan_wall_s += self.clock() - c0
+            k.n_scans += 1
+            self.next_scan = max(self.next_scan + 1.0 / scan_hz, t - 0.5 * self.dt)
+        return TickSample(t, vxy, wz, self.dt, scans)

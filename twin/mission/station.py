@@ -1,0 +1,60 @@
+"""One station: drive, settle and measure, ask the policy (re-approach / print / skip), print,
+and report the estimate against the truth (the truth enters only this report)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from twin.core.geometry import wrap_angle
+from twin.mission.closed_loop import ClosedLoop
+from twin.mission.drive import Driver
+from twin.mission.estimator import position_sigma_m
+from twin.mission.policy import StationPolicy
+from twin.mission.printer import Printer
+from twin.mission.results import StationResult
+from twin.mission.settle import settle_and_measure
+from twin.world.schema import Station
+
+
+def run_station(loop: ClosedLoop, driver: Driver, printer: Printer, policy: StationPolicy,
+                st: Station, settle_s: float, scan_hz: float) -> StationResult:
+    t0 = loop.time_s
+    target = (st.xy[0], st.xy[1], st.yaw_rad)
+    failure = driver.drive_to(st)
+    est = settle_and_measure(loop, settle_s, scan_hz)
+    n_approaches = 1
+    decision = policy.decide(est, target, n_approaches, failure)
+    while decision.action == "reapproach":  # the repeated measurement is off the target
+        loop.reset_to(est)
+        failure = driver.drive_to(st)
+        est = settle_and_measure(loop, settle_s, scan_hz)
+        n_approaches += 1
+        decision = policy.decide(est, target, n_approaches, failure)
+    loop.event(st.id, "arrived", f"offset {decision.offset_m * 1e3:.1f} mm after "
+               f"{n_approaches} approaches")
+    drive_s = loop.time_s - t0
+    truth = loop.plant.base_pose()
+    n_visible, n_unmatched = loop.estimator.visible(loop.recent[-loop.n_scanners:], est)
+    placement, nozzle_rms = float("nan"), float("nan")
+    t1 = loop.time_s
+    printed = decision.action == "print"
+    if printed:
+        loop.reset_to(est)
+        placement, nozzle_rms = printer.run(st, est.pose)
+        driver.printed_units.append(st.unit)
+        loop.event(st.id, "printed", f"placement {placement * 1e3:.1f} mm")
+    else:
+        loop.event(st.id, "skipped", decision.reason)
+    measured = est.status != "lost" and bool(np.all(np.isfinite(est.pose)))
+    pos_err = float(np.linalg.norm(est.pose[:2] - truth[:2])) if measured else float("nan")
+    yaw_err = float(wrap_angle(est.yaw - truth[2])) if measured else float("nan")
+    return StationResult(
+        id=st.id, unit=st.unit, target=target,
+        est=(est.x, est.y, est.yaw), truth=(float(truth[0]), float(truth[1]), float(truth[2])),
+        pos_error_m=pos_err, yaw_error_rad=yaw_err, n_matched=len(est.used), used=est.used,
+        status=est.status, printed=printed, skip_reason=decision.reason,
+        placement_error_m=placement, n_visible=n_visible, n_detections=est.n_detections,
+        drive_s=drive_s, print_s=loop.time_s - t1, pos_sigma_m=position_sigma_m(est.cov),
+        nozzle_rms_m=nozzle_rms, gdop=est.gdop, residual_m=est.residual_m,
+        n_unmatched=n_unmatched, arrival_offset_m=decision.offset_m,
+        arrival_yaw_offset_rad=decision.yaw_offset_rad, n_approaches=n_approaches)
