@@ -7,12 +7,11 @@ sampling (3600 beams per 360 deg); Gaussian range noise from a passed ``np.rando
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
+from conftest import paper_table
 from numpy.typing import NDArray
 
 from twin.core.geometry import compose, rot2
@@ -20,7 +19,6 @@ from twin.core.landmarks import LandmarkMap
 from twin.core.scan import Scan, ScannerExtrinsics
 
 FloatArray = NDArray[np.float64]
-PAPER = Path("/work/shared/paper")
 INTENSITY_REFLECTOR = 3000.0
 INTENSITY_WALL = 300.0
 INTENSITY_CHASSIS = 200.0
@@ -48,8 +46,7 @@ class World:
 
 def paper_map(diameter_m: float = 0.08) -> LandmarkMap:
     """Table 2 optimized coordinates as a LandmarkMap."""
-    with open(PAPER / "table2_reflectors.csv") as f:
-        rows = list(csv.DictReader(f))
+    rows = paper_table("table2_reflectors.csv")
     xy = np.array([[float(r["x_optimized_m"]), float(r["y_optimized_m"])] for r in rows])
     ids = tuple(r["reflector"] for r in rows)
     return LandmarkMap(ids=ids, xy_m=xy, diameter_m=np.full(len(ids), diameter_m))
@@ -57,8 +54,7 @@ def paper_map(diameter_m: float = 0.08) -> LandmarkMap:
 
 def paper_stations() -> list[tuple[str, float, float]]:
     """Table 3 truth positions ``(name, x_m, y_m)``."""
-    with open(PAPER / "table3_stations.csv") as f:
-        rows = list(csv.DictReader(f))
+    rows = paper_table("table3_stations.csv")
     return [(r["station"], float(r["x_truth_m"]), float(r["y_truth_m"])) for r in rows]
 
 

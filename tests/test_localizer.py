@@ -110,7 +110,9 @@ def test_fewer_than_three_reflectors_is_never_ok(n_visible: int, with_prior: boo
     prior = (T + [0.02, 0.0, 0.0], np.diag([0.05**2, 0.05**2, 0.02**2])) if with_prior else None
     est = LOC.localize(synth_robot_scans(world, T, rng), prior)
     assert est.status != "ok"
-    assert len(est.used) == min(n_visible, 2) if with_prior else True
+    assert len(est.used) <= n_visible
+    if with_prior:  # the prior associates every visible reflector
+        assert len(est.used) == n_visible
     if n_visible == 0:
         assert est.status == "lost"
     if with_prior and n_visible > 0:

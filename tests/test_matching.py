@@ -43,7 +43,8 @@ def _random_map(k: int, side_m: float, rng: np.random.Generator,
 @pytest.mark.parametrize("station", paper_stations(), ids=lambda s: s[0])
 @pytest.mark.parametrize("yaw", [0.0, 2.2, -1.3])
 def test_kdtree_and_brute_force_agree_on_paper_map(station: tuple, yaw: float) -> None:
-    rng = np.random.default_rng(abs(hash((station[0], yaw))) % 2**32)
+    # a fixed seed per case (hash() of a str changes per process)
+    rng = np.random.default_rng([int(station[0].lstrip("S")), int(round(yaw * 10)) % 1000])
     T = np.array([station[1], station[2], yaw])
     sel = rng.permutation(len(LMAP))[:5]  # a random subset of 5 visible reflectors
     pts = _points_base(T, LMAP.xy_m[sel], rng)

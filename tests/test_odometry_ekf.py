@@ -139,6 +139,21 @@ def test_ekf_update_jacobian_and_gating() -> None:
     st = EkfState(T.copy(), np.diag([0.01**2, 0.01**2, 0.005**2]))
     _, acc, nis = update_reflectors(st, bad, cfg)
     assert not acc.any() and np.all(nis > cfg.nis_gate_chi2)
+    # the gate's NIS uses H = d h / d pose: against central differences of the model
+    h = 1e-6
+    H_fd = np.empty((len(bad), 2, 3))
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = h
+        diff = predict(T + d, bad.T_base_scanner, bad.landmark_xy_m) - predict(
+            T - d, bad.T_base_scanner, bad.landmark_xy_m)
+        diff[:, 1] = wrap_angle(diff[:, 1])
+        H_fd[:, :, k] = diff / (2 * h)
+    nu = bad.z - predict(T, bad.T_base_scanner, bad.landmark_xy_m)
+    nu[:, 1] = wrap_angle(nu[:, 1])
+    S = H_fd @ st.cov @ H_fd.transpose(0, 2, 1) + bad.cov_rb
+    nis_fd = np.einsum("na,nab,nb->n", nu, np.linalg.inv(S), nu)
+    np.testing.assert_allclose(nis, nis_fd, rtol=1e-6)
     st2, acc, _ = update_reflectors(st, o, cfg)
     assert acc.all()
     np.testing.assert_allclose(st2.T_map_base[:2], T[:2], atol=0.005)

@@ -63,12 +63,23 @@ def test_station_scans_flag_true_reflectors_and_walls_block_them(paper_sim, sid)
     assert len(seen_walls) < len(seen_free), (seen_free, seen_walls)
 
 
+@pytest.fixture
+def all_walls(paper_sim):
+    """The shared Simulation with every wall built; torn down to no walls even if a test
+    fails (the next test must not inherit them)."""
+    paper_sim.walls.set_all(None)
+    try:
+        yield paper_sim
+    finally:
+        paper_sim.walls.set_all(0)
+
+
 @pytest.mark.parametrize("sid", ["S1", "S8", "S13"])
-def test_unflagged_ranges_agree_with_geometry(paper_sim, sid):
+def test_unflagged_ranges_agree_with_geometry(all_walls, sid):
     """Noisy ranges minus the exact ray distances are N(0, sigma^2)."""
+    paper_sim = all_walls
     st = paper_sim.world.station(sid)
     paper_sim.set_base_pose((*st.xy, st.yaw_rad))
-    paper_sim.walls.set_all(None)
     scans = paper_sim.scan(np.random.default_rng(7))
     sigma = paper_sim.world.scanner.range_sigma_m
     for sc, sim_scanner in zip(scans, paper_sim.scanners, strict=True):
@@ -81,7 +92,6 @@ def test_unflagged_ranges_agree_with_geometry(paper_sim, sid):
         none = ~np.isfinite(sc.ranges_m)
         rmax = paper_sim.world.scanner.range_max_m
         assert np.all(~np.isfinite(exact[none]) | (exact[none] > rmax))
-    paper_sim.walls.set_all(0)
 
 
 def test_self_hits_are_reported_and_in_the_robot_quadrant(paper_sim):

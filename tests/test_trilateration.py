@@ -14,6 +14,7 @@ from twin.core.trilateration import (
     paper_pose,
     predict,
     refine_pose,
+    residuals_and_jacobian,
     trilaterate_linear,
 )
 
@@ -108,11 +109,72 @@ def test_map_covariance_inflates_pose_covariance() -> None:
 
 
 def test_prior_term_pulls_towards_prior() -> None:
+    """A prior with covariance P: tight -> the prior, loose -> the measurement-only solution,
+    in between -> strictly between the two (the Mahalanobis prior term of Gauss-Newton)."""
     T_true = np.array([3.5, 7.0, 0.7])
-    o = _obs(T_true, None).subset(np.array([0]))  # one observation only: underdetermined
-    prior = (T_true + [0.1, 0.0, 0.0], np.diag([0.01, 0.01, 0.001]))
-    res = refine_pose(o, prior[0], prior=prior)
-    assert np.all(np.isfinite(res.T_map_base)) and np.all(np.isfinite(res.cov))
+    o = _obs(T_true, np.random.default_rng(3))
+    free = refine_pose(o, T_true).T_map_base
+    prior_T = T_true + np.array([0.05, -0.04, 0.01])
+
+    def solve(var_m2: float) -> np.ndarray:
+        P = np.diag([var_m2, var_m2, var_m2 / 100.0])
+        return refine_pose(o, prior_T, prior=(prior_T, P), iterations=30).T_map_base
+
+    np.testing.assert_allclose(solve(1e-14), prior_T, atol=1e-6)
+    np.testing.assert_allclose(solve(1e4), free, atol=1e-6)
+    mid = solve(1e-6)  # 1 mm: about as informative as the 18 observations (5 mm, 1 mrad)
+    d_mid, d_free = np.linalg.norm(mid[:2] - prior_T[:2]), np.linalg.norm(free[:2] - prior_T[:2])
+    assert 0.1 * d_free < d_mid < 0.9 * d_free
+    # one observation is underdetermined on its own: the prior fills the unobservable directions
+    one = o.subset(np.array([0]))
+    res = refine_pose(one, prior_T, prior=(prior_T, np.diag([1e-4, 1e-4, 1e-6])), iterations=30)
+    assert np.all(np.isfinite(res.cov)) and np.all(np.linalg.eigvalsh(res.cov) > 0)
+    assert np.linalg.norm(res.T_map_base[:2] - prior_T[:2]) < np.linalg.norm(T_true[:2]
+                                                                             - prior_T[:2])
+
+
+@pytest.mark.parametrize("T", [np.array([3.4, 6.0, 0.3]), np.array([2.0, 9.0, -2.9]),
+                               np.array([4.1, 3.0, 3.1])])
+def test_solver_jacobian_matches_finite_differences(T: np.ndarray) -> None:
+    """The Jacobian Gauss-Newton and the EKF use (``residuals_and_jacobian``), against central
+    differences of its own residual (residual = z - h, so d residual / d pose = -J)."""
+    o = _obs(np.array([3.5, 7.0, 0.7]), np.random.default_rng(5))
+    res0, J = residuals_and_jacobian(T, o)
+    h = 1e-6
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = h
+        rp, _ = residuals_and_jacobian(T + d, o)
+        rm, _ = residuals_and_jacobian(T - d, o)
+        diff = rp - rm
+        diff[:, 1] = wrap_angle(diff[:, 1])
+        np.testing.assert_allclose(-diff / (2 * h), J[:, :, k], rtol=1e-5, atol=1e-7)
+    # and the model itself: residual = z - predict (bearing wrapped)
+    expect = o.z - predict(T, o.T_base_scanner, o.landmark_xy_m)
+    expect[:, 1] = wrap_angle(expect[:, 1])
+    np.testing.assert_allclose(res0, expect, atol=1e-12)
+
+
+def test_paper_start_and_matcher_start_reach_the_same_pose() -> None:
+    """At run time Gauss-Newton starts from the triangle matcher's rigid (Kabsch) fit; Eqs.
+    20-23 (``paper_pose``) give another start. Both converge to the same least-squares pose."""
+    from twin.core.matching import MatchingConfig, TriangleIndex, match_global
+
+    T_true = np.array([3.4, 6.0, 0.9])
+    o = _obs(T_true, np.random.default_rng(11))
+    first = np.array([s == o.scanner[0] for s in o.scanner])  # one scanner's detections
+    b = o.T_base_scanner[first]
+    phi = b[:, 2] + o.z[first, 1]
+    pts = b[:, :2] + o.z[first, :1] * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    match = match_global(pts, TriangleIndex(LMAP.xy_m, MatchingConfig()))
+    assert match.status == "ok"
+    T_paper = paper_pose(o)
+    assert T_paper is not None
+    a = refine_pose(o, match.T_map_base, iterations=30, tol=1e-12).T_map_base
+    c = refine_pose(o, T_paper, iterations=30, tol=1e-12).T_map_base
+    np.testing.assert_allclose(a[:2], c[:2], atol=1e-9)
+    assert abs(float(wrap_angle(a[2] - c[2]))) < 1e-9
+    np.testing.assert_allclose(a[:2], T_true[:2], atol=0.01)  # 5 mm range noise, 18 rows
 
 
 def test_crlb_equals_refinement_covariance_and_gdop() -> None:

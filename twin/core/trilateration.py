@@ -22,7 +22,6 @@ from twin.core.geometry import circular_mean, compose, inverse, wrap_angle
 from twin.core.smallmat import inv_sym3, solve_sym3
 
 FloatArray = NDArray[np.float64]
-_S = np.array([[0.0, -1.0], [1.0, 0.0]])  # d rot2(a) / da = S rot2(a)
 _EPS_EYE3 = 1e-12 * np.eye(3)  # keeps a GN step finite when heading is barely observable
 
 
@@ -52,40 +51,30 @@ class Observations:
                             tuple(self.scanner[i] for i in k))
 
 
-def _scanner_poses(T_map_base: FloatArray, T_base_scanner: FloatArray) -> tuple[FloatArray, ...]:
-    c, s = np.cos(T_map_base[2]), np.sin(T_map_base[2])
-    R = np.array([[c, -s], [s, c]])
-    Rb = T_base_scanner[:, :2] @ R.T  # R * b_xy, (n, 2)
-    t_s = T_map_base[:2] + Rb
-    yaw_s = T_map_base[2] + T_base_scanner[:, 2]
-    return t_s, yaw_s, Rb
+def _zero_measurement(T_base_scanner: FloatArray, landmark_xy: FloatArray
+                      ) -> tuple[NDArray[np.complex128], NDArray[np.complex128], FloatArray,
+                                 NDArray[np.complex128]]:
+    """``_linearize``'s inputs for a zero measurement (its residual is then -h(T))."""
+    b, m = np.asarray(T_base_scanner, float), np.asarray(landmark_xy, float)
+    return (b[:, 0] + 1j * b[:, 1], m[:, 0] + 1j * m[:, 1], np.zeros(b.shape[0]),
+            np.exp(1j * b[:, 2]))
 
 
 def predict(T_map_base: FloatArray, T_base_scanner: FloatArray,
             landmark_xy: FloatArray) -> FloatArray:
-    """(n, 2) predicted (range_m, bearing_rad)."""
-    t_s, yaw_s, _ = _scanner_poses(np.asarray(T_map_base, float), T_base_scanner)
-    d = landmark_xy - t_s
-    return np.stack([np.linalg.norm(d, axis=1),
-                     wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - yaw_s)], axis=1)
+    """(n, 2) predicted (range_m, bearing_rad): the solver's model (``_linearize``) at z = 0."""
+    res, _, _, _ = _linearize(np.asarray(T_map_base, float),
+                              *_zero_measurement(T_base_scanner, landmark_xy))
+    return np.stack([-res[:, 0], np.asarray(wrap_angle(-res[:, 1]))], axis=1)
 
 
 def jacobians(T_map_base: FloatArray, T_base_scanner: FloatArray,
               landmark_xy: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """(n, 2, 3) d(range, bearing)/d(x, y, yaw) of the base and (n, 2, 2) d/d(landmark xy)."""
-    t_s, _, Rb = _scanner_poses(np.asarray(T_map_base, float), T_base_scanner)
-    d = landmark_xy - t_s
-    r2 = np.sum(d**2, axis=1)
-    r = np.sqrt(r2)
-    Jm = np.empty((d.shape[0], 2, 2))
-    Jm[:, 0, :] = d / r[:, None]
-    Jm[:, 1, :] = np.stack([-d[:, 1], d[:, 0]], axis=1) / r2[:, None]
-    dd_dyaw = -(Rb @ _S.T)  # d(d)/d(yaw) = -S R b
-    Jp = np.empty((d.shape[0], 2, 3))
-    Jp[:, :, :2] = -Jm
-    Jp[:, :, 2] = np.einsum("nij,nj->ni", Jm, dd_dyaw)
-    Jp[:, 1, 2] -= 1.0
-    return Jp, Jm
+    """(n, 2, 3) d(range, bearing)/d(x, y, yaw) of the base and (n, 2, 2) d/d(landmark xy):
+    the Jacobians the solver uses (``_linearize``)."""
+    _, Jp, u, v = _linearize(np.asarray(T_map_base, float),
+                             *_zero_measurement(T_base_scanner, landmark_xy))
+    return Jp, _landmark_jacobian(u, v)
 
 
 def trilaterate_linear(landmark_xy: FloatArray, ranges_centre_m: FloatArray) -> FloatArray:
@@ -224,20 +213,6 @@ def _meas_cov_full(obs: Observations, Jm: FloatArray, map_cov: FloatArray,
     return full.reshape(2 * n, 2 * n)
 
 
-def _meas_cov(obs: Observations, T: FloatArray, map_cov: FloatArray | None) -> FloatArray:
-    """(2n, 2n) measurement covariance at pose T (detections plus the map covariance)."""
-    n = len(obs)
-    if map_cov is None:
-        Jm = np.zeros((n, 2, 2))
-        same = np.eye(n, dtype=bool)
-        map_cov = np.zeros((int(obs.landmark_index.max(initial=0)) + 1, 2, 2))
-    else:
-        _, _, u, v = _linearize(np.asarray(T, float), *_complex_obs(obs))
-        Jm = _landmark_jacobian(u, v)
-        same = obs.landmark_index[:, None] == obs.landmark_index[None, :]
-    return _meas_cov_full(obs, Jm, map_cov, same)
-
-
 def _complex_obs(obs: Observations) -> tuple[NDArray[np.complex128], NDArray[np.complex128],
                                               FloatArray, NDArray[np.complex128]]:
     b = obs.T_base_scanner
@@ -287,13 +262,13 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         if Pi is not None and prior is not None:
             H = H + Pi
             dp = np.asarray(prior[0], float) - T
-            dp[2] = (dp[2] + np.pi) % (2 * np.pi) - np.pi
+            dp[2] = float(wrap_angle(dp[2]))
             g = g + Pi @ dp
         if it >= iterations:
             break
         step = solve_sym3(H + _EPS_EYE3, g)
         T = T + step
-        T[2] = (T[2] + np.pi) % (2 * np.pi) - np.pi
+        T[2] = float(wrap_angle(T[2]))
         it += 1
         if float(step @ step) < tol * tol:
             res = res - (Jf @ step).reshape(n, 2)

@@ -6,9 +6,10 @@ mounted on the real base, so the wall lands at ``T_true * inv(T_est) * nominal``
 localization error becomes a misplaced wall (``WallState.set_offset``).
 
 Arm trajectories: joint waypoints every ``spacing_m`` along each layer's path from damped
-least squares IK (a light re-implementation of ``twin.sim.ik.solve_ik``'s DLS step on one
-reused ``MjData``: ``solve_ik`` allocates an ``MjData`` per call, 1 ms on the full model,
-which dominates a warm-started solve), solved on a private copy of the robot placed at the
+least squares IK (``twin.sim.ik.dls_step``, the step ``solve_ik`` takes, iterated on one reused
+``MjData``: ``solve_ik`` allocates an ``MjData`` per call, 1 ms on the full model, which
+dominates a warm-started solve; the cold start goes through ``solve_ik`` itself with its
+nullspace posture term), solved on a private copy of the robot placed at the
 ESTIMATED base pose with the nominal world targets, i.e. exactly the base-frame path. Between
 waypoints the joints are interpolated linearly, so no IK runs on the per-step hot path.
 """
@@ -26,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import compose, inverse, transform_points
-from twin.sim.ik import DOWN, IKConfig, arm_index, solve_ik
+from twin.sim.ik import DOWN, IKConfig, arm_index, dls_step, solve_ik
 from twin.world.units import resample
 
 FloatArray = NDArray[np.float64]
@@ -43,11 +44,6 @@ def base_frame_paths(polylines_world: Sequence[FloatArray],
 def print_offset(T_world_base_true: FloatArray, T_map_base_est: FloatArray) -> FloatArray:
     """Rigid misplacement ``T_true * inv(T_est)`` of everything printed from this stand."""
     return compose(T_world_base_true, inverse(T_map_base_est))
-
-
-def printed_paths(polylines_world: Sequence[FloatArray], offset: FloatArray) -> list[FloatArray]:
-    """Where the nominal paths really land when printed from a stand with ``offset``."""
-    return [transform_points(offset, p) for p in polylines_world]
 
 
 def placement_error_m(polylines_world: Sequence[FloatArray], offset: FloatArray,
@@ -112,11 +108,7 @@ class ArmIK:
             jr = (np.eye(3) - np.outer(z, z)) @ self._jacr[:, self.idx.dof_adr]
             J = np.vstack([jp, cfg.rot_weight * jr])
             e = np.concatenate([e_pos, cfg.rot_weight * e_rot])
-            dq = J.T @ np.linalg.solve(J @ J.T + cfg.damping * np.eye(6), e)
-            step = float(np.max(np.abs(dq)))
-            if step > cfg.max_step_rad:
-                dq *= cfg.max_step_rad / step
-            q = np.clip(q + dq, self.lo, self.hi)
+            q = np.clip(q + dls_step(J, e, cfg.damping, cfg.max_step_rad), self.lo, self.hi)
         return q, False, err
 
 

@@ -155,6 +155,23 @@ def site_jacobian(
     return jacp[:, dof_adr], jacr[:, dof_adr]
 
 
+def dls_step(jac: np.ndarray, err: np.ndarray, damping: float, max_step_rad: float,
+             extra: np.ndarray | None = None) -> np.ndarray:
+    """One damped-least-squares step ``dq = J^T (J J^T + damping I)^-1 e`` (+ ``extra``, e.g. a
+    nullspace term), its largest joint change clipped to ``max_step_rad`` (trust region).
+
+    The one IK step of the package: :func:`solve_ik` and the printer's warm-started
+    ``ArmIK.solve`` both take it.
+    """
+    dq = jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(jac.shape[0]), err)
+    if extra is not None:
+        dq += extra
+    step = float(np.max(np.abs(dq)))
+    if step > max_step_rad:
+        dq *= max_step_rad / step
+    return np.asarray(dq)
+
+
 def solve_ik(
     model: mujoco.MjModel,
     data: mujoco.MjData,
@@ -240,15 +257,11 @@ def solve_ik(
             jac = jacp
             err = e_pos
 
-        jjt = jac @ jac.T + config.damping * np.eye(jac.shape[0])
-        dq = jac.T @ np.linalg.solve(jjt, err)  # damped least squares step
         # Exact nullspace projector (undamped pseudo-inverse) so the posture pull does not leak
         # into the task; the axis task is rank 5 by construction, pinv handles that.
         null = np.eye(n) - np.linalg.pinv(jac, rcond=1e-6) @ jac
-        dq += null @ (config.nullspace_gain * (q_rest - q))
-        step = float(np.max(np.abs(dq)))
-        if step > config.max_step_rad:
-            dq *= config.max_step_rad / step
+        dq = dls_step(jac, err, config.damping, config.max_step_rad,
+                      null @ (config.nullspace_gain * (q_rest - q)))
         q = np.clip(q + dq, lo, hi)
 
     return IKResult(

@@ -84,17 +84,6 @@ class Simulation:
         """True ``T_world_base`` (x, y, yaw)."""
         return np.asarray(self.data.qpos[self.base_qpos], dtype=float).copy()
 
-    def base_velocity_world(self) -> NDArray[np.float64]:
-        """True world-frame (vx, vy, wz)."""
-        return np.asarray(self.data.qvel[self.base_dof], dtype=float).copy()
-
-    def set_arm_qpos(self, q: Sequence[float]) -> None:
-        """Place the arm joints (and their position targets) directly."""
-        self.data.qpos[self.arm_qpos] = np.asarray(q, dtype=float)
-        self.data.qvel[self.arm_dof] = 0.0
-        self.data.ctrl[self.arm_actuators] = np.asarray(q, dtype=float)
-        mujoco.mj_forward(self.model, self.data)
-
     def step(self, n: int = 1) -> None:
         mujoco.mj_step(self.model, self.data, nstep=n)
 

@@ -29,7 +29,13 @@ from twin.world.schema import (
     World,
     WorldObject,
 )
-from twin.world.units import UNIT_PARAMS, UNIT_TYPES, distance_to_footprint, unit_geometry
+from twin.world.units import (
+    UNIT_PARAMS,
+    UNIT_TYPES,
+    distance_to_footprint,
+    footprint_corners,
+    unit_geometry,
+)
 
 TOP_KEYS = ("name", "description", "robot", "scanner", "reflector_defaults", "reflectors",
             "survey", "plan", "walls", "units", "stations", "home", "objects")
@@ -258,7 +264,7 @@ def _check_layout(w: World) -> None:
                              f"a unit {u.id} whose wall lies inside the plan")
     for i, s in enumerate(w.stations):
         key = f"stations[{i}]"
-        corners = _corners(s.xy, s.yaw_rad, L, W)
+        corners = footprint_corners(s.xy[0], s.xy[1], s.yaw_rad, L, W)
         if not all(w.plan.contains(cx, cy) for cx, cy in corners):
             raise InputError(w.source, f"{key}.xy", f"a pose whose {L} x {W} m footprint lies "
                              f"inside the plan (station {s.id})")
@@ -278,9 +284,3 @@ def _check_layout(w: World) -> None:
             gap = np.linalg.norm(pts[u.id] - np.asarray(r.xy), axis=1).min()
             if gap < half_t + r.diameter_m / 2:
                 raise InputError(w.source, f"reflectors[{i}].xy", f"a place off wall unit {u.id}")
-
-
-def _corners(xy: tuple[float, float], yaw: float, L: float, W: float) -> list[tuple[float, float]]:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return [(xy[0] + c * dx - s * dy, xy[1] + s * dx + c * dy)
-            for dx, dy in ((L / 2, W / 2), (-L / 2, W / 2), (-L / 2, -W / 2), (L / 2, -W / 2))]

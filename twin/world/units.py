@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.core.geometry import inverse, transform_points
+
 UNIT_TYPES = ("straight", "t_shaped", "i_shaped", "triangular", "arc")
 
 #: Parameters each unit type takes in the world file (besides ``id`` and ``type``).
@@ -88,17 +90,14 @@ def unit_geometry(unit_type: str, params: dict[str, object], arc_step_deg: float
 def footprint_corners(x_m: float, y_m: float, yaw_rad: float, length_m: float,
                       width_m: float) -> NDArray[np.float64]:
     """Corners (4, 2) of the robot's rectangular footprint at a pose."""
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
     hx, hy = 0.5 * length_m, 0.5 * width_m
     local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
-    return np.asarray(local @ np.array([[c, s], [-s, c]]) + np.array([x_m, y_m]))
+    return transform_points((x_m, y_m, yaw_rad), local)
 
 
 def distance_to_footprint(points: NDArray[np.float64], x_m: float, y_m: float, yaw_rad: float,
                           length_m: float, width_m: float) -> NDArray[np.float64]:
     """Distance of each point (n, 2) to the footprint rectangle (0 inside)."""
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-    d = points - np.array([x_m, y_m])
-    local = d @ np.array([[c, -s], [s, c]])
+    local = transform_points(inverse((x_m, y_m, yaw_rad)), points)  # footprint frame
     q = np.abs(local) - np.array([0.5 * length_m, 0.5 * width_m])
     return np.asarray(np.linalg.norm(np.maximum(q, 0.0), axis=1))
