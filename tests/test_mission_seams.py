@@ -1,0 +1,144 @@
+"""The mission's seams: determinism from the seed, observers, the injectable stepper and
+clock, the plant's hooks, and one full-fidelity printed layer (real arm, short unit)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from twin.core.landmarks import LandmarkMap
+from twin.mission import MissionConfig, MissionResult
+from twin.mission.loop import run_mission
+from twin.mission.maps import landmark_maps, survey_map
+from twin.mission.observer import MissionObserver
+from twin.world import World, load_world
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = 1
+SHORT = MissionConfig(fast_print=True, station_order=("S1", "S2"))
+
+
+@pytest.fixture(scope="module")
+def world() -> World:
+    w = load_world(ROOT / "worlds" / "paper_workshop.yaml")
+    return dataclasses.replace(w, scanner=dataclasses.replace(w.scanner, samples=720,
+                                                              rate_hz=10))
+
+
+@pytest.fixture(scope="module")
+def optimized(world: World) -> LandmarkMap:
+    return landmark_maps(world, survey_map(world, SEED))["optimized"]
+
+
+class Log(MissionObserver):
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, float]] = []
+        self.events: list[tuple[str, str, str]] = []
+        self.n_odometry = self.n_truth = self.n_scans = self.n_estimates = 0
+
+    def on_start(self, t_s, landmarks, extrinsics) -> None:  # type: ignore[no-untyped-def]
+        self.calls.append(("start", t_s))
+        assert len(landmarks) > 3 and len(extrinsics) == 2
+
+    def on_odometry(self, t_s, v_xy_base_m_s, wz_rad_s, dt_s) -> None:  # type: ignore[no-untyped-def]
+        self.n_odometry += 1
+        self.calls.append(("odometry", t_s))
+
+    def on_truth(self, t_s, pose_world) -> None:  # type: ignore[no-untyped-def]
+        self.n_truth += 1
+        assert pose_world.shape == (3,)
+
+    def on_scans(self, t_s, scans) -> None:  # type: ignore[no-untyped-def]
+        self.n_scans += 1
+        self.calls.append(("scans", t_s))
+
+    def on_estimate(self, t_s, pose_map, cov, status) -> None:  # type: ignore[no-untyped-def]
+        self.n_estimates += 1
+        self.calls.append(("estimate", t_s))
+        assert pose_map.shape == (3,) and cov.shape == (3, 3)
+
+    def on_event(self, t_s, station, kind, detail) -> None:  # type: ignore[no-untyped-def]
+        self.events.append((station, kind, detail))
+        self.calls.append(("event", t_s))
+
+    def on_finish(self, t_s) -> None:  # type: ignore[no-untyped-def]
+        self.calls.append(("finish", t_s))
+
+
+def _reports(r: MissionResult) -> list[tuple]:
+    """The station reports (no wall-clock field in them), NaN made comparable."""
+    return [tuple("nan" if isinstance(v, float) and math.isnan(v) else v
+                  for v in dataclasses.astuple(s)) for s in r.stations]
+
+
+@pytest.fixture(scope="module")
+def observed(world: World, optimized: LandmarkMap) -> tuple[MissionResult, Log, list[int]]:
+    log, steps = Log(), []
+
+    def stepper(m: mujoco.MjModel, d: mujoco.MjData, nstep: int) -> None:
+        steps.append(nstep)
+        mujoco.mj_step(m, d, nstep=nstep)
+
+    ticks = iter(range(10**9))
+    r = run_mission(world, optimized, SHORT, SEED, progress=False, observers=[log],
+                    stepper=stepper, clock=lambda: float(next(ticks)))
+    return r, log, steps
+
+
+def test_one_seed_gives_identical_station_reports(world: World, optimized: LandmarkMap,
+                                                  observed) -> None:
+    again = run_mission(world, optimized, SHORT, SEED, progress=False)
+    first = observed[0]
+    assert _reports(again) == _reports(first)  # exactly, not approximately
+    np.testing.assert_array_equal(again.traj_est, first.traj_est)
+    np.testing.assert_array_equal(again.traj_truth, first.traj_truth)
+    other = run_mission(world, optimized, dataclasses.replace(SHORT, station_order=("S1",)),
+                        SEED + 1, progress=False)
+    assert other.stations[0].est != first.stations[0].est  # the seed matters
+
+
+def test_observers_hear_the_run_in_time_order(observed) -> None:
+    r, log, steps = observed
+    assert log.calls[0][0] == "start" and log.calls[-1][0] == "finish"
+    t = [c[1] for c in log.calls]
+    assert all(b >= a for a, b in zip(t, t[1:], strict=False))
+    assert log.n_odometry == log.n_truth == r.n_control_ticks  # every tick, measured odometry
+    assert log.n_scans == r.n_scans
+    # one estimate per fused scan set, plus the initial fix and every station measurement
+    n_measure = 1 + sum(s.n_approaches for s in r.stations)
+    assert log.n_estimates == r.n_scans + n_measure
+    kinds = [(s, k) for s, k, _ in log.events]
+    assert kinds == [("S1", "arrived"), ("S1", "printed"), ("S2", "arrived"), ("S2", "printed")]
+
+
+def test_injected_stepper_and_clock(observed) -> None:
+    r, _, steps = observed
+    assert len(steps) == r.n_control_ticks and sum(steps) == r.n_physics_steps
+    # the fake clock advances by 1 per reading: two readings around each step and each cast
+    assert r.physics_wall_s == pytest.approx(r.n_control_ticks)
+    assert r.scan_wall_s == pytest.approx(r.n_scans)
+
+
+def test_full_fidelity_printed_layer(world: World, optimized: LandmarkMap) -> None:
+    """One layer of the shortest printable unit (U15, 0.9 m) with the real arm: IK joint
+    trajectory at the print speed, the wall revealed as the nozzle passes.
+
+    Nozzle RMS bound: 10 mm, a twelfth of the 120 mm wall (assumption: a bead stays on its
+    wall when the nozzle is within 1/12 of the wall thickness; the full-fidelity mission's
+    bound is half of it).
+    """
+    cfg = MissionConfig(station_order=("S15",), start_at_home=False, layers=1)
+    r = run_mission(world, optimized, cfg, SEED, progress=False)
+    st = r.stations[0]
+    assert st.printed, st.skip_reason
+    assert 0.0 < st.nozzle_rms_m < 0.010
+    # the wall lands where the estimate says: misplacement of the size of the pose error,
+    # lever arm at most the reach (2.7 m)
+    assert st.placement_error_m <= st.pos_error_m + 2.7 * abs(st.yaw_error_rad) + 1e-6
+    assert st.print_s > 0.9 / cfg.print_speed_m_s  # at most the print speed along the path
+    assert math.isfinite(st.gdop) and st.residual_m < 0.05
