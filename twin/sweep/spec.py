@@ -11,7 +11,8 @@ Format (every key but ``base_world`` optional; unknown keys are errors)::
                                  # all: every station at every phase k = 0..n-1
     seeds: [0, 1]
     sampling: {kind: grid}       # or {kind: random, n: 20, seed: 7} (N distinct grid points)
-    mission: {}                  # MissionConfig overrides (mode: mission only)
+    mission: {}                  # MissionConfig overrides (mode: mission only); nested
+                                 # configs by dotted keys: controller.max_speed_m_s
     params:                      # each axis: one value or a list of values
       layouts:
         - {name: paper}                                    # the base world's reflectors
