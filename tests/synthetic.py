@@ -144,3 +144,22 @@ def synth_robot_scans(world: World, T_world_base: Sequence[float], rng: np.rando
     return [synth_scan(world, compose(Tb, e.T_base_scanner), rng, name=e.name, occluders=occ,
                        t_s=t_s, **kwargs)  # type: ignore[arg-type]
             for e in extrinsics]
+
+
+def fd_pose_jacobian(T_map_base: FloatArray, T_base_scanner: FloatArray,
+                     landmark_xy: FloatArray, h: float = 1e-6) -> FloatArray:
+    """(n, 2, 3) central differences of ``trilateration.predict`` in the pose (bearing
+    differences wrapped): the reference every analytic Jacobian is checked against."""
+    from twin.core.geometry import wrap_angle
+    from twin.core.trilateration import predict
+
+    T = np.asarray(T_map_base, float)
+    out = np.empty((len(landmark_xy), 2, 3))
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = h
+        diff = predict(T + d, T_base_scanner, landmark_xy) - predict(T - d, T_base_scanner,
+                                                                     landmark_xy)
+        diff[:, 1] = wrap_angle(diff[:, 1])
+        out[:, :, k] = diff / (2 * h)
+    return out

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic import EXTRINSICS, paper_map, paper_world, synth_robot_scans
+from synthetic import EXTRINSICS, fd_pose_jacobian, paper_map, paper_world, synth_robot_scans
 
 from twin.core.ekf import (
     EkfConfig,
@@ -140,15 +140,7 @@ def test_ekf_update_jacobian_and_gating() -> None:
     _, acc, nis = update_reflectors(st, bad, cfg)
     assert not acc.any() and np.all(nis > cfg.nis_gate_chi2)
     # the gate's NIS uses H = d h / d pose: against central differences of the model
-    h = 1e-6
-    H_fd = np.empty((len(bad), 2, 3))
-    for k in range(3):
-        d = np.zeros(3)
-        d[k] = h
-        diff = predict(T + d, bad.T_base_scanner, bad.landmark_xy_m) - predict(
-            T - d, bad.T_base_scanner, bad.landmark_xy_m)
-        diff[:, 1] = wrap_angle(diff[:, 1])
-        H_fd[:, :, k] = diff / (2 * h)
+    H_fd = fd_pose_jacobian(T, bad.T_base_scanner, bad.landmark_xy_m)
     nu = bad.z - predict(T, bad.T_base_scanner, bad.landmark_xy_m)
     nu[:, 1] = wrap_angle(nu[:, 1])
     S = H_fd @ st.cov @ H_fd.transpose(0, 2, 1) + bad.cov_rb

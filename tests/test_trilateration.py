@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic import EXTRINSICS, paper_map
+from synthetic import EXTRINSICS, fd_pose_jacobian, paper_map
 
 from twin.core.geometry import wrap_angle
 from twin.core.trilateration import (
@@ -40,13 +40,8 @@ def test_jacobians_match_finite_differences(T: list[float]) -> None:
     o = _obs(T0, None)
     Jp, Jm = jacobians(T0, o.T_base_scanner, o.landmark_xy_m)
     eps = 1e-6
-    for k in range(3):
-        dT = np.zeros(3)
-        dT[k] = eps
-        num = predict(T0 + dT, o.T_base_scanner, o.landmark_xy_m) - predict(
-            T0 - dT, o.T_base_scanner, o.landmark_xy_m)
-        num[:, 1] = wrap_angle(num[:, 1])
-        np.testing.assert_allclose(Jp[:, :, k], num / (2 * eps), atol=1e-6)
+    np.testing.assert_allclose(Jp, fd_pose_jacobian(T0, o.T_base_scanner, o.landmark_xy_m),
+                               atol=1e-6)
     for k in range(2):
         dm = np.zeros(2)
         dm[k] = eps
