@@ -174,7 +174,10 @@ class Localizer:
 
         With ``prior = (T_map_base, cov)`` detections are associated by gated Mahalanobis
         nearest neighbour (tracking); without one, or when tracking fails, globally by triangle
-        matching (Eqs. 14-18). The pose is refined over ranges and bearings (Eqs. 19-23 model).
+        matching (Eqs. 14-18). The pose is then Gauss-Newton over the ranges and bearings of all
+        scanners (Eq. 19's model), started from the prior (tracking) or the matcher's rigid fit
+        (global); the closed-form Eqs. 20-23 (``trilateration.paper_pose``) are not the start
+        (they need three reflectors per scanner; both starts reach the same optimum, tested).
         """
         cfg = self.config
         dets, counts = self.detections(scans)

@@ -5,6 +5,12 @@ Measurement model (one row per detection, any scanner): the scanner pose is
 ``m`` is seen at range ``|d|`` and bearing ``atan2(d_y, d_x) - yaw_map_scanner``. Ranges are to the
 reflector CENTRE, i.e. Eq. 19's ``h_i + D_r / 2``.
 
+What runs: the localizer calls :func:`refine_pose` (Gauss-Newton on this model, the ONE
+measurement model of the package: :func:`predict`, :func:`jacobians`, the EKF update and the
+CRLB all evaluate ``_linearize``), started from the EKF prior or the triangle matcher's Kabsch
+fit. :func:`paper_pose` (Eqs. 20-23) is the paper's closed form, kept and tested against the
+run-time start (``tests/test_trilateration.py``), not used at run time.
+
 Note: Eq. 19 gives the position of the scanner (where the ranges start), not of the robot base;
 with two scanners the paper does not say how they are combined. ``paper_pose`` trilaterates each
 scanner with >= 3 reflectors and maps the result to the base through its extrinsics.
