@@ -5,10 +5,14 @@ Poses are ``(x_m, y_m, yaw_rad)`` arrays. ``T_a_b`` maps coordinates in frame b 
 
 from __future__ import annotations
 
+import math
+from typing import TypeVar
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
+XY = TypeVar("XY", float, FloatArray)  # Python floats (hot path) or arrays, elementwise
 
 
 def wrap_angle(angle_rad: ArrayLike) -> FloatArray:
@@ -21,6 +25,18 @@ def rot2(yaw_rad: float) -> FloatArray:
     """2x2 rotation matrix of a planar heading."""
     c, s = np.cos(yaw_rad), np.sin(yaw_rad)
     return np.array([[c, -s], [s, c]])
+
+
+def rotate_xy(yaw_rad: float, x: XY, y: XY) -> tuple[XY, XY]:
+    """``rot2(yaw) @ (x, y)`` elementwise (body -> world; floats on the control-rate path)."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return c * x - s * y, s * x + c * y
+
+
+def unrotate_xy(yaw_rad: float, x: XY, y: XY) -> tuple[XY, XY]:
+    """``rot2(yaw).T @ (x, y)`` elementwise (world -> body)."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return c * x + s * y, -s * x + c * y
 
 
 def compose(T_a_b: ArrayLike, T_b_c: ArrayLike) -> FloatArray:
@@ -44,6 +60,15 @@ def transform_points(T_a_b: ArrayLike, points_b: ArrayLike) -> FloatArray:
     ab = np.asarray(T_a_b, dtype=float)
     p = np.atleast_2d(np.asarray(points_b, dtype=float))
     return np.asarray(p @ rot2(float(ab[2])).T + ab[:2])
+
+
+def transform_points_many(T_a_b: ArrayLike, points_b: ArrayLike) -> FloatArray:
+    """(c, 3) poses applied to the same (n, 2) points -> (c, n, 2)."""
+    T = np.asarray(T_a_b, dtype=float).reshape(-1, 3)
+    pts = np.asarray(points_b, dtype=float).reshape(-1, 2)
+    c, s = np.cos(T[:, 2])[:, None], np.sin(T[:, 2])[:, None]
+    return np.stack([c * pts[:, 0] - s * pts[:, 1] + T[:, :1],
+                     s * pts[:, 0] + c * pts[:, 1] + T[:, 1:2]], axis=2)
 
 
 def circular_mean(angles_rad: ArrayLike, weights: ArrayLike | None = None) -> float:

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from twin.core.crlb import gdop, gdop_from_jacobian
 from twin.core.detection import DetectionBatch, DetectionConfig, detect_batch
+from twin.core.geometry import transform_points
 from twin.core.integrity import CHI2_GATE_2DOF, IntegrityConfig, Status, assess
 from twin.core.landmarks import LandmarkMap
 from twin.core.matching import MatchingConfig, TriangleIndex, associate_tracking, match_global
@@ -225,11 +226,8 @@ class Localizer:
         ids = self.landmarks.ids
         used = tuple(sorted({ids[m] for m in obs.landmark_index.tolist()}))
         T = res.T_map_base
-        c, s_ = np.cos(T[2]), np.sin(T[2])
-        p = dets.points_base[[d for d, _ in pairs]]
-        dx = c * p[:, 0] - s_ * p[:, 1] + T[0] - obs.landmark_xy_m[:, 0]
-        dy = s_ * p[:, 0] + c * p[:, 1] + T[1] - obs.landmark_xy_m[:, 1]
-        residual = float(np.sqrt(dx * dx + dy * dy).sum()) / len(dx)
+        p_map = transform_points(T, dets.points_base[[d for d, _ in pairs]])
+        residual = float(np.linalg.norm(p_map - obs.landmark_xy_m, axis=1).sum()) / len(pairs)
         g = gdop_from_jacobian(res.J_pose) if res.J_pose is not None else gdop(
             T, obs.T_base_scanner, obs.landmark_xy_m)
         mean_nis = float(res.nis.sum()) / len(res.nis)

@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from twin.core.geometry import wrap_angle
+from twin.core.geometry import transform_points_many, wrap_angle
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -186,13 +186,6 @@ def kabsch_2d(P: FloatArray, Q: FloatArray) -> FloatArray:
     return np.concatenate([t, yaw[:, None]], axis=1)
 
 
-def _transform(T: FloatArray, pts: FloatArray) -> FloatArray:
-    """(c, 3) poses applied to (n, 2) points -> (c, n, 2)."""
-    c, s = np.cos(T[:, 2])[:, None], np.sin(T[:, 2])[:, None]
-    return np.stack([c * pts[:, 0] - s * pts[:, 1] + T[:, :1],
-                     s * pts[:, 0] + c * pts[:, 1] + T[:, 1:2]], axis=2)
-
-
 def _unique_pairs(d: FloatArray, j: IntArray, gate: float) -> list[tuple[int, int]]:
     """Nearest-neighbour pairs within gate, each map reflector used once (closest detection)."""
     best: dict[int, tuple[float, int]] = {}
@@ -207,7 +200,7 @@ def _verify(T: FloatArray, pts: FloatArray, index: TriangleIndex,
     """Refit on all unique inliers twice; returns pose, pairs, rms."""
     pairs: list[tuple[int, int]] = []
     for _ in range(2):
-        d, j = index.point_tree.query(_transform(T[None], pts)[0])
+        d, j = index.point_tree.query(transform_points_many(T[None], pts)[0])
         pairs = _unique_pairs(d, j, gate)
         if len(pairs) < 3:
             break
@@ -216,7 +209,7 @@ def _verify(T: FloatArray, pts: FloatArray, index: TriangleIndex,
     if not pairs:
         return T, pairs, np.inf
     di, mi = np.array(pairs).T
-    r = np.linalg.norm(_transform(T[None], pts[di])[0] - index.map_xy[mi], axis=1)
+    r = np.linalg.norm(transform_points_many(T[None], pts[di])[0] - index.map_xy[mi], axis=1)
     return T, pairs, float(np.sqrt(np.mean(r**2)))
 
 
@@ -226,7 +219,7 @@ def _score(T: FloatArray, pts: FloatArray, index: TriangleIndex) -> tuple[IntArr
     count = np.empty(len(T), dtype=np.intp)
     sse = np.empty(len(T))
     for s in range(0, len(T), 20000):  # vectorised verification of all hypotheses
-        d, _ = index.point_tree.query(_transform(T[s:s + 20000], pts),
+        d, _ = index.point_tree.query(transform_points_many(T[s:s + 20000], pts),
                                       distance_upper_bound=gate * (1 + 1e-9) + 1e-12)
         inl = d <= gate
         count[s:s + 20000] = inl.sum(axis=1)

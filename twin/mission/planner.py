@@ -19,6 +19,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
+from twin.core.geometry import transform_points, unrotate_xy
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -59,9 +61,9 @@ def box_obstacle(centre_xy: Sequence[float], half_xy: Sequence[float], yaw_rad: 
     u = np.linspace(-hx, hx, max(2, int(math.ceil(2 * hx / spacing_m)) + 1))
     v = np.linspace(-hy, hy, max(2, int(math.ceil(2 * hy / spacing_m)) + 1))
     U, V = np.meshgrid(u, v)
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    pts = np.stack([c * U.ravel() - s * V.ravel(), s * U.ravel() + c * V.ravel()], axis=1)
-    return Obstacle(pts + np.asarray(centre_xy, float)[:2], 0.5 * spacing_m)
+    T = (float(centre_xy[0]), float(centre_xy[1]), yaw_rad)
+    return Obstacle(transform_points(T, np.stack([U.ravel(), V.ravel()], axis=1)),
+                    0.5 * spacing_m)
 
 
 def rect_kernel(length_m: float, width_m: float, yaw_rad: float, margin_m: float,
@@ -72,8 +74,7 @@ def rect_kernel(length_m: float, width_m: float, yaw_rad: float, margin_m: float
     n = int(math.ceil(R / cell_m)) + 1
     g = np.arange(-n, n + 1) * cell_m
     X, Y = np.meshgrid(g, g, indexing="ij")
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    lx, ly = c * X + s * Y, -s * X + c * Y
+    lx, ly = unrotate_xy(yaw_rad, X, Y)  # the footprint frame
     half = 0.5 * cell_m * math.sqrt(2.0)  # conservative: a cell touching the rectangle counts
     return np.asarray((np.abs(lx) <= hx + half) & (np.abs(ly) <= hy + half))
 
@@ -147,15 +148,6 @@ class GridPlanner:
             blocked[:, :mj] = True
             blocked[:, -mj:] = True
         return np.asarray(blocked)
-
-    def sweep_free(self, xy: ArrayLike, clearance_m: float) -> bool:
-        """Whether the circle the footprint sweeps when turning on the spot is free."""
-        R = 0.5 * math.hypot(*self.footprint_m) + clearance_m
-        ii, jj = np.nonzero(self.occupied)
-        if ii.size == 0:
-            return True
-        pts = np.stack([ii, jj], 1) * self.cell_m + self.origin
-        return bool(np.min(np.linalg.norm(pts - np.asarray(xy, float)[:2], axis=1)) > R)
 
     def line_free(self, blocked: BoolArray, a: FloatArray, b: FloatArray) -> bool:
         n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / (0.5 * self.cell_m))) + 1)

@@ -13,7 +13,6 @@ due. Changes to the model (walls, support legs) go through :meth:`Plant.change`,
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.core.geometry import rotate_xy, unrotate_xy
 from twin.core.odometry import GyroNoise, OdometryNoise
 from twin.core.scan import Scan
 from twin.mission.printing import print_offset
@@ -141,19 +141,17 @@ class Plant:
     def _body_velocity(self) -> tuple[float, float, float]:
         """True base-frame (vx, vy, wz): the wheel-odometry sensor model's input."""
         d, sim = self.sim.data, self.sim
-        yaw = float(d.qpos[sim.base_qpos[2]])
         vx, vy, wz = d.qvel[sim.base_dof].tolist()
-        c, s = math.cos(yaw), math.sin(yaw)
-        return c * vx + s * vy, -s * vx + c * vy, wz
+        bx, by = unrotate_xy(float(d.qpos[sim.base_qpos[2]]), vx, vy)
+        return bx, by, wz
 
     def tick(self, scan_hz: float, twist: FloatArray | None = None,
              arm: tuple[FloatArray, FloatArray] | None = None) -> TickSample:
         sim, data, k = self.sim, self.sim.data, self.counters
         if twist is not None:  # body twist -> world-frame joint velocity targets
-            yaw = float(data.qpos[sim.base_qpos[2]])
-            c, s = math.cos(yaw), math.sin(yaw)
             vx, vy, wz = (float(v) for v in twist)
-            data.ctrl[sim.base_actuators] = (c * vx - s * vy, s * vx + c * vy, wz)
+            wx, wy = rotate_xy(float(data.qpos[sim.base_qpos[2]]), vx, vy)
+            data.ctrl[sim.base_actuators] = (wx, wy, wz)
         if arm is not None:
             q, dq = arm
             data.ctrl[sim.arm_actuators] = q + SERVO_LEAD_S * dq
