@@ -7,6 +7,7 @@ import pytest
 from synthetic import paper_map, paper_stations
 
 from twin.core.geometry import inverse, transform_points, wrap_angle
+from twin.core.integrity import CHI2_GATE_2DOF
 from twin.core.matching import (
     MatchingConfig,
     TriangleIndex,
@@ -128,7 +129,7 @@ def test_tracking_association_is_gated_and_unique() -> None:
     pts = np.concatenate([pts, pts[:1] + 0.01])  # a duplicate detection of reflector 0
     cov = np.tile(np.eye(2) * 0.005**2, (len(pts), 1, 1))
     P = np.diag([0.02**2, 0.02**2, np.deg2rad(0.5) ** 2])
-    pairs = associate_tracking(pts, cov, T + [0.01, -0.01, 0.002], P, LMAP.xy_m, 13.8)
+    pairs = associate_tracking(pts, cov, T + [0.01, -0.01, 0.002], P, LMAP.xy_m, CHI2_GATE_2DOF)
     maps = [m for _, m in pairs]
     assert len(maps) == len(set(maps))
     assert 3 not in maps

@@ -69,6 +69,10 @@ class ClosedLoop:
             self.traj_truth.append((t, float(tr[0]), float(tr[1]), float(tr[2])))
             self.next_traj += self.traj_dt
 
+    def forget_scans(self) -> None:
+        """Start a new repeated measurement: only scans from now on count."""
+        self.recent = []
+
     def measure(self, use_prior: bool = True) -> PoseEstimate:
         """The repeated measurement on the latest ``repeat_count`` scans per scanner."""
         est = self.estimator.measure(self.recent[-self.repeat_count * self.n_scanners:],

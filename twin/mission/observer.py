@@ -33,7 +33,8 @@ class MissionObserver:
         """Each scan instant: every scanner's scan (``Scan.pose_world`` is the truth)."""
 
     def on_estimate(self, t_s: float, pose_map: FloatArray, cov: FloatArray, status: str) -> None:
-        """After each estimator update or station measurement: (x, y, yaw) and its 3x3 cov."""
+        """After each estimator update (``status`` "tracking") or station measurement (the
+        localizer's status): (x, y, yaw) and its 3x3 cov."""
 
     def on_truth(self, t_s: float, pose_world: FloatArray) -> None:
         """Each control tick: the true base pose (x, y, yaw) in the world frame."""

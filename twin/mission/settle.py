@@ -18,7 +18,7 @@ def settle_and_measure(loop: ClosedLoop, settle_s: float, scan_hz: float) -> Pos
     t_end = loop.time_s + settle_s
     while loop.time_s < t_end:
         loop.tick(scan_hz, zero)
-    loop.recent = []
+    loop.forget_scans()
     while len(loop.recent) < loop.repeat_count * loop.n_scanners:
         loop.tick(scan_hz, zero)
     return loop.measure()
