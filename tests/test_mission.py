@@ -156,16 +156,18 @@ def test_report_files(missions: dict[str, MissionResult], tmp_path: Path) -> Non
 
 @pytest.mark.slow
 def test_full_fidelity_mission(tmp_path: Path) -> None:
-    """2 x 3600 beams at 50 Hz while driving, real arm printing, all layers."""
+    """2 x 3600 beams at 50 Hz while driving, real arm printing, all layers (bounds: the
+    module docstring's reasons; nozzle: below the arrival tolerance, so tracking never
+    misplaces a wall more than localization may)."""
     world = load_world(ROOT / "worlds" / "paper_workshop.yaml")
-    maps = landmark_maps(world, survey_map(world, SEED))
-    r = run_mission(world, maps["optimized"], MissionConfig(), SEED, progress=False)
+    lmap = landmark_maps(world, survey_map(world, SEED))["optimized"]
+    r = run_mission(world, lmap, MissionConfig(), SEED, progress=False)
     write_mission(r, tmp_path)
-    st = r.error_stats()
     assert len(r.stations) == 15
-    assert st["mean_error_m"] < 0.005
-    assert r.n_printed >= 10
-    assert all(s.nozzle_rms_m < 0.005 for s in r.stations if s.printed)
+    assert r.error_stats()["mean_error_m"] <= _map_errors_m(world, lmap).mean()
+    assert {s.id for s in r.stations if not s.printed} <= BOXED_IN
+    tol = MissionConfig().arrival.pos_tol_m
+    assert all(s.nozzle_rms_m < tol for s in r.stations if s.printed)
 
 
 def test_evo_reads_the_tum_trajectories(missions: dict[str, MissionResult],

@@ -128,15 +128,14 @@ def test_full_fidelity_printed_layer(world: World, optimized: LandmarkMap) -> No
     """One layer of the shortest printable unit (U15, 0.9 m) with the real arm: IK joint
     trajectory at the print speed, the wall revealed as the nozzle passes.
 
-    Nozzle RMS bound: 10 mm, a twelfth of the 120 mm wall (assumption: a bead stays on its
-    wall when the nozzle is within 1/12 of the wall thickness; the full-fidelity mission's
-    bound is half of it).
+    Nozzle RMS bound: the 10 mm arrival tolerance (``arrival.pos_tol_m``): tracking must never
+    misplace the wall more than localization may (measured 1.4 mm).
     """
     cfg = MissionConfig(station_order=("S15",), start_at_home=False, layers=1)
     r = run_mission(world, optimized, cfg, SEED, progress=False)
     st = r.stations[0]
     assert st.printed, st.skip_reason
-    assert 0.0 < st.nozzle_rms_m < 0.010
+    assert 0.0 < st.nozzle_rms_m < cfg.arrival.pos_tol_m
     # the wall lands where the estimate says: misplacement of the size of the pose error,
     # lever arm at most the reach (2.7 m)
     assert st.placement_error_m <= st.pos_error_m + 2.7 * abs(st.yaw_error_rad) + 1e-6
