@@ -10,8 +10,13 @@ the locked install, are quoted only for orientation):
 - the paper's result: the optimized map reduces the mean station error by >= 21 %;
 - printing follows the arrival contract (``StationPolicy``): every ``ok`` station is printed
   (offsets after the re-approaches are far inside the reach-derived limits) and only ``ok``
-  stations are; the paper world boxes in S12-S14 (north end) with earlier walls, so only those
-  may lose their third reflector and be skipped.
+  stations are;
+- printed counts follow from visibility: the static arrival evaluation (truth, every earlier
+  unit standing: at least the walls the mission has) counts the reflectors each station sees.
+  A station seeing >= 4 (the integrity's 3 + 1 for flag noise) is printed with the optimized
+  map (5 mm mean map error, far inside the association gate); with the initial map (up to
+  73 mm off) >= 5 are needed (2 spare: a badly mapped reflector may fail the gate or the
+  outlier test, e.g. S11 at full fidelity).
 """
 
 from __future__ import annotations
@@ -63,7 +68,20 @@ def _map_errors_m(world: World, lmap: LandmarkMap) -> np.ndarray:
     return np.hypot(*(lmap.xy_m - truth).T)
 
 
-BOXED_IN = {"S12", "S13", "S14"}  # stations behind earlier walls (north end of the paper world)
+NEEDED_VISIBLE = {"optimized": 4, "initial": 5}  # see the module docstring
+
+
+def _must_print(world: World, map_name: str) -> set[str]:
+    """Stations that see enough reflectors at arrival (static evaluation on the truth)."""
+    from twin.sim.simulation import Simulation
+    from twin.sweep.static import evaluate_static
+
+    truth = LandmarkMap(tuple(r.id for r in world.reflectors),
+                        np.array([r.xy for r in world.reflectors], float),
+                        np.array([r.diameter_m for r in world.reflectors], float))
+    with Simulation(world, threads=False) as sim:
+        rows = evaluate_static(sim, world, truth, np.random.SeedSequence(SEED), "arrival")
+    return {r.station for r in rows if (r.n_visible or 0) >= NEEDED_VISIBLE[map_name]}
 
 
 def test_station_errors_within_bounds(missions: dict[str, MissionResult], world: World,
@@ -77,7 +95,7 @@ def test_station_errors_within_bounds(missions: dict[str, MissionResult], world:
                 assert s.pos_error_m <= map_err.max() + 3.0 * s.pos_sigma_m, s.id
         # measured mean: initial 9.5 mm (map 19.5 mm), optimized 2.9 mm (map 5.0 mm)
         assert r.error_stats()["mean_error_m"] <= map_err.mean(), name
-        assert {s.id for s in r.stations if not s.printed} <= BOXED_IN, name
+        assert _must_print(world, name) <= {s.id for s in r.stations if s.printed}, name
     ini, opt = missions["initial"].error_stats(), missions["optimized"].error_stats()
     # the paper's result: the optimized map reduces the mean station error by >= 21 %
     assert opt["mean_error_m"] < (1.0 - 0.21) * ini["mean_error_m"]
@@ -165,7 +183,7 @@ def test_full_fidelity_mission(tmp_path: Path) -> None:
     write_mission(r, tmp_path)
     assert len(r.stations) == 15
     assert r.error_stats()["mean_error_m"] <= _map_errors_m(world, lmap).mean()
-    assert {s.id for s in r.stations if not s.printed} <= BOXED_IN
+    assert _must_print(world, "optimized") <= {s.id for s in r.stations if s.printed}
     tol = MissionConfig().arrival.pos_tol_m
     assert all(s.nozzle_rms_m < tol for s in r.stations if s.printed)
 
