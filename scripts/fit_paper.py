@@ -64,10 +64,10 @@ from scipy.optimize import least_squares
 from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import Localizer
 from twin.sim.simulation import Simulation
-from twin.sweep.static import localizer_config
 from twin.tools.validate import Node
 from twin.world import World, load_world
 from twin.world.imperfections import parse_imperfections
+from twin.world.localization import localizer_config
 
 ROOT = Path(__file__).resolve().parents[1]
 # the shared data beside the repository (a worktree sits one level deeper), or the tests' copy

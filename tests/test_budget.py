@@ -96,7 +96,8 @@ def test_bias_moves_stations_as_the_linear_model_predicts(paper_world, kind, val
     from twin.core.localizer import Localizer
     from twin.core.trilateration import refine_pose
     from twin.sim.simulation import Simulation
-    from twin.sweep.static import SCAN_STREAM, localizer_config
+    from twin.sweep.static import SCAN_STREAM
+    from twin.world.localization import localizer_config
 
     t = (ScannerTerms(range_offset_m=value) if kind == "range_offset_m"
          else ScannerTerms(mount_error=(0.0, 0.0, value)))

@@ -14,8 +14,9 @@ from twin.core.integrity import IntegrityConfig
 from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import Localizer, LocalizerConfig
 from twin.sim.simulation import Simulation
-from twin.sweep.static import evaluate_static, localizer_config
+from twin.sweep.static import evaluate_static
 from twin.world import World
+from twin.world.localization import localizer_config
 from twin.world.schema import WorldObject
 
 TOL = IntegrityConfig(raim=True).print_tolerance_m

@@ -7,6 +7,7 @@ import pytest
 from synthetic import paper_map, paper_stations
 
 from twin.core.geometry import inverse, transform_points, wrap_angle
+from twin.core.integrity import CHI2_GATE_2DOF
 from twin.core.matching import (
     MatchingConfig,
     TriangleIndex,
@@ -43,7 +44,8 @@ def _random_map(k: int, side_m: float, rng: np.random.Generator,
 @pytest.mark.parametrize("station", paper_stations(), ids=lambda s: s[0])
 @pytest.mark.parametrize("yaw", [0.0, 2.2, -1.3])
 def test_kdtree_and_brute_force_agree_on_paper_map(station: tuple, yaw: float) -> None:
-    rng = np.random.default_rng(abs(hash((station[0], yaw))) % 2**32)
+    # a fixed seed per case (hash() of a str changes per process)
+    rng = np.random.default_rng([int(station[0].lstrip("S")), int(round(yaw * 10)) % 1000])
     T = np.array([station[1], station[2], yaw])
     sel = rng.permutation(len(LMAP))[:5]  # a random subset of 5 visible reflectors
     pts = _points_base(T, LMAP.xy_m[sel], rng)
@@ -127,7 +129,7 @@ def test_tracking_association_is_gated_and_unique() -> None:
     pts = np.concatenate([pts, pts[:1] + 0.01])  # a duplicate detection of reflector 0
     cov = np.tile(np.eye(2) * 0.005**2, (len(pts), 1, 1))
     P = np.diag([0.02**2, 0.02**2, np.deg2rad(0.5) ** 2])
-    pairs = associate_tracking(pts, cov, T + [0.01, -0.01, 0.002], P, LMAP.xy_m, 13.8)
+    pairs = associate_tracking(pts, cov, T + [0.01, -0.01, 0.002], P, LMAP.xy_m, CHI2_GATE_2DOF)
     maps = [m for _, m in pairs]
     assert len(maps) == len(set(maps))
     assert 3 not in maps

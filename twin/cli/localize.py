@@ -57,12 +57,12 @@ def _prior(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.core.detection import DetectionConfig
     from twin.core.integrity import IntegrityConfig
-    from twin.core.localizer import Localizer, LocalizerConfig
+    from twin.core.localizer import Localizer
     from twin.tools.mapfile import load_map
     from twin.tools.scanfile import read_scans, write_json_atomic
     from twin.world import load_world
+    from twin.world.localization import localizer_config
 
     check_out_file(args.out)
     prior = _prior(args)
@@ -94,10 +94,8 @@ def run(args: argparse.Namespace) -> int:
         cal = by_name(load_calibration_for(args.calibration, sorted(known)))
         extrinsics = calibrated_extrinsics(extrinsics, cal)
         scans = correct_scans(scans, cal)
-    sc = world.scanner
-    det = DetectionConfig(diameter_m=float(diam[0]), range_sigma_m=sc.range_sigma_m,
-                          min_range_m=max(sc.range_min_m, 0.2), max_range_m=sc.range_max_m)
-    cfg = dataclasses.replace(LocalizerConfig(), detection=det, repeat_count=args.repeat,
+    # one-shot fixes report their protection level (RAIM, twin/core/raim.py)
+    cfg = dataclasses.replace(localizer_config(world, lmap, args.repeat),
                               integrity=IntegrityConfig(raim=True))
     est = Localizer(lmap, extrinsics, cfg).localize(scans, prior=prior)
     payload: dict[str, Any] = est.to_dict()

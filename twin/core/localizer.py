@@ -23,7 +23,7 @@ from twin.core.crlb import gdop, gdop_from_jacobian
 from twin.core.deskew import deskew
 from twin.core.detection import DetectionBatch, DetectionConfig, detect_batch
 from twin.core.geometry import transform_points
-from twin.core.integrity import IntegrityConfig, Status, assess
+from twin.core.integrity import CHI2_GATE_2DOF, IntegrityConfig, Status, assess
 from twin.core.landmarks import LandmarkMap
 from twin.core.matching import MatchingConfig, TriangleIndex, associate_tracking, match_global
 from twin.core.raim import solution_separation
@@ -38,8 +38,8 @@ class LocalizerConfig:
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     matching: MatchingConfig = field(default_factory=MatchingConfig)
     integrity: IntegrityConfig = field(default_factory=IntegrityConfig)
-    tracking_gate_chi2: float = 13.8  # chi2(2 dof) 99.9 %
-    outlier_nis: float = 13.8  # observations above this are dropped after refinement
+    tracking_gate_chi2: float = CHI2_GATE_2DOF
+    outlier_nis: float = CHI2_GATE_2DOF  # observations above this are dropped after refinement
     max_tracking_mean_nis: float = 6.0  # worse -> fall back to global matching
     refine_iterations: int = 10
     # GN stops after a step below this (m and rad): on mm residuals over metre ranges GN converges
@@ -208,7 +208,10 @@ class Localizer:
 
         With ``prior = (T_map_base, cov)`` detections are associated by gated Mahalanobis
         nearest neighbour (tracking); without one, or when tracking fails, globally by triangle
-        matching (Eqs. 14-18). The pose is refined over ranges and bearings (Eqs. 19-23 model).
+        matching (Eqs. 14-18). The pose is then Gauss-Newton over the ranges and bearings of all
+        scanners (Eq. 19's model), started from the prior (tracking) or the matcher's rigid fit
+        (global); the closed-form Eqs. 20-23 (``trilateration.paper_pose``) are not the start
+        (they need three reflectors per scanner; both starts reach the same optimum, tested).
         """
         cfg = self.config
         dets, counts = self.detections(scans, twist_base)
@@ -264,11 +267,8 @@ class Localizer:
         ids = self.landmarks.ids
         used = tuple(sorted({ids[m] for m in obs.landmark_index.tolist()}))
         T = res.T_map_base
-        c, s_ = np.cos(T[2]), np.sin(T[2])
-        p = dets.points_base[[d for d, _ in pairs]]
-        dx = c * p[:, 0] - s_ * p[:, 1] + T[0] - obs.landmark_xy_m[:, 0]
-        dy = s_ * p[:, 0] + c * p[:, 1] + T[1] - obs.landmark_xy_m[:, 1]
-        residual = float(np.sqrt(dx * dx + dy * dy).sum()) / len(dx)
+        p_map = transform_points(T, dets.points_base[[d for d, _ in pairs]])
+        residual = float(np.linalg.norm(p_map - obs.landmark_xy_m, axis=1).sum()) / len(pairs)
         g = gdop_from_jacobian(res.J_pose) if res.J_pose is not None else gdop(
             T, obs.T_base_scanner, obs.landmark_xy_m)
         mean_nis = float(res.nis.sum()) / len(res.nis)

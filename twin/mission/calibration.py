@@ -31,7 +31,7 @@ from twin.core.odometry import (
 )
 from twin.core.scan import Scan
 from twin.sim.simulation import Simulation
-from twin.sweep.static import localizer_config
+from twin.world.localization import localizer_config
 from twin.world.schema import World
 
 FloatArray = NDArray[np.float64]

@@ -105,11 +105,11 @@ class Simulation:
         return np.asarray(self.data.qpos[self.base_qpos], dtype=float).copy()
 
     def base_velocity_world(self) -> NDArray[np.float64]:
-        """True world-frame (vx, vy, wz)."""
+        """True world-frame (vx, vy, wz) (the imperfect scanners' motion distortion)."""
         return np.asarray(self.data.qvel[self.base_dof], dtype=float).copy()
 
     def set_arm_qpos(self, q: Sequence[float]) -> None:
-        """Place the arm joints (and their position targets) directly."""
+        """Place the arm joints (and their position targets) directly (layout planning)."""
         self.data.qpos[self.arm_qpos] = np.asarray(q, dtype=float)
         self.data.qvel[self.arm_dof] = 0.0
         self.data.ctrl[self.arm_actuators] = np.asarray(q, dtype=float)

@@ -17,6 +17,7 @@ from twin.errors import InputError
 from twin.tools.validate import MAX_COORD_M, Node, check_vec, load_yaml
 from twin.world.faults import parse_faults
 from twin.world.imperfections import parse_imperfections
+from twin.world.reach import unit_distances_m
 from twin.world.scanners import (
     SCANNER_KEYS,
     mjcf_scanners,
@@ -36,7 +37,13 @@ from twin.world.schema import (
     World,
     WorldObject,
 )
-from twin.world.units import UNIT_PARAMS, UNIT_TYPES, distance_to_footprint, unit_geometry
+from twin.world.units import (
+    UNIT_PARAMS,
+    UNIT_TYPES,
+    distance_to_footprint,
+    footprint_corners,
+    unit_geometry,
+)
 
 TOP_KEYS = ("name", "description", "robot", "scanner", "scanners", "reflector_defaults",
             "reflectors", "survey", "plan", "walls", "units", "stations", "home", "objects",
@@ -282,7 +289,7 @@ def _check_layout(w: World) -> None:
                              f"a unit {u.id} whose wall lies inside the plan")
     for i, s in enumerate(w.stations):
         key = f"stations[{i}]"
-        corners = _corners(s.xy, s.yaw_rad, L, W)
+        corners = footprint_corners(s.xy[0], s.xy[1], s.yaw_rad, L, W)
         if not all(w.plan.contains(cx, cy) for cx, cy in corners):
             raise InputError(w.source, f"{key}.xy", f"a pose whose {L} x {W} m footprint lies "
                              f"inside the plan (station {s.id})")
@@ -292,14 +299,12 @@ def _check_layout(w: World) -> None:
             if gap < w.robot.clearance_m:
                 raise InputError(w.source, f"{key}.xy", f"a footprint at least "
                                  f"{w.robot.clearance_m} m clear of unit {u.id} (gap {gap:.3f} m)")
-        c, sn = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
-        ax, ay = w.robot.arm_base_xy_m
-        a1 = np.array([s.xy[0] + c * ax - sn * ay, s.xy[1] + sn * ax + c * ay])
-        r = np.linalg.norm(pts[s.unit] - a1, axis=1)
+        dist, _ = unit_distances_m(w, s)
         lo, hi = w.robot.reach_m
-        if r.min() < lo or r.max() > hi:
+        if dist.min() < lo or dist.max() > hi:
             raise InputError(w.source, f"{key}.unit", f"a unit within the arm's reach "
-                             f"[{lo}, {hi}] m (unit {s.unit}: {r.min():.2f}..{r.max():.2f} m)")
+                             f"[{lo}, {hi}] m (unit {s.unit}: "
+                             f"{dist.min():.2f}..{dist.max():.2f} m)")
     for i, r in enumerate(w.reflectors):
         for u in w.units:
             gap = np.linalg.norm(pts[u.id] - np.asarray(r.xy), axis=1).min()
@@ -327,9 +332,3 @@ def footprint_conflict(world: World, margin_m: float | None = None
             if gap < clear:
                 return i, s.id, gap
     return None
-
-
-def _corners(xy: tuple[float, float], yaw: float, L: float, W: float) -> list[tuple[float, float]]:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return [(xy[0] + c * dx - s * dy, xy[1] + s * dx + c * dy)
-            for dx, dy in ((L / 2, W / 2), (-L / 2, W / 2), (-L / 2, -W / 2), (L / 2, -W / 2))]
