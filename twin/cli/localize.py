@@ -88,7 +88,12 @@ def run(args: argparse.Namespace) -> int:
                              f"a scanner of the robot ({', '.join(sorted(known))}), "
                              f"got {s.scanner!r}")
     if args.calibration is not None:
-        from twin.core.calibrated import by_name, calibrated_extrinsics, correct_scans
+        from twin.core.calibrated import (
+            by_name,
+            calibrated_bias,
+            calibrated_extrinsics,
+            correct_scans,
+        )
         from twin.tools.calfile import load_calibration_for
 
         cal = by_name(load_calibration_for(args.calibration, sorted(known)))
@@ -97,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
     # one-shot fixes report their protection level (RAIM, twin/core/raim.py)
     cfg = dataclasses.replace(localizer_config(world, lmap, args.repeat),
                               integrity=IntegrityConfig(raim=True))
+    if args.calibration is not None:
+        cfg = dataclasses.replace(cfg, bias=calibrated_bias(cfg.bias, cal))
     est = Localizer(lmap, extrinsics, cfg).localize(scans, prior=prior)
     payload: dict[str, Any] = est.to_dict()
     payload.update({

@@ -11,6 +11,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 
+import numpy as np
+
+from twin.core.bias import BiasModel
 from twin.core.calibration import ScannerCalibration
 from twin.core.scan import Scan, ScannerExtrinsics
 
@@ -39,3 +42,15 @@ def correct_scan(scan: Scan, cal: Calibrations) -> Scan:
 
 def correct_scans(scans: Sequence[Scan], cal: Calibrations) -> list[Scan]:
     return [correct_scan(s, cal) for s in scans]
+
+
+def calibrated_bias(bias: BiasModel, cal: Calibrations) -> BiasModel:
+    """The biases the localizer still has to consider once the scanners are calibrated: the
+    mount and range-offset tolerances of the world give way to the calibration's own 1-sigma
+    (the largest over the scanners), which is what is left unknown of them."""
+    if not cal:
+        return bias
+    sd = np.sqrt(np.array([np.clip(np.diag(c.cov), 0.0, None) for c in cal.values()]))
+    return replace(bias, mount_xy_sigma_m=float(sd[:, :2].max()),
+                   mount_yaw_sigma_rad=float(sd[:, 2].max()),
+                   range_offset_sigma_m=float(sd[:, 3].max()))

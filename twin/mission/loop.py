@@ -44,6 +44,7 @@ def mission_estimator(world: World, landmarks: LandmarkMap, config: MissionConfi
                       sim: Simulation) -> Estimator:
     """The robot's estimator on this map and these scanners."""
     loc = localizer_config(world, landmarks, config.repeat_count, config.estimator.localizer)
+    loc = replace(loc, bias=sim.considered_bias(loc.bias))
     return Estimator(landmarks, sim.extrinsics(), replace(config.estimator, localizer=loc))
 
 

@@ -12,7 +12,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from twin.core.calibrated import by_name, calibrated_extrinsics, correct_scans
+from twin.core.bias import BiasModel
+from twin.core.calibrated import by_name, calibrated_bias, calibrated_extrinsics, correct_scans
 from twin.core.calibration import ScannerCalibration
 from twin.core.scan import Scan, ScannerExtrinsics
 from twin.sim.builder import DEFAULT_CHUNK_M
@@ -31,6 +32,9 @@ class CalibratedSimulation(Simulation):
 
     def extrinsics(self) -> list[ScannerExtrinsics]:
         return calibrated_extrinsics(super().extrinsics(), self.calibration)
+
+    def considered_bias(self, bias: BiasModel) -> BiasModel:
+        return calibrated_bias(bias, self.calibration)
 
     def scan(self, rng: np.random.Generator) -> list[Scan]:
         return correct_scans(super().scan(rng), self.calibration)

@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.core.bias import BiasModel
 from twin.core.geometry import compose, inverse
 from twin.core.scan import Scan, ScannerExtrinsics
 from twin.errors import InputError
@@ -128,6 +129,11 @@ class Simulation:
             x, y, yaw = compose(inverse(T_world_base), s.pose_world(self.scan_data))
             out.append(ScannerExtrinsics(s.name, (float(x), float(y), float(yaw))))
         return out
+
+    def considered_bias(self, bias: BiasModel) -> BiasModel:
+        """The scanner biases a localizer on this robot must consider (a calibrated driver,
+        :class:`twin.sim.calibrated.CalibratedSimulation`, narrows them)."""
+        return bias
 
     def sync_scan_model(self) -> None:
         """Copy the robot's joint state into the scan model and refresh its kinematics."""
