@@ -164,3 +164,17 @@ def test_solver_config_errors_are_explained() -> None:
         optimize_map(s, init, SolverConfig(method="lm", loss="huber"))
     with pytest.raises(MapError, match="method auto"):
         optimize_map(s, init, SolverConfig(method="gauss"))
+
+
+@pytest.mark.parametrize("n, seed", [(120, 0), (120, 1), (160, 2)])
+def test_sparse_lm_reaches_the_dense_lm_optimum(n: int, seed: int) -> None:
+    """The factorization-preconditioned sparse LM stops at MINPACK LM's optimum: both converge
+    quadratically to within ~1e-10 m, so 1e-8 m is the brief's tolerance with margin."""
+    ids, xy, sides = random_site(n, seed)
+    s = simulate_survey(ids, xy, np.random.default_rng(seed), gauge=("r0", "r1"),
+                        max_range_m=15.0)
+    init = initial_map(s, sides)
+    res = optimize_map(s, init, SolverConfig(method="sparse-lm"))
+    ref = optimize_map(s, init, SolverConfig(method="lm", dense_max_unknowns=2 * n))
+    np.testing.assert_allclose(res.optimized_xy_m, ref.optimized_xy_m, rtol=0, atol=1e-8)
+    assert res.iterations <= 6  # Gauss-Newton from the initial map (cm errors): 3-5 steps

@@ -20,7 +20,12 @@ robust losses ("huber", "soft_l1") there use ``method="trf"`` with exact steps. 
 ``least_squares(method="trf", tr_solver="lsmr")`` with the sparse Jacobian measured far too
 slow (1000 reflectors: 0.3 s per iteration and it does not reach its tolerances in 20), so
 :func:`sparse_lm` implements Eq. 12 directly: sparse ``J^T J``, each damped step by
-block-Jacobi preconditioned conjugate gradients. After a robust solve, measurements with a
+conjugate gradients preconditioned by a sparse direct factorization (SuperLU with a
+minimum-degree fill-reducing ordering) that is refreshed only when PCG slows down; 3-4
+iterations at 1000-5000 reflectors. Block-Jacobi PCG, used before, needed ~260 CG iterations
+per step at 5000 reflectors (the condition number grows with the site's size). CHOLMOD
+(cvxopt's bundled copy) factors 3x faster but is not plain numpy/scipy; scikit-sparse builds
+only against a system SuiteSparse. After a robust solve, measurements with a
 normalized residual above ``blunder_threshold`` are flagged and the map re-solved without them.
 Covariances ``(J^T J)^-1``: dense inverse for small problems, else only the 2x2 diagonal blocks
 by a block-tridiagonal (reverse Cuthill-McKee) recursion.
@@ -38,7 +43,7 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 from scipy.optimize import least_squares
 from scipy.sparse.csgraph import reverse_cuthill_mckee
-from scipy.sparse.linalg import LinearOperator, cg
+from scipy.sparse.linalg import LinearOperator, cg, splu
 
 from twin.core.initial_map import InitialMap, initial_map, unfixable
 from twin.core.survey import MapError, Measurement, Survey
@@ -151,38 +156,74 @@ def _robust_cost(r: FloatArray, loss: str, c: float) -> float:
     return float(0.5 * c**2 * np.sum(rho))
 
 
+class _SpdSolver:
+    """Steps of Eq. 12 by PCG, preconditioned by a sparse direct factorization of an earlier
+    damped matrix (SuperLU, minimum-degree ordering of A^T + A: fill-reducing; symmetric mode,
+    no pivoting, as A is SPD). Near the optimum J^T W J barely changes, so one factorization
+    serves several steps in 0-3 PCG iterations; it is refreshed when PCG needs more than
+    ``refresh_after`` iterations (assumption: a fresh factorization costs ~10-20 of them) or
+    the damping grew (a rejected step)."""
+
+    def __init__(self, refresh_after: int = 8):
+        self.refresh_after = refresh_after
+        self._lu: Any = None
+        self._lam = 0.0
+        self.factorizations = 0
+
+    def solve(self, a: sp.csr_matrix, b: FloatArray, lam: float) -> FloatArray:
+        if self._lu is None or lam > self._lam:
+            self._factor(a, lam)
+        done = [0]
+
+        def count(_: FloatArray) -> None:
+            done[0] += 1
+
+        m = LinearOperator(a.shape, matvec=self._lu.solve, dtype=float)
+        x, _ = cg(a, b, x0=self._lu.solve(b), rtol=1e-12, maxiter=200, M=m, callback=count)
+        if done[0] > self.refresh_after:
+            self._lu = None  # the next step factors the new matrix
+        return np.asarray(x)
+
+    def _factor(self, a: sp.csr_matrix, lam: float) -> None:
+        try:
+            self._lu = splu(a.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                            options={"SymmetricMode": True})
+        except RuntimeError as e:  # SuperLU: "Factor is exactly singular"
+            raise np.linalg.LinAlgError("information matrix is singular: the map is not "
+                                        "fixed") from e
+        self._lam, self.factorizations = lam, self.factorizations + 1
+
+
 def sparse_lm(graph: DistanceGraph, x0: FloatArray, loss: str = "linear", f_scale: float = 2.0,
-              xtol_m: float = 1e-10, max_iter: int = 100) -> tuple[FloatArray, int]:
+              xtol_m: float = 1e-10, ftol: float = 1e-12,
+              max_iter: int = 100) -> tuple[FloatArray, int]:
     """Levenberg-Marquardt of Eq. 12, ``(J^T W J + lambda diag(J^T W J)) dx = -J^T W e``,
-    each step by conjugate gradients with a 2x2 block-Jacobi preconditioner (robust losses by
-    IRLS weights W); damping by Nielsen's gain-ratio rule. Returns (x*, iterations)."""
+    each step by :class:`_SpdSolver` (robust losses by IRLS weights W); damping by Nielsen's
+    gain-ratio rule. Converged (MINPACK's tests) when a step is below ``xtol_m`` or its predicted
+    decrease below ``ftol`` times the cost; that last step is taken unless it raises the cost
+    by more than ``ftol`` (the cost's rounding level); or when the gradient vanishes.
+    Returns (x*, iterations)."""
     x, lam, nu, it = np.array(x0, dtype=float), LAMBDA0, 2.0, 0
     r = graph.residuals(x)
     cost = _robust_cost(r, loss, f_scale)
+    solver = _SpdSolver()
     for it in range(1, max_iter + 1):
         w = _robust_weights(r, loss, f_scale)
         jac = graph.jacobian(x)
         h = (jac.T @ sp.diags(w) @ jac).tocsr()
         g = jac.T @ (w * r)
+        if np.max(np.abs(g)) < 1e-12:
+            break
         dg = h.diagonal()
         while True:
-            a = (h + sp.diags(lam * dg)).tocsr()
-            d00, d11 = a.diagonal()[0::2], a.diagonal()[1::2]
-            d01 = np.asarray(a[np.arange(0, a.shape[0], 2), np.arange(1, a.shape[0], 2)]).ravel()
-            det = d00 * d11 - d01**2
-
-            def pre(v: FloatArray, d00: Any = d00, d11: Any = d11, d01: Any = d01,
-                    det: Any = det) -> FloatArray:
-                out = np.empty_like(v)
-                out[0::2] = (d11 * v[0::2] - d01 * v[1::2]) / det
-                out[1::2] = (d00 * v[1::2] - d01 * v[0::2]) / det
-                return out
-
-            step, _ = cg(a, -g, rtol=1e-10, maxiter=20 * len(g) + 100,
-                         M=LinearOperator(a.shape, matvec=pre))
+            step = solver.solve((h + sp.diags(lam * dg)).tocsr(), -g, lam)
             r_new = graph.residuals(x + step)
             cost_new = _robust_cost(r_new, loss, f_scale)
-            predicted = 0.5 * float(step @ (lam * dg * step - g))
+            predicted = -float(g @ step) - 0.5 * float(step @ (h @ step))  # model decrease
+            if np.max(np.abs(step)) < xtol_m or predicted <= ftol * cost:  # converged
+                if cost_new - cost <= ftol * cost:  # not worse beyond the cost's rounding
+                    x = x + step
+                return x, it
             rho = (cost - cost_new) / predicted if predicted > 0 else -1.0
             if rho > 0:  # accept (Eq. 13), relax the damping
                 x, r, cost = x + step, r_new, cost_new
@@ -192,8 +233,6 @@ def sparse_lm(graph: DistanceGraph, x0: FloatArray, loss: str = "linear", f_scal
             lam, nu = lam * nu, nu * 2.0
             if lam > 1e12:
                 return x, it
-        if np.max(np.abs(step)) < xtol_m or np.max(np.abs(g)) < 1e-12:
-            break
     return x, it
 
 
@@ -204,7 +243,7 @@ def _solve(graph: DistanceGraph, x0: FloatArray, cfg: SolverConfig,
     if method == "auto":
         method = ("lm" if loss == "linear" else "trf") if small else "sparse-lm"
     if method == "sparse-lm":
-        x, it = sparse_lm(graph, x0, loss, cfg.f_scale)
+        x, it = sparse_lm(graph, x0, loss, cfg.f_scale, ftol=cfg.tol)
         return x, it, method
     tol = {"ftol": cfg.tol, "xtol": cfg.tol, "gtol": cfg.tol}
     if small:  # dense Jacobian: MINPACK LM (Eq. 12) or exact trust-region steps
