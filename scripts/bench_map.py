@@ -6,7 +6,12 @@ gauge = the reflector nearest the centre and the one nearest 10 m from it. Print
 the median wall time of each stage over a few repeats, peak traced memory (tracemalloc, one
 extra run), iterations and the mean error of both maps against the truth.
 
-    .venv/bin/python scripts/bench_map.py [--sizes 10 100 1000 5000] [--repeats 5]
+    .venv/bin/python scripts/bench_map.py [--sizes 10 100 1000 2000 5000] [--repeats 5] [--gtsam]
+
+``--gtsam`` (needs ``pip install -e .[gtsam]``) also solves every instance with GTSAM's
+Levenberg-Marquardt and Marginals (scripts/map_gtsam.py says what is timed) in the same run and
+prints, per size, our solve + covariances time, GTSAM's LM + marginals time, their ratio
+(> 1: ours faster), the solve-only ratio and the largest position difference of the two optima.
 
 On a shared machine run it with ``OPENBLAS_NUM_THREADS=1``: oversubscribed BLAS threads make
 the dense covariance blocks 3-10x slower and the timings erratic.
@@ -15,6 +20,7 @@ the dense covariance blocks 3-10x slower and the timings erratic.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 import tracemalloc
 
@@ -22,7 +28,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from twin.core.initial_map import initial_map
-from twin.core.mapping import SolverConfig, optimize_map
+from twin.core.mapping import DistanceGraph, SolverConfig, marginal_covariances, optimize_map
 from twin.core.survey import Survey, simulate_survey
 
 DENSITY_M2 = 37.5
@@ -50,7 +56,7 @@ def random_site(n: int, rng: np.random.Generator) -> tuple[list[str], np.ndarray
     return ids, xy, sides, (ids[g1], ids[g2])
 
 
-def one_run(n: int, seed: int) -> dict[str, float]:
+def one_run(n: int, seed: int, gtsam: bool = False) -> dict[str, float]:
     rng = np.random.default_rng(seed)
     ids, xy, sides, gauge = random_site(n, rng)
     t0 = time.perf_counter()
@@ -60,24 +66,60 @@ def one_run(n: int, seed: int) -> dict[str, float]:
     t2 = time.perf_counter()
     res = optimize_map(survey, init, SolverConfig())
     t3 = time.perf_counter()
+    graph = DistanceGraph(survey)  # the covariances alone, again: solve = optimize - this
+    marginal_covariances(graph.jacobian(graph.pack(res.optimized_xy_m)))
+    cov_s = time.perf_counter() - t3
     free = [i for i, r in enumerate(ids) if r not in gauge]
     e0 = np.hypot(*(res.initial_xy_m - xy).T)[free]
     e1 = np.hypot(*(res.optimized_xy_m - xy).T)[free]
-    return {"edges": len(survey.measurements), "survey_s": t1 - t0, "initial_s": t2 - t1,
-            "optimize_s": t3 - t2, "total_s": t3 - t1, "iterations": res.iterations,
-            "err0_mm": 1e3 * e0.mean(), "err1_mm": 1e3 * e1.mean(), "method": res.method}
+    out = {"edges": len(survey.measurements), "survey_s": t1 - t0, "initial_s": t2 - t1,
+           "optimize_s": t3 - t2, "total_s": t3 - t1, "iterations": res.iterations,
+           "err0_mm": 1e3 * e0.mean(), "err1_mm": 1e3 * e1.mean(), "method": res.method,
+           "solve_s": max(t3 - t2 - cov_s, 1e-9), "cov_s": cov_s}
+    if gtsam:
+        from map_gtsam import solve_gtsam  # noqa: PLC0415 - optional: needs the gtsam extra
+
+        ref = solve_gtsam(survey, init.xy_m, np.random.default_rng(seed))
+        out.update(gt_lm_s=ref.lm_s, gt_marg_s=ref.marginals_s, gt_sampled=ref.sampled,
+                   gt_iters=ref.iterations,
+                   gt_dxy_m=float(np.abs(ref.xy_m - res.optimized_xy_m).max()))
+    return out
+
+
+def print_gtsam(n: int, runs: list[dict[str, float]]) -> None:
+    """One row of the GTSAM comparison: medians over the repeats."""
+    ours = np.median([r["optimize_s"] for r in runs])
+    theirs = np.median([r["gt_lm_s"] + r["gt_marg_s"] for r in runs])
+    solve_ratio = np.median([r["gt_lm_s"] / r["solve_s"] for r in runs])
+    sampled = int(runs[0]["gt_sampled"])
+    note = f"marginals of {sampled} sampled, extrapolated" if sampled else "all marginals"
+    print(f"{n:>6}{ours:>12.3f}{np.median([r['solve_s'] for r in runs]):>9.3f}"
+          f"{np.median([r['gt_lm_s'] for r in runs]):>9.3f}{theirs:>13.3f}"
+          f"{theirs / ours:>8.2f}{solve_ratio:>8.2f}"
+          f"{np.median([r['iterations'] for r in runs]):>5.0f}"
+          f"{np.median([r['gt_iters'] for r in runs]):>4.0f}"
+          f"{max(r['gt_dxy_m'] for r in runs):>11.1e}  {note}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000, 5000])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000, 2000, 5000])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--gtsam", action="store_true", help="also solve with GTSAM (extra gtsam)")
     args = ap.parse_args()
+    if args.gtsam:
+        try:
+            import gtsam  # noqa: F401
+        except ImportError:
+            print("--gtsam: gtsam is not installed: pip install -e .[gtsam]", file=sys.stderr)
+            raise SystemExit(2) from None
+    compare: list[tuple[int, list[dict[str, float]]]] = []
     print(f"{'n':>6}{'edges':>9}{'method':>11}{'initial s':>11}{'optimize s':>12}{'total s':>9}"
           f"{'peak MB':>9}{'iters':>7}{'err init mm':>13}{'err opt mm':>12}")
     for n in args.sizes:
         reps = max(1, args.repeats if n < 5000 else min(args.repeats, 3))
-        runs = [one_run(n, seed) for seed in range(reps)]
+        runs = [one_run(n, seed, args.gtsam) for seed in range(reps)]
+        compare.append((n, runs))
         tracemalloc.start()
         one_run(n, 0)
         peak_mb = tracemalloc.get_traced_memory()[1] / 2**20
@@ -91,6 +133,15 @@ def main() -> None:
               f"{med('iterations'):>7.0f}{med('err0_mm'):>13.1f}{med('err1_mm'):>12.1f}")
     print(f"times: median over {args.repeats} repeats ({min(args.repeats, 3)} for n >= 5000) of "
           "initial_map and optimize_map (solve + covariances); survey simulation excluded")
+    if args.gtsam:
+        print(f"\n{'n':>6}{'ours s':>12}{'solve s':>9}{'LM s':>9}{'LM+marg s':>13}{'ratio':>8}"
+              f"{'solve':>8}{'it':>5}{'LM':>4}{'max dxy m':>11}")
+        for n, runs in compare:
+            print_gtsam(n, runs)
+        print("ours s = optimize_map (solve + all covariances); LM+marg s = GTSAM LM + Marginals "
+              "of every free reflector (graph building not timed); ratio = LM+marg / ours, solve = "
+              "LM / our solve (medians; > 1: ours faster); max dxy = largest position difference "
+              "of the two optima over the repeats")
 
 
 if __name__ == "__main__":
