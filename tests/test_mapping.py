@@ -166,15 +166,18 @@ def test_solver_config_errors_are_explained() -> None:
         optimize_map(s, init, SolverConfig(method="gauss"))
 
 
-@pytest.mark.parametrize("n, seed", [(120, 0), (120, 1), (160, 2)])
-def test_sparse_lm_reaches_the_dense_lm_optimum(n: int, seed: int) -> None:
-    """The factorization-preconditioned sparse LM stops at MINPACK LM's optimum: both converge
-    quadratically to within ~1e-10 m, so 1e-8 m is the brief's tolerance with margin."""
+@pytest.mark.parametrize("n, seed", [(40, 0), (60, 1), (80, 2)])
+def test_our_lm_reaches_an_independent_gauss_newton_optimum(n: int, seed: int) -> None:
+    """Both LM variants (dense Cholesky; SuperLU-preconditioned PCG) stop at the optimum of the
+    dense lstsq Gauss-Newton above: all converge quadratically to ~1e-10 m, so 1e-8 m (the
+    brief's tolerance) has a margin of ~100."""
     ids, xy, sides = random_site(n, seed)
     s = simulate_survey(ids, xy, np.random.default_rng(seed), gauge=("r0", "r1"),
                         max_range_m=15.0)
     init = initial_map(s, sides)
-    res = optimize_map(s, init, SolverConfig(method="sparse-lm"))
-    ref = optimize_map(s, init, SolverConfig(method="lm", dense_max_unknowns=2 * n))
-    np.testing.assert_allclose(res.optimized_xy_m, ref.optimized_xy_m, rtol=0, atol=1e-8)
-    assert res.iterations <= 6  # Gauss-Newton from the initial map (cm errors): 3-5 steps
+    ref = _gauss_newton(s.ids, s.measurements, dict(zip(s.gauge, s.gauge_xy, strict=True)),
+                        init.xy_m, iters=6)
+    for method in ("lm", "sparse-lm"):
+        res = optimize_map(s, init, SolverConfig(method=method, dense_max_unknowns=2 * n))
+        np.testing.assert_allclose(res.optimized_xy_m, ref, rtol=0, atol=1e-8, err_msg=method)
+        assert res.iterations <= 6  # Gauss-Newton from the initial map (cm errors): 3-5 steps

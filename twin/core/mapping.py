@@ -15,8 +15,10 @@ Gaussian distance noise their least-squares minimum is the maximum-likelihood ma
 long edges by ``d^2`` (their noise grows with d) and would need re-weighting to be ML.
 
 Solver (measured in ``scripts/bench_map.py``). Small maps (<= 100 unknowns, the paper's 9
-reflectors): ``least_squares(method="lm")`` (MINPACK LM, Eq. 12) on the dense analytic Jacobian;
-robust losses ("huber", "soft_l1") there use ``method="trf"`` with exact steps. Large maps:
+reflectors): :func:`levenberg_marquardt` (Eq. 12) on the dense analytic Jacobian, each step one
+LAPACK Cholesky solve (MINPACK's ``least_squares(method="lm")``, used before, reaches the same
+optimum but its overhead made 10 reflectors 2x slower than GTSAM); robust losses ("huber",
+"soft_l1") there use ``least_squares(method="trf")`` with exact steps. Large maps:
 ``least_squares(method="trf", tr_solver="lsmr")`` with the sparse Jacobian measured far too
 slow (1000 reflectors: 0.3 s per iteration and it does not reach its tolerances in 20), so
 :func:`sparse_lm` implements Eq. 12 directly: sparse ``J^T J``, each damped step by
@@ -43,9 +45,9 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 from scipy.optimize import least_squares
 from scipy.sparse.csgraph import reverse_cuthill_mckee
-from scipy.sparse.linalg import LinearOperator, cg, splu
 
 from twin.core.initial_map import InitialMap, initial_map, unfixable
+from twin.core.spd_solve import DenseSpdSolver, SparseSpdSolver
 from twin.core.survey import MapError, Measurement, Survey
 
 FloatArray = NDArray[np.float64]
@@ -108,6 +110,7 @@ class DistanceGraph:
         self._mask = np.stack([va >= 0, va >= 0, vb >= 0, vb >= 0], axis=1)
         self._indices = cols[self._mask].astype(np.int32)
         self._indptr = np.concatenate([[0], np.cumsum(self._mask.sum(axis=1))]).astype(np.int32)
+        self._rows = np.repeat(np.arange(len(ms)), self._mask.sum(axis=1))
 
     def pack(self, xy_m: FloatArray) -> FloatArray:
         return np.asarray(xy_m, dtype=float)[self.var >= 0].ravel()
@@ -135,6 +138,14 @@ class DistanceGraph:
         shape = (len(self.d), 2 * self.n_free)
         return sp.csr_matrix((vals, self._indices, self._indptr), shape=shape)
 
+    def jacobian_dense(self, x: FloatArray) -> FloatArray:
+        """:meth:`jacobian` as a dense array (small maps: no sparse-matrix overhead)."""
+        diff, dist = self._diff(x)
+        g = diff / (dist * self.s)[:, None]
+        out = np.zeros((len(self.d), 2 * self.n_free))
+        out[self._rows, self._indices] = np.concatenate([g, -g], axis=1)[self._mask]
+        return out
+
 
 def _robust_weights(r: FloatArray, loss: str, c: float) -> FloatArray:
     """IRLS weights rho'(r^2) of scipy's robust losses (``c`` = f_scale, in sigmas)."""
@@ -156,67 +167,37 @@ def _robust_cost(r: FloatArray, loss: str, c: float) -> float:
     return float(0.5 * c**2 * np.sum(rho))
 
 
-class _SpdSolver:
-    """Steps of Eq. 12 by PCG, preconditioned by a sparse direct factorization of an earlier
-    damped matrix (SuperLU, minimum-degree ordering of A^T + A: fill-reducing; symmetric mode,
-    no pivoting, as A is SPD). Near the optimum J^T W J barely changes, so one factorization
-    serves several steps in 0-3 PCG iterations; it is refreshed when PCG needs more than
-    ``refresh_after`` iterations (assumption: a fresh factorization costs ~10-20 of them) or
-    the damping grew (a rejected step)."""
-
-    def __init__(self, refresh_after: int = 8):
-        self.refresh_after = refresh_after
-        self._lu: Any = None
-        self._lam = 0.0
-        self.factorizations = 0
-
-    def solve(self, a: sp.csr_matrix, b: FloatArray, lam: float) -> FloatArray:
-        if self._lu is None or lam > self._lam:
-            self._factor(a, lam)
-        done = [0]
-
-        def count(_: FloatArray) -> None:
-            done[0] += 1
-
-        m = LinearOperator(a.shape, matvec=self._lu.solve, dtype=float)
-        x, _ = cg(a, b, x0=self._lu.solve(b), rtol=1e-12, maxiter=200, M=m, callback=count)
-        if done[0] > self.refresh_after:
-            self._lu = None  # the next step factors the new matrix
-        return np.asarray(x)
-
-    def _factor(self, a: sp.csr_matrix, lam: float) -> None:
-        try:
-            self._lu = splu(a.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                            options={"SymmetricMode": True})
-        except RuntimeError as e:  # SuperLU: "Factor is exactly singular"
-            raise np.linalg.LinAlgError("information matrix is singular: the map is not "
-                                        "fixed") from e
-        self._lam, self.factorizations = lam, self.factorizations + 1
-
-
 def sparse_lm(graph: DistanceGraph, x0: FloatArray, loss: str = "linear", f_scale: float = 2.0,
               xtol_m: float = 1e-10, ftol: float = 1e-12,
               max_iter: int = 100) -> tuple[FloatArray, int]:
-    """Levenberg-Marquardt of Eq. 12, ``(J^T W J + lambda diag(J^T W J)) dx = -J^T W e``,
-    each step by :class:`_SpdSolver` (robust losses by IRLS weights W); damping by Nielsen's
-    gain-ratio rule. Converged (MINPACK's tests) when a step is below ``xtol_m`` or its predicted
-    decrease below ``ftol`` times the cost; that last step is taken unless it raises the cost
-    by more than ``ftol`` (the cost's rounding level); or when the gradient vanishes.
-    Returns (x*, iterations)."""
+    """:func:`levenberg_marquardt` on the sparse Jacobian (large maps)."""
+    return levenberg_marquardt(graph, x0, loss, f_scale, xtol_m, ftol, max_iter, dense=False)
+
+
+def levenberg_marquardt(graph: DistanceGraph, x0: FloatArray, loss: str = "linear",
+                        f_scale: float = 2.0, xtol_m: float = 1e-10, ftol: float = 1e-12,
+                        max_iter: int = 100, *, dense: bool) -> tuple[FloatArray, int]:
+    """Levenberg-Marquardt of Eq. 12, ``(J^T W J + lambda diag(J^T W J)) dx = -J^T W e``
+    (robust losses by IRLS weights W); damping by Nielsen's gain-ratio rule. Each step by a
+    dense Cholesky solve (``dense``: small maps) or :class:`SparseSpdSolver`. Converged
+    (MINPACK's tests) when a step is below ``xtol_m`` or its predicted decrease below ``ftol``
+    times the cost; that last step is taken unless it raises the cost by more than ``ftol``
+    (the cost's rounding level); or when the gradient vanishes. Returns (x*, iterations)."""
     x, lam, nu, it = np.array(x0, dtype=float), LAMBDA0, 2.0, 0
     r = graph.residuals(x)
     cost = _robust_cost(r, loss, f_scale)
-    solver = _SpdSolver()
+    solver = DenseSpdSolver() if dense else SparseSpdSolver()
     for it in range(1, max_iter + 1):
         w = _robust_weights(r, loss, f_scale)
-        jac = graph.jacobian(x)
-        h = (jac.T @ sp.diags(w) @ jac).tocsr()
+        jac: Any = graph.jacobian_dense(x) if dense else graph.jacobian(x)
+        h = jac.T @ (w[:, None] * jac) if dense else (jac.T @ sp.diags(w) @ jac).tocsr()
         g = jac.T @ (w * r)
         if np.max(np.abs(g)) < 1e-12:
             break
         dg = h.diagonal()
         while True:
-            step = solver.solve((h + sp.diags(lam * dg)).tocsr(), -g, lam)
+            a = h + np.diag(lam * dg) if dense else (h + sp.diags(lam * dg)).tocsr()
+            step = solver.solve(a, -g, lam)
             r_new = graph.residuals(x + step)
             cost_new = _robust_cost(r_new, loss, f_scale)
             predicted = -float(g @ step) - 0.5 * float(step @ (h @ step))  # model decrease
@@ -242,13 +223,14 @@ def _solve(graph: DistanceGraph, x0: FloatArray, cfg: SolverConfig,
     method = cfg.method
     if method == "auto":
         method = ("lm" if loss == "linear" else "trf") if small else "sparse-lm"
-    if method == "sparse-lm":
-        x, it = sparse_lm(graph, x0, loss, cfg.f_scale, ftol=cfg.tol)
+    if method in ("lm", "sparse-lm"):
+        x, it = levenberg_marquardt(graph, x0, loss, cfg.f_scale, ftol=cfg.tol,
+                                    dense=method == "lm")
         return x, it, method
     tol = {"ftol": cfg.tol, "xtol": cfg.tol, "gtol": cfg.tol}
-    if small:  # dense Jacobian: MINPACK LM (Eq. 12) or exact trust-region steps
-        sol = least_squares(graph.residuals, x0, jac=lambda x: graph.jacobian(x).toarray(),
-                            method=method, loss=loss, f_scale=cfg.f_scale, **tol)
+    if small:  # dense Jacobian: exact trust-region steps
+        sol = least_squares(graph.residuals, x0, jac=graph.jacobian_dense, method=method,
+                            loss=loss, f_scale=cfg.f_scale, **tol)
     else:  # sparse Jacobian, LSMR trust-region subproblems (slow here: see bench_map.py)
         sol = least_squares(graph.residuals, x0, jac=graph.jacobian, method="trf", loss=loss,
                             f_scale=cfg.f_scale, x_scale="jac", tr_solver="lsmr", **tol)
