@@ -86,9 +86,11 @@ def synth_detections(xy: np.ndarray, T: np.ndarray,
     return pts, hits
 
 
-def bench_global_maps(sizes: list[int], n_poses: int, quick: bool) -> list[str]:
+def bench_global_maps(sizes: list[int], n_poses: int,
+                      quick: bool) -> tuple[list[str], dict[int, float]]:
+    """Table rows and the median relocalization time [s] per map size."""
     cfg = MatchingConfig()
-    rows = []
+    rows, times = [], {}
     for k in sizes:
         rng = np.random.default_rng(1000 + k)
         xy = random_map(k, rng)
@@ -108,7 +110,7 @@ def bench_global_maps(sizes: list[int], n_poses: int, quick: bool) -> list[str]:
             n_det.append(len(pts))
             fast.append(median_time(lambda p=pts, h=hits, ix=index: match_global(p, ix, quality=h),
                                     5, 1))
-        t_fast = float(np.median(fast))
+        t_fast = times[k] = float(np.median(fast))
         # brute force: all C(k, 3) map triangles (or a uniform sample, extrapolated linearly)
         n_all = math.comb(k, 3)
         limit = 60_000 if quick else 300_000
@@ -130,7 +132,7 @@ def bench_global_maps(sizes: list[int], n_poses: int, quick: bool) -> list[str]:
                     f"{' (goal >= 100x)' if k == 1000 else ''}; correct {ok}/{n_poses}, "
                     f"{np.median(n_det):.0f} detections, {np.median(n_tri):.0f} triangles tried, "
                     f"index {len(index.tri)} triangles built in {t_build:.2f} s |")
-    return rows
+    return rows, times
 
 
 def true_map(world) -> LandmarkMap:
@@ -172,14 +174,18 @@ def main() -> int:
                                       warmup_s=0.3))
         t_glob.append(median_time(lambda s=scans: loc.localize(s), reps // 2, warmup_s=0.3))
     n_det = loc.localize(scans).n_detections
-    rows.append(f"| tracking update (2 scans x 3600 beams, 9 reflectors, {n_det} detections) | "
-                f"{np.median(t_track) * 1e3:8.3f} ms | <= 0.5 ms | detection + association + "
-                "refinement + integrity |")
-    rows.append(f"| global localization, same scans (no prior) | {np.median(t_glob) * 1e3:8.3f} ms"
-                " | - | triangle matching + refinement + integrity |")
 
     # 2. global relocalization on random maps against brute force
-    rows += bench_global_maps([9, 100, 1000], 5 if args.quick else 20, args.quick)
+    reloc_rows, reloc_s = bench_global_maps([9, 100, 1000], 5 if args.quick else 20, args.quick)
+    # host-speed marker: the 1000-reflector relocalization (0.73 ms on a quiet host of this
+    # kind, 0.88 ms on the host of issue 18's 0.604 ms) lets figures of two hosts be compared
+    rows.append(f"| tracking update (2 scans x 3600 beams, 9 reflectors, {n_det} detections) | "
+                f"{np.median(t_track) * 1e3:8.3f} ms | <= 0.5 ms | detection + association + "
+                f"refinement + integrity; host marker (1000-reflector relocalization) "
+                f"{reloc_s[1000] * 1e3:.2f} ms |")
+    rows.append(f"| global localization, same scans (no prior) | {np.median(t_glob) * 1e3:8.3f} ms"
+                " | - | triangle matching + refinement + integrity |")
+    rows += reloc_rows
 
     # 3. accuracy at the 15 stations against the CRLB
     err2, yaw2, b_pos, b_yaw, n, n_ok = [], [], [], [], 0, 0
