@@ -188,10 +188,15 @@ def levenberg_marquardt(graph: DistanceGraph, x0: FloatArray, loss: str = "linea
     cost = _robust_cost(r, loss, f_scale)
     solver = DenseSpdSolver() if dense else SparseSpdSolver()
     for it in range(1, max_iter + 1):
-        w = _robust_weights(r, loss, f_scale)
         jac: Any = graph.jacobian_dense(x) if dense else graph.jacobian(x)
-        h = jac.T @ (w[:, None] * jac) if dense else (jac.T @ sp.diags(w) @ jac).tocsr()
-        g = jac.T @ (w * r)
+        if loss == "linear":  # W = I
+            h, g = jac.T @ jac, jac.T @ r
+        else:
+            w = _robust_weights(r, loss, f_scale)
+            h = jac.T @ (w[:, None] * jac) if dense else jac.T @ sp.diags(w) @ jac
+            g = jac.T @ (w * r)
+        if not dense:
+            h = sp.csr_matrix(h)
         if np.max(np.abs(g)) < 1e-12:
             break
         dg = h.diagonal()
@@ -259,7 +264,9 @@ def optimize_map(survey: Survey, initial: InitialMap, config: SolverConfig | Non
             x, more, _ = _solve(graph, x, replace(cfg, method=redo), "linear")
             iterations += more
     cov = np.zeros((len(survey.ids), 2, 2))
-    cov[graph.var >= 0] = marginal_covariances(graph.jacobian(x), cfg.dense_cov_max_unknowns)
+    small = 2 * graph.n_free <= cfg.dense_max_unknowns  # dense J: no sparse overhead
+    jac = graph.jacobian_dense(x) if small else graph.jacobian(x)
+    cov[graph.var >= 0] = marginal_covariances(jac, cfg.dense_cov_max_unknowns)
     r_m = graph.residuals(x) * graph.s
     return MapResult(ids=survey.ids, gauge=survey.gauge, initial_xy_m=initial.xy_m.copy(),
                      optimized_xy_m=graph.unpack(x), cov_xy=cov, measurements=survey.measurements,
@@ -273,20 +280,22 @@ def build_map(survey: Survey, sides: Mapping[str, int] | None = None,
     return optimize_map(survey, initial_map(survey, sides, source=source), config, source=source)
 
 
-def marginal_covariances(jac: sp.spmatrix, dense_max_unknowns: int = 400,
+def marginal_covariances(jac: sp.spmatrix | FloatArray, dense_max_unknowns: int = 400,
                          min_block: int = 64) -> FloatArray:
-    """(n, 2, 2) diagonal blocks of (J^T J)^-1, the Gauss-Newton covariance of Eq. 12.
+    """(n, 2, 2) diagonal blocks of (J^T J)^-1, the Gauss-Newton covariance of Eq. 12
+    (``jac`` sparse, or a dense array for small maps).
 
     Small problems: dense inverse. Large ones: reflectors reordered by reverse Cuthill-McKee
     make J^T J block tridiagonal; a forward Schur-complement sweep and the backward recursion
     ``S_kk = A_k^-1 + G_k S_k+1,k+1 G_k^T`` (``G_k = A_k^-1 C_k``) give the diagonal blocks
     in O(n b^2) for bandwidth b.
     """
-    h = (jac.T @ jac).tocsr()
+    h = jac.T @ jac
     n = h.shape[0] // 2
     if h.shape[0] <= dense_max_unknowns:  # inv = W^T W with W = L^-1: only its 2x2 blocks
-        w = _inv_cholesky(h.toarray()).reshape(2 * n, n, 2)
+        w = _inv_cholesky(h if isinstance(h, np.ndarray) else h.toarray()).reshape(2 * n, n, 2)
         return np.asarray(np.einsum("kpi,kpj->pij", w, w))
+    h = sp.csr_matrix(h)
     adj = sp.csr_matrix(abs(h[0::2, 0::2]) + abs(h[1::2, 1::2]) + abs(h[0::2, 1::2]))
     order = reverse_cuthill_mckee(adj + adj.T, symmetric_mode=True)
     perm = np.stack([2 * order, 2 * order + 1], axis=1).ravel()
