@@ -5,7 +5,7 @@
    both gauge distances are placed incrementally from any two placed reflectors (mirror
    ambiguity resolved by further distances), which generalizes the paper to large sites.
 2. :func:`optimize_map` - Eqs. 4-13: every distance is an edge of the graph of Fig. 7, the
-   gauge is fixed, solved by Levenberg-Marquardt (``scipy.optimize.least_squares``).
+   gauge is fixed, solved by Levenberg-Marquardt (:func:`levenberg_marquardt`, Eq. 12).
 
 Residuals (Eqs. 5, 9). The paper squares distances and its Eq. 5 has typos
 (``y_l3 - x_l1`` for ``y_l3 - y_l1``). We implement the geometric meaning with *distance*
@@ -62,7 +62,7 @@ class SolverConfig:
     loss: str = "linear"  # "linear", "huber", "soft_l1"
     f_scale: float = 2.0  # robust-loss knee, in sigmas
     blunder_threshold: float = 4.0  # |normalized residual| flagged after a robust solve
-    tol: float = 1e-12  # ftol = xtol = gtol of least_squares
+    tol: float = 1e-12  # ftol = xtol = gtol of least_squares; ftol of levenberg_marquardt
     dense_max_unknowns: int = 100  # up to this many (2 per free reflector): dense LM/TRF
     dense_cov_max_unknowns: int = 400
 
