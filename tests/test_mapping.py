@@ -164,3 +164,20 @@ def test_solver_config_errors_are_explained() -> None:
         optimize_map(s, init, SolverConfig(method="lm", loss="huber"))
     with pytest.raises(MapError, match="method auto"):
         optimize_map(s, init, SolverConfig(method="gauss"))
+
+
+@pytest.mark.parametrize("n, seed", [(40, 0), (60, 1), (80, 2)])
+def test_our_lm_reaches_an_independent_gauss_newton_optimum(n: int, seed: int) -> None:
+    """Both LM variants (dense Cholesky; SuperLU-preconditioned PCG) stop at the optimum of the
+    dense lstsq Gauss-Newton above: all converge quadratically to ~1e-10 m, so 1e-8 m (the
+    brief's tolerance) has a margin of ~100."""
+    ids, xy, sides = random_site(n, seed)
+    s = simulate_survey(ids, xy, np.random.default_rng(seed), gauge=("r0", "r1"),
+                        max_range_m=15.0)
+    init = initial_map(s, sides)
+    ref = _gauss_newton(s.ids, s.measurements, dict(zip(s.gauge, s.gauge_xy, strict=True)),
+                        init.xy_m, iters=6)
+    for method in ("lm", "sparse-lm"):
+        res = optimize_map(s, init, SolverConfig(method=method, dense_max_unknowns=2 * n))
+        np.testing.assert_allclose(res.optimized_xy_m, ref, rtol=0, atol=1e-8, err_msg=method)
+        assert res.iterations <= 6  # Gauss-Newton from the initial map (cm errors): 3-5 steps
