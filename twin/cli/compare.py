@@ -62,6 +62,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--survey-sigma", "S", f"a distance sigma > 0 m, got {args.survey_sigma}")
     world = load_world_checked(args)
     cfg = mission_config(args)
+    bags = {n: Path(args.bag) / n if args.bag else None for n in ("initial", "optimized")}
+    for b in bags.values():
+        if b is not None and b.exists():
+            raise InputError("--bag", str(b), "a directory that does not exist yet")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mres = survey_map(world, args.seed, args.survey_sigma)
@@ -71,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     for name in ("initial", "optimized"):
         print(f"mission with the {name} map")
         results[name] = run_one(args, world, maps[name], cfg, out / name, name,
-                                video=name == "optimized")
+                                video=name == "optimized", bag=bags[name])
     s0, s1 = _stats(results["initial"]), _stats(results["optimized"])
     red = None
     if s0["mean_error_m"] and s1["mean_error_m"] is not None:

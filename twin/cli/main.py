@@ -22,6 +22,7 @@ COMMANDS: dict[str, str] = {
     "compare": "twin.cli.compare",
     "sweep": "twin.cli.sweep",
     "sweep-report": "twin.cli.sweep_report",
+    "replay": "twin.cli.replay",
 }
 
 

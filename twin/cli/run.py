@@ -39,6 +39,9 @@ def add_mission_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", default="perspective",
                    help="render camera: top | perspective | follow (default perspective)")
     p.add_argument("--stills", default="", help="stations with a PNG still, e.g. S1,S8")
+    p.add_argument("--bag", default=None, metavar="DIR",
+                   help="record a ROS 2 bag (MCAP) in DIR, a new directory (compare: "
+                        "DIR/initial and DIR/optimized); needs the ros extra")
 
 
 def mission_config(args: argparse.Namespace) -> Any:
@@ -99,14 +102,33 @@ def recorder(args: argparse.Namespace, sim_model: Any, out_dir: Path) -> Iterato
         yield r
 
 
+def bag_observers(bag: Path | None, world: Any, cfg: Any) -> list[Any]:
+    """The ROS bag recorder of ``--bag`` (checked before the mission starts)."""
+    if bag is None:
+        return []
+    if bag.exists():
+        raise InputError("--bag", str(bag), "a directory that does not exist yet")
+    try:
+        from twin.ros.recorder import mission_recorder
+    except ModuleNotFoundError as exc:
+        raise InputError("--bag", str(bag), f"the ros extra installed ({exc.name} missing: "
+                         "pip install -e '.[ros]')") from None
+    from twin.mission.loop import mission_world
+
+    return [mission_recorder(bag, mission_world(world, cfg), cfg.gyro.sigma_rad_s,
+                             cfg.repeat_count, cfg.map_sigma_m)]
+
+
 def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out: Path,
-            map_name: str, video: bool) -> Any:
-    """Run a mission (with the video recorder when asked) and write its report to ``out``."""
+            map_name: str, video: bool, bag: Path | None = None) -> Any:
+    """Run a mission (with the video recorder when asked, and the bag recorder with ``bag``)
+    and write its report to ``out``."""
     from twin.mission.loop import mission_world, run_mission
     from twin.mission.report import write_mission
     from twin.sim.simulation import Simulation
 
     hook, rate, still = None, 0.0, None
+    observers = bag_observers(bag, world, cfg)
     with contextlib.ExitStack() as stack:
         sim = None
         if video and args.video:
@@ -116,7 +138,7 @@ def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out:
                 hook, rate, still = rec.frame, float(args.fps) / float(args.speedup), rec.still
         result = run_mission(world, landmarks, cfg, args.seed, progress=not args.no_progress,
                              frame_hook=hook, frame_rate_hz=rate, map_name=map_name, sim=sim,
-                             station_hook=still)
+                             station_hook=still, observers=observers)
     write_mission(result, out)
     return result
 
@@ -137,7 +159,12 @@ def run(args: argparse.Namespace) -> int:
     cfg = mission_config(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    result = run_one(args, world, landmarks, cfg, out, args.map_source, video=True)
+    bag = Path(args.bag) if args.bag else None
+    if bag is not None and bag.exists():
+        raise InputError("--bag", str(bag), "a directory that does not exist yet")
+    result = run_one(args, world, landmarks, cfg, out, args.map_source, video=True, bag=bag)
     print(station_table(result))
     print(f"wrote {out}/stations.csv, summary.json, traj_est.tum, traj_truth.tum")
+    if bag is not None:
+        print(f"wrote bag {bag}")
     return 0

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import mujoco
@@ -26,6 +26,7 @@ from twin.mission.config import MissionConfig
 from twin.mission.controller import BaseController, ControllerConfig
 from twin.mission.drive import apply_body_twist, true_body_velocity
 from twin.mission.estimator import Estimator, EstimatorConfig, configured
+from twin.mission.observer import MissionObserver
 from twin.mission.planner import (
     GridPlanner,
     Obstacle,
@@ -108,6 +109,7 @@ class _Mission:
             self.sim.walls.set_layers(uid, world.walls.n_layers)
             self.printed_units.append(uid)
         self.nozzle = m.site("nozzle_site").id
+        self.observers: Sequence[MissionObserver] = ()
 
     # -- one control tick ---------------------------------------------------------------
     def tick(self, scan_hz: float, twist: FloatArray | None = None,
@@ -138,12 +140,21 @@ class _Mission:
         vxy, wz = self.sensor.measure((0.5 * (v0[0] + v1[0]), 0.5 * (v0[1] + v1[1]),
                                        0.5 * (v0[2] + v1[2])), self.dt)
         self.est.predict(vxy, wz, self.dt)
+        if self.observers:
+            tr = sim.base_pose()
+            for o in self.observers:
+                o.on_odometry(t, vxy, wz, self.dt)
+                o.on_truth(t, tr)
         if t + 1e-9 >= self.next_scan:
             c0 = time.perf_counter()
             scans = sim.scan(self.rng_scan)
             self.t_scans += time.perf_counter() - c0
             self.n_scans += 1
-            self.est.update(scans)
+            n_acc = self.est.update(scans)
+            for o in self.observers:
+                o.on_scans(t, scans)
+                o.on_estimate(t, self.est.pose, self.est.state.cov,
+                              "tracking" if n_acc else "predicted")
             self.recent = (self.recent + list(scans))[-2 * len(scans) * self.cfg.repeat_count:]
             self.next_scan = max(self.next_scan + 1.0 / scan_hz, t - 0.5 * self.dt)
         if t + 1e-9 >= self.next_traj:
@@ -363,14 +374,15 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
                 progress: bool = True, frame_hook: FrameHook | None = None,
                 frame_rate_hz: float = 0.0, map_name: str = "",
                 sim: Simulation | None = None,
-                station_hook: Callable[[Simulation, str], object] | None = None
-                ) -> MissionResult:
+                station_hook: Callable[[Simulation, str], object] | None = None,
+                observers: Sequence[MissionObserver] = ()) -> MissionResult:
     """Drive every station on the estimate, measure, print (or skip), and report.
 
     ``frame_hook(sim, t)`` is called every ``1 / frame_rate_hz`` simulated seconds;
     ``station_hook(sim, station_id)`` once a station is done (printed or skipped). ``sim``: an
     existing :class:`Simulation` of ``mission_world(world, config)`` to run in (e.g. one a
     video recorder renders); it is reset, and left open. By default one is made and closed.
+    ``observers`` (:class:`MissionObserver`) are told what happens, in simulation-time order.
     """
     wall0 = time.perf_counter()
     world = mission_world(world, config)
@@ -383,6 +395,9 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
         first = stations[0]
         sim.set_base_pose((first.xy[0], first.xy[1], first.yaw_rad))
         ms._v_last_t = -1.0
+    ms.observers = tuple(observers)
+    for o in ms.observers:
+        o.on_start(sim.time_s, landmarks, sim.extrinsics())
     try:
         # initial fix at the start pose: global localization on a repeated measurement
         for _ in range(config.repeat_count):
@@ -390,7 +405,7 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
         est0 = ms.est.measure(ms.recent, use_prior=False)
         if est0.status in ("lost", "ambiguous"):
             raise RuntimeError(f"no initial fix at the start pose: {est0.status}")
-        ms.est.reset_to(est0, sim.time_s)
+        _reset(ms, est0, "", "global")
         results: list[StationResult] = []
         bar = None
         if progress:
@@ -399,7 +414,10 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
         for st in stations:
             if bar is not None:
                 bar.set_postfix_str(f"{st.id} sim {sim.time_s:.0f}s")
-            results.append(_station(ms, st))
+            results.append(r := _station(ms, st))
+            for o in ms.observers:
+                o.on_event(sim.time_s, st.id, "printed" if r.printed else "skipped",
+                           r.skip_reason or f"placement {r.placement_error_m * 1e3:.1f} mm")
             if station_hook is not None:
                 station_hook(sim, st.id)
             if bar is not None:
@@ -416,8 +434,18 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
             n_arm_contact_ticks=ms.n_arm_contact, physics_wall_s=ms.t_physics,
             scan_wall_s=ms.t_scans)
     finally:
+        for o in ms.observers:
+            o.on_finish(sim.time_s)
         if own:
             sim.close()
+
+
+def _reset(ms: _Mission, est: PoseEstimate, station: str, how: str) -> None:
+    """Re-initialise the filter from a repeated measurement (``how``: global = no prior)."""
+    ms.est.reset_to(est, ms.sim.time_s)
+    for o in ms.observers:
+        o.on_event(ms.sim.time_s, station, "reset", f"{how} {est.status}")
+        o.on_estimate(ms.sim.time_s, ms.est.pose, ms.est.state.cov, est.status)
 
 
 def _station(ms: _Mission, st: Station) -> StationResult:
@@ -431,10 +459,12 @@ def _station(ms: _Mission, st: Station) -> StationResult:
         off = float(np.linalg.norm(est.pose[:2] - np.array(st.xy)))
         if off <= cfg.pos_tol_m and abs(float(wrap_angle(est.yaw - st.yaw_rad))) <= cfg.yaw_tol_rad:
             break
-        ms.est.reset_to(est, ms.sim.time_s)
+        _reset(ms, est, st.id, "prior")
         reason = ms.drive_to(st)
         est = ms.settle_and_measure()
     drive_s = ms.sim.time_s - t0
+    for o in ms.observers:
+        o.on_event(ms.sim.time_s, st.id, "arrived", reason or est.status)
     truth = ms.sim.base_pose()
     sig = _sigma(est.cov)
     ysig = math.sqrt(float(est.cov[2, 2])) if np.isfinite(est.cov[2, 2]) else float("inf")
@@ -453,7 +483,7 @@ def _station(ms: _Mission, st: Station) -> StationResult:
     placement, nozzle_rms = float("nan"), float("nan")
     t1 = ms.sim.time_s
     if not reason:
-        ms.est.reset_to(est, ms.sim.time_s)
+        _reset(ms, est, st.id, "prior")
         ms.hold = est.pose.copy()
         legs.deploy(ms.sim)  # paper 2.3.1: support legs hold the platform while it prints
         ms._v_last_t = -1.0  # deploying stopped the base: no cached wheel velocity

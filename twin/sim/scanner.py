@@ -18,6 +18,10 @@ from twin.sim.walls import RAY_GROUPS
 from twin.world.schema import ScannerConfig
 
 AMPLITUDE_MIN, AMPLITUDE_MAX = 32.0, 4095.0  # R2000 echo scale (datasheet)
+# The R2000 reports whole millimetres and integer amplitudes (datasheet: Ethernet protocol),
+# which its ROS driver publishes as float32 metres: the emulation outputs exactly these values,
+# so a recorded sensor_msgs/LaserScan carries the scan the estimator saw, bit for bit.
+RANGE_RESOLUTION_M = 1e-3
 
 
 class ScannerSim:
@@ -73,14 +77,15 @@ class ScannerSim:
         dist, gid, cos_inc = self.cast(model, data)
         hit = np.isfinite(dist) & (dist <= cfg.range_max_m) & (dist >= cfg.range_min_m)
         noisy = dist + rng.normal(0.0, cfg.range_sigma_m, dist.shape)
-        ranges = np.where(hit, noisy, np.nan)
+        ranges = np.where(hit, np.round(noisy / RANGE_RESOLUTION_M) * RANGE_RESOLUTION_M,
+                          np.nan).astype(np.float32).astype(np.float64)
         g = np.maximum(gid, 0)
         im = cfg.intensity
         amp = (AMPLITUDE_MAX * self._reflectivity[g] * np.clip(cos_inc, 0.0, 1.0)
                ** im.incidence_exponent
                * np.minimum(1.0, (im.r_ref_m / np.maximum(dist, 1e-6)) ** im.range_exponent))
         amp *= 1.0 + im.noise_rel * rng.standard_normal(amp.shape)
-        amp = np.clip(amp, AMPLITUDE_MIN, AMPLITUDE_MAX)
+        amp = np.round(np.clip(amp, AMPLITUDE_MIN, AMPLITUDE_MAX))
         intensity = np.where(hit, amp, np.nan)
         flag = hit & (amp >= im.threshold)
         self_hit = hit & self._geom_is_robot[g]
