@@ -50,7 +50,7 @@ def _write_text(path: Path, text: str) -> None:
 
 def tum_text(traj: np.ndarray) -> str:
     return "".join(f"{t:.9f} {x!r} {y!r} 0.0 0.0 0.0 {math.sin(0.5 * a)!r} {math.cos(0.5 * a)!r}\n"
-                   for t, x, y, a in traj)
+                   for t, x, y, a in traj.tolist())
 
 
 def errors(result: ReplayResult) -> np.ndarray:
@@ -87,8 +87,8 @@ def write_replay(result: ReplayResult, out: Path, settings: ReplaySettings) -> d
     w = csv.writer(buf)
     w.writerow(SCAN_COLUMNS)
     for r in result.rows:
-        w.writerow([f"{r.t_s:.9f}", *(repr(v) for v in r.pose), r.status, len(r.used),
-                    " ".join(r.used), repr(r.residual_m), r.n_accepted, " ".join(r.scanners),
+        w.writerow([f"{r.t_s:.9f}", *(repr(float(v)) for v in r.pose), r.status, len(r.used),
+                    " ".join(r.used), repr(float(r.residual_m)), r.n_accepted, " ".join(r.scanners),
                     "; ".join(r.reasons)])
     err = errors(result)
     counts = Counter(r.status for r in result.rows)

@@ -1,0 +1,242 @@
+"""ROS 2 bags: a short mission recorded with rosbags, decoded by a second library (mcap +
+mcap-ros2-support), read by evo, and replayed through the estimator.
+
+Mission: paper world, seed 1, stations S1 and S2, fast printing, 720 beams at 10 Hz (the reduced
+CI setting of tests/test_mission.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from twin.core.landmarks import LandmarkMap  # noqa: E402
+from twin.core.scan import Scan, ScannerExtrinsics  # noqa: E402
+from twin.mission import MissionConfig  # noqa: E402
+from twin.mission.loop import mission_world, run_mission  # noqa: E402
+from twin.mission.maps import landmark_maps, survey_map  # noqa: E402
+from twin.mission.observer import MissionObserver  # noqa: E402
+from twin.ros import conventions as C  # noqa: E402
+from twin.ros.recorder import mission_recorder  # noqa: E402
+from twin.ros.replay_files import SCAN_COLUMNS, replay_bag  # noqa: E402
+from twin.world import World, load_world  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = 1
+STATIONS = ("S1", "S2")
+
+
+class Capture(MissionObserver):
+    """What the mission told its observers, kept for comparison with the bag."""
+
+    def __init__(self) -> None:
+        self.odom: list[float] = []
+        self.scans: list[tuple[float, list[Scan]]] = []
+        self.estimates: list[tuple[float, np.ndarray]] = []
+        self.events: list[tuple[float, str, str]] = []
+        self.extrinsics: list[ScannerExtrinsics] = []
+
+    def on_start(self, t_s: float, landmarks: LandmarkMap,
+                 extrinsics: Any) -> None:
+        self.extrinsics = list(extrinsics)
+
+    def on_odometry(self, t_s: float, v: Any, wz: float, dt: float) -> None:
+        self.odom.append(t_s)
+
+    def on_scans(self, t_s: float, scans: Any) -> None:
+        self.scans.append((t_s, list(scans)))
+
+    def on_estimate(self, t_s: float, pose: Any, cov: Any, status: str) -> None:
+        self.estimates.append((t_s, np.array(pose, float)))
+
+    def on_event(self, t_s: float, station: str, kind: str, detail: str) -> None:
+        self.events.append((t_s, station, kind))
+
+
+@dataclasses.dataclass
+class Recorded:
+    world: World
+    landmarks: LandmarkMap
+    bag: Path
+    live: Capture
+    cfg: MissionConfig
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
+    world = load_world(ROOT / "worlds" / "paper_workshop.yaml")
+    world = dataclasses.replace(world, scanner=dataclasses.replace(world.scanner, samples=720,
+                                                                   rate_hz=10))
+    lm = landmark_maps(world, survey_map(world, SEED))["optimized"]
+    cfg = MissionConfig(fast_print=True, station_order=STATIONS)
+    bag = tmp_path_factory.mktemp("bag") / "mission"
+    rec = mission_recorder(bag, mission_world(world, cfg), cfg.gyro.sigma_rad_s,
+                           cfg.repeat_count, cfg.map_sigma_m)
+    live = Capture()
+    run_mission(world, lm, cfg, SEED, progress=False, observers=[live, rec])
+    return Recorded(world, lm, bag, live, cfg)
+
+
+def _mcap_messages(bag: Path) -> list[tuple[str, str, int, Any]]:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (path,) = sorted(bag.glob("*.mcap"))
+    out = []
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            out.append((channel.topic, schema.name, message.log_time, decoded))
+    return out
+
+
+def _stamp(m: Any) -> int:
+    return int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
+
+
+def test_second_library_decodes_every_topic(recorded: Recorded) -> None:
+    msgs = _mcap_messages(recorded.bag)
+    live = recorded.live
+    names = [e.name for e in live.extrinsics]
+    types = {t: s for t, s, _, _ in msgs}
+    expected = {C.scan_topic(n): "sensor_msgs/msg/LaserScan" for n in names} | {
+        "/odom": "nav_msgs/msg/Odometry", "/imu": "sensor_msgs/msg/Imu",
+        "/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage",
+        "/pose_estimate": "geometry_msgs/msg/PoseWithCovarianceStamped",
+        "/ground_truth/pose": "geometry_msgs/msg/PoseStamped",
+        "/reflectors": "visualization_msgs/msg/MarkerArray",
+        "/detections": "visualization_msgs/msg/MarkerArray",
+        "/walls": "visualization_msgs/msg/MarkerArray", "/events": "std_msgs/msg/String"}
+    assert types == expected
+    counts = Counter(t for t, _, _, _ in msgs)
+    n_ticks, n_inst = len(live.odom), len(live.scans)
+    for n in names:
+        assert counts[C.scan_topic(n)] == n_inst
+    for t in ("/odom", "/imu", "/tf", "/ground_truth/pose"):
+        assert counts[t] == n_ticks
+    assert counts["/pose_estimate"] == len(live.estimates)
+    assert counts["/events"] == len(live.events)
+    assert counts["/walls"] == sum(k == "printed" for _, _, k in live.events)
+    assert counts["/tf_static"] == counts["/reflectors"] == 1
+    # stamps: the simulation clock, the same in the header and as the bag's log time
+    by_topic: dict[str, list[tuple[int, Any]]] = {}
+    for t, _, log_ns, m in msgs:
+        by_topic.setdefault(t, []).append((log_ns, m))
+    tick_ns = [C.stamp_ns(t) for t in live.odom]
+    for t in ("/odom", "/imu", "/ground_truth/pose"):
+        assert [ns for ns, _ in by_topic[t]] == tick_ns
+        assert [_stamp(m) for _, m in by_topic[t]] == tick_ns
+    for ns, m in by_topic["/tf"]:
+        assert all(_stamp(tf) == ns for tf in m.transforms)
+        frames = {(tf.header.frame_id, tf.child_frame_id) for tf in m.transforms}
+        assert {("odom", "base_link"), ("world", "base_link_truth")} <= frames
+    assert ("map", "odom") in {(tf.header.frame_id, tf.child_frame_id)
+                               for tf in by_topic["/tf"][-1][1].transforms}
+    est_ns = [C.stamp_ns(t) for t, _ in live.estimates]
+    assert [_stamp(m) for _, m in by_topic["/pose_estimate"]] == est_ns
+    for (_, m), (_, pose) in zip(by_topic["/pose_estimate"], live.estimates, strict=True):
+        assert m.header.frame_id == "map"
+        q = m.pose.pose.orientation
+        np.testing.assert_allclose(
+            [m.pose.pose.position.x, m.pose.pose.position.y,
+             C.quaternion_yaw(q.x, q.y, q.z, q.w)], pose, atol=1e-12)
+    statics = {tf.child_frame_id: tf for tf in by_topic["/tf_static"][0][1].transforms}
+    assert statics["map"].header.frame_id == "world"
+    for e in live.extrinsics:
+        tf = statics[e.name]
+        assert tf.header.frame_id == "base_link"
+        r = tf.transform.rotation
+        np.testing.assert_allclose([tf.transform.translation.x, tf.transform.translation.y,
+                                    C.quaternion_yaw(r.x, r.y, r.z, r.w)], e.T_base_scanner,
+                                   atol=1e-12)
+
+
+def test_laser_scans_carry_the_live_scans(recorded: Recorded) -> None:
+    """Fields as the R2000 driver fills them; ranges and amplitudes bit for bit."""
+    sc = mission_world(recorded.world, recorded.cfg).scanner
+    msgs = [(t, m) for t, _, _, m in _mcap_messages(recorded.bag) if t.endswith("/scan")]
+    live = {(C.stamp_ns(t), s.scanner): s for t, scans in recorded.live.scans for s in scans}
+    assert len(msgs) == len(live)
+    for topic, m in msgs:
+        s = live[(_stamp(m), m.header.frame_id)]
+        assert topic == C.scan_topic(s.scanner)
+        n = len(m.ranges)
+        assert n == sc.samples == len(m.intensities)
+        np.testing.assert_allclose(m.angle_increment, 2 * math.pi / n, rtol=1e-7)  # float32
+        np.testing.assert_allclose(m.scan_time, 1.0 / sc.rate_hz, rtol=1e-7)
+        np.testing.assert_allclose(m.time_increment, 1.0 / sc.rate_hz / n, rtol=1e-7)
+        assert (m.range_min, m.range_max) == (np.float32(sc.range_min_m),
+                                              np.float32(sc.range_max_m))
+        r = np.asarray(m.ranges, np.float64)
+        hit = np.isfinite(s.ranges_m)
+        assert np.array_equal(r[hit], s.ranges_m[hit])  # exact: mm in float32
+        assert np.all(np.isposinf(r[~hit]))  # REP-117: no return
+        inten = np.asarray(m.intensities, np.float64)
+        assert np.array_equal(inten[hit], s.intensity[hit])
+        assert np.all((inten[hit] >= 32) & (inten[hit] <= 4095)) and np.all(inten[~hit] == 0)
+        # angles: CCW from the scanner's +x, beam i at angle_min + i * increment
+        a = m.angle_min + np.arange(n) * np.float64(m.angle_increment)
+        np.testing.assert_allclose(np.exp(1j * a), np.exp(1j * s.angles_rad), atol=1e-5)
+
+
+def test_replay_reproduces_the_live_estimates(recorded: Recorded, tmp_path: Path) -> None:
+    res, doc = replay_bag(recorded.bag, recorded.landmarks, tmp_path / "replay")
+    assert res.followed_resets
+    live = {C.stamp_ns(t): p for t, p in recorded.live.estimates}  # the last of each instant
+    first_fix = min(C.stamp_ns(t) for t, _, k in recorded.live.events if k == "reset")
+    got = {round(t * 1e9): row[1:] for t, *row in res.traj.tolist() for row in [(t, *row)]}
+    keys = [k for k in live if k >= first_fix]
+    assert keys and set(keys) <= set(got)
+    d = np.array([np.asarray(got[k]) - live[k] for k in keys])
+    d[:, 2] = np.angle(np.exp(1j * d[:, 2]))
+    assert np.max(np.hypot(d[:, 0], d[:, 1])) <= 1e-9  # the issue's reproduction tolerance
+    assert np.max(np.abs(d[:, 2])) <= 1e-9
+    assert doc["max_difference_to_recorded_m"] <= 1e-9
+    out = tmp_path / "replay"
+    tum = np.loadtxt(out / "traj_est.tum")
+    np.testing.assert_allclose(tum[:, 1:3], res.traj[:, 1:3], atol=1e-12)
+    lines = (out / "scans.csv").read_text().splitlines()
+    assert tuple(lines[0].split(",")) == SCAN_COLUMNS
+    assert len(lines) == 1 + len(recorded.live.scans)
+    assert (out / "errors.csv").is_file()
+    # the replay's own errors against the bag's truth, while driving and measuring: the
+    # station tolerance of the paper's application (1 cm, MissionConfig.pos_tol_m) x 3
+    assert doc["mean_error_m"] < 3 * recorded.cfg.pos_tol_m
+
+
+def test_evo_reads_the_bag(recorded: Recorded, tmp_path: Path) -> None:
+    """evo's Python API and its ``evo_traj bag2`` command read the estimate and the truth
+    (evo's /tf reader needs tf2_py, a ROS package; the truth is on its own topic too)."""
+    from evo.tools import file_interface
+    from rosbags.rosbag2 import Reader
+
+    with Reader(recorded.bag) as reader:
+        est = file_interface.read_bag_trajectory(reader, "/pose_estimate")
+        truth = file_interface.read_bag_trajectory(reader, "/ground_truth/pose")
+    assert est.num_poses == len(recorded.live.estimates)
+    assert truth.num_poses == len(recorded.live.odom)
+    np.testing.assert_allclose(est.timestamps, [t for t, _ in recorded.live.estimates],
+                               atol=1e-9)
+    np.testing.assert_allclose(est.positions_xyz[:, :2],
+                               [p[:2] for _, p in recorded.live.estimates], atol=1e-12)
+    evo_traj = Path(sys.executable).with_name("evo_traj")
+    if not evo_traj.exists():
+        pytest.skip("evo_traj not installed beside this interpreter")
+    env = {**os.environ, "HOME": str(tmp_path), "MPLBACKEND": "Agg"}
+    subprocess.run([str(evo_traj), "bag2", str(recorded.bag), "/pose_estimate",
+                    "/ground_truth/pose", "--save_as_tum"], cwd=tmp_path, env=env, check=True,
+                   capture_output=True, timeout=300)
+    tum = np.loadtxt(tmp_path / "pose_estimate.tum")
+    assert tum.shape == (len(recorded.live.estimates), 8)
+    np.testing.assert_allclose(tum[:, 1:3], est.positions_xyz[:, :2], atol=1e-6)
