@@ -240,3 +240,84 @@ def test_evo_reads_the_bag(recorded: Recorded, tmp_path: Path) -> None:
     tum = np.loadtxt(tmp_path / "pose_estimate.tum")
     assert tum.shape == (len(recorded.live.estimates), 8)
     np.testing.assert_allclose(tum[:, 1:3], est.positions_xyz[:, :2], atol=1e-6)
+
+
+def _copy_bag(src: Path, dst: Path, keep: Any) -> None:
+    """Copy a twin bag message by message (raw CDR) where ``keep(topic, ns)``."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from twin.ros.bagread import Bag
+    from twin.ros.messages import TYPESTORE
+
+    custom = Bag(src).custom()
+    w = Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    conns: dict[int, Any] = {}
+    with AnyReader([src]) as r:
+        for c in r.connections:
+            conns[c.id] = w.add_connection(c.topic, c.msgtype, typestore=TYPESTORE)
+        for c, ns, raw in r.messages():
+            if keep(c.topic, ns):
+                w.write(conns[c.id], ns, raw)
+    if custom is not None:
+        w.set_custom_data(C.CUSTOM_KEY, custom)
+    w.close()
+
+
+DROP_S = (1.0, 4.0)  # a stretch of the first drive (S1 is reached at ~7 s, printing from ~8 s)
+
+
+def test_dropped_scanner_degrades_and_recovers(recorded: Recorded, tmp_path: Path) -> None:
+    from twin.ros.replay import ReplayConfig
+
+    gone = recorded.live.extrinsics[-1].name
+    lo, hi = (C.stamp_ns(t) for t in DROP_S)
+    cut = tmp_path / "cut"
+    _copy_bag(recorded.bag, cut,
+              lambda topic, ns: not (topic == C.scan_topic(gone) and lo <= ns < hi))
+    base, _ = replay_bag(recorded.bag, recorded.landmarks, tmp_path / "base")
+    res, doc = replay_bag(cut, recorded.landmarks, tmp_path / "cut_replay")
+    age = ReplayConfig().max_scan_age_s
+    assert len(res.rows) == len(base.rows)
+
+    def rows(r: Any, t0: float, t1: float) -> list[Any]:
+        return [x for x in r.rows if t0 <= x.t_s < t1]
+
+    def stale(x: Any) -> bool:
+        return any(r.startswith(f"{gone}: no scan") for r in x.reasons)
+
+    # with both scanners the stretch has no stale-scanner reason ...
+    assert not any(stale(x) for x in rows(base, 0.0, DROP_S[1] + 2.0))
+    # ... without the scanner: degraded once it is silent longer than the scan-age limit
+    gap = rows(res, DROP_S[0] + age + 0.05, DROP_S[1])
+    assert gap and all(x.status == "degraded" and stale(x) for x in gap)
+    assert all(gone not in x.scanners for x in rows(res, *DROP_S))
+    # ... and recovered when its scans are back: no stale reason, and after the filter has
+    # re-converged (0.5 s, five scans) the status of the recording with both scanners
+    assert not any(stale(x) for x in rows(res, DROP_S[1], math.inf))
+    after = [(x.status, y.status) for x, y in zip(res.rows, base.rows, strict=True)
+             if DROP_S[1] + 0.5 <= x.t_s < DROP_S[1] + 2.0]
+    assert after and all(a == b for a, b in after)
+    # the other scanner keeps the estimate within the station tolerance x 3 (as above)
+    truth = {round(t * 1e9): p for t, *p in res.truth.tolist()}
+    err = [math.dist(x.pose[:2], truth[round(x.t_s * 1e9)][:2])
+           for x in rows(res, *DROP_S)]
+    assert max(err) < 3 * recorded.cfg.pos_tol_m
+
+
+def test_replay_reads_ros1(recorded: Recorded, tmp_path: Path) -> None:
+    """The same recording converted to a ROS 1 bag (rosbags' converter; the metadata with the
+    odometry period is a rosbag2 feature and is lost, so dt comes from the stamps)."""
+    from rosbags.convert.converter import convert
+
+    ros1 = tmp_path / "mission.bag"
+    markers = ["/reflectors", "/detections", "/walls"]  # Marker differs between ROS 1 and 2
+    convert([recorded.bag], ros1, "sqlite3", 9, None, "file", None, None, markers, [], [], [])
+    res, doc = replay_bag(ros1, recorded.landmarks, tmp_path / "r1")
+    ref, _ = replay_bag(recorded.bag, recorded.landmarks, tmp_path / "r2")
+    assert res.followed_resets and len(res.traj) == len(ref.traj)
+    # whole-nanosecond stamps: dt within 1 ns of the period, 0.5 m/s x 1 ns per tick, far
+    # below a micrometre over the run
+    np.testing.assert_allclose(res.traj[:, 1:3], ref.traj[:, 1:3], atol=1e-6)
+    assert doc["max_difference_to_recorded_m"] < 1e-6

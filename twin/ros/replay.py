@@ -86,7 +86,7 @@ def _quality(est: Estimator, scans: Sequence[Scan], cfg: IntegrityConfig
     if len(obs) == 0:
         return "lost", (), float("nan"), ("no reflector matched",)
     nu, _ = residuals_and_jacobian(T, obs)
-    R = obs.cov_rb
+    R = obs.cov_rb + est._map_cov_rb(obs.T_base_scanner, obs.landmark_index)  # as in update
     det = R[:, 0, 0] * R[:, 1, 1] - R[:, 0, 1] ** 2
     nis = (R[:, 1, 1] * nu[:, 0] ** 2 - 2 * R[:, 0, 1] * nu[:, 0] * nu[:, 1]
            + R[:, 0, 0] * nu[:, 1] ** 2) / det
