@@ -57,7 +57,24 @@ _NO_ORIENTATION = np.array([-1.0] + [0.0] * 8)  # Imu: "-1 in element 0: no esti
 
 def header(ns: int, frame: str) -> Any:
     sec, nsec = split_ns(ns)
+    return header_at(sec, nsec, frame)
+
+
+def header_at(sec: int, nsec: int, frame: str) -> Any:
     return _Header(stamp=_Time(sec=sec, nanosec=nsec), frame_id=frame)
+
+
+def quaternion(qz: float, qw: float) -> Any:
+    """A rotation about +z from its (z, w) components."""
+    return _Quat(x=0.0, y=0.0, z=qz, w=qw)
+
+
+def point(x: float, y: float) -> Any:
+    return _Point(x=x, y=y, z=0.0)
+
+
+def vector(x: float, y: float, z: float) -> Any:
+    return _Vector3(x=x, y=y, z=z)
 
 
 def pose3(T: Pose2, z_m: float = 0.0) -> Any:
@@ -123,10 +140,14 @@ def odometry(ns: int, T_odom_base: Pose2, v_xy_base: tuple[float, float],
 
 
 def imu(ns: int, wz_rad_s: float, frame: str, gyro_sigma_rad_s: float) -> Any:
+    return imu_msg(header(ns, frame), wz_rad_s, gyro_sigma_rad_s)
+
+
+def imu_msg(hdr: Any, wz_rad_s: float, gyro_sigma_rad_s: float) -> Any:
     """Gyro yaw rate; no orientation, no accelerometer (element 0 of those covariances -1)."""
     gcov = np.zeros(9)
     gcov[8] = gyro_sigma_rad_s ** 2
-    return _T[IMU](header=header(ns, frame), orientation=_Quat(x=0.0, y=0.0, z=0.0, w=1.0),
+    return _T[IMU](header=hdr, orientation=_Quat(x=0.0, y=0.0, z=0.0, w=1.0),
                    orientation_covariance=_NO_ORIENTATION,
                    angular_velocity=_Vector3(x=0.0, y=0.0, z=float(wz_rad_s)),
                    angular_velocity_covariance=gcov,

@@ -34,6 +34,7 @@ from twin.mission.observer import FloatArray, MissionObserver
 from twin.ros import conventions as C
 from twin.ros import messages as M
 from twin.ros.settings import ReplaySettings
+from twin.ros.ticks import EstimateMessages, ScanMessages, TickMessages
 from twin.world.schema import ScannerConfig, World
 
 # latched like a static transform publisher, so `ros2 bag play` re-delivers it to late joiners
@@ -73,6 +74,9 @@ class BagRecorder(MissionObserver):
         self.next_det = 0.0
         self.odom_period_s: float | None = None
         self.n_messages = 0
+        self.ticks = TickMessages(config.gyro_sigma_rad_s)
+        self.scan_msgs: dict[str, ScanMessages] = {}
+        self.estimate_msgs = EstimateMessages()
 
     # -- writing -----------------------------------------------------------------------
     def _add(self, topic: str, msgtype: str, latched: bool = False) -> None:
@@ -82,9 +86,12 @@ class BagRecorder(MissionObserver):
             offered_qos_profiles=[_LATCHED] if latched else [])
 
     def _write(self, topic: str, ns: int, msg: Any) -> None:
-        assert self.writer is not None
         c = self.conn[topic]
-        self.writer.write(c, ns, M.TYPESTORE.serialize_cdr(msg, c.msgtype))
+        self._write_raw(topic, ns, M.TYPESTORE.serialize_cdr(msg, c.msgtype))
+
+    def _write_raw(self, topic: str, ns: int, data: bytes | memoryview) -> None:
+        assert self.writer is not None
+        self.writer.write(self.conn[topic], ns, data)
         self.n_messages += 1
 
     # -- observer ----------------------------------------------------------------------
@@ -118,26 +125,26 @@ class BagRecorder(MissionObserver):
         vx, vy = v_xy_base_m_s
         yaw = (yaw + wz_rad_s * dt_s + math.pi) % (2.0 * math.pi) - math.pi
         self.T_odom_base = (x + (c * vx - s * vy) * dt_s, y + (s * vx + c * vy) * dt_s, yaw)
-        self._write(C.TOPIC_ODOM, ns, M.odometry(ns, self.T_odom_base, v_xy_base_m_s, wz_rad_s,
-                                                 C.FRAME_ODOM, C.FRAME_BASE))
-        self._write(C.TOPIC_IMU, ns, M.imu(ns, wz_rad_s, C.FRAME_BASE,
-                                           self.cfg.gyro_sigma_rad_s))
+        self._write_raw(C.TOPIC_ODOM, ns,
+                        self.ticks.odometry(ns, self.T_odom_base, v_xy_base_m_s, wz_rad_s))
+        self._write_raw(C.TOPIC_IMU, ns, self.ticks.gyro(ns, wz_rad_s))
 
     def on_truth(self, t_s: float, pose_world: FloatArray) -> None:
         ns = C.stamp_ns(t_s)
-        tfs = [M.transform(ns, C.FRAME_ODOM, C.FRAME_BASE, self.T_odom_base),
-               M.transform(ns, C.FRAME_WORLD, C.FRAME_TRUTH, pose_world)]
-        if self.T_map_odom is not None:
-            tfs.append(M.transform(ns, C.FRAME_MAP, C.FRAME_ODOM, self.T_map_odom))
-        self._write(C.TOPIC_TF, ns, M.tf_message(tfs))
-        self._write(C.TOPIC_TRUTH, ns, M.pose_stamped(ns, C.FRAME_WORLD, pose_world))
+        T = (float(pose_world[0]), float(pose_world[1]), float(pose_world[2]))
+        self._write_raw(C.TOPIC_TF, ns,
+                        self.ticks.transforms(ns, self.T_odom_base, T, self.T_map_odom))
+        self._write_raw(C.TOPIC_TRUTH, ns, self.ticks.truth_pose(ns, T))
 
     def on_scans(self, t_s: float, scans: Sequence[Scan]) -> None:
         ns = C.stamp_ns(t_s)
         sc = self.cfg.scanner
         for s in scans:
-            self._write(C.scan_topic(s.scanner), ns,
-                        M.laser_scan(s, ns, sc.rate_hz, sc.range_min_m, sc.range_max_m))
+            t = self.scan_msgs.get(s.scanner)
+            if t is None or t.n != s.angles_rad.shape[0]:
+                t = self.scan_msgs[s.scanner] = ScanMessages(s, sc.rate_hz, sc.range_min_m,
+                                                             sc.range_max_m)
+            self._write_raw(C.scan_topic(s.scanner), ns, t.serialize(ns, s))
         if t_s + 1e-9 >= self.next_det and self.det_cfg is not None:
             self.next_det = t_s + 1.0 / self.cfg.detections_hz
             self._write(C.TOPIC_DETECTIONS, ns, self._detection_markers(ns, scans))
@@ -146,7 +153,7 @@ class BagRecorder(MissionObserver):
         ns = C.stamp_ns(t_s)
         T = compose(pose_map, inverse(self.T_odom_base))
         self.T_map_odom = (float(T[0]), float(T[1]), float(T[2]))
-        self._write(C.TOPIC_ESTIMATE, ns, M.pose_with_cov(ns, C.FRAME_MAP, pose_map, cov))
+        self._write_raw(C.TOPIC_ESTIMATE, ns, self.estimate_msgs.serialize(ns, pose_map, cov))
 
     def on_event(self, t_s: float, station: str, kind: str, detail: str) -> None:
         ns = C.stamp_ns(t_s)
