@@ -88,6 +88,15 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
     return Recorded(world, lm, bag, live, cfg)
 
 
+@pytest.fixture(scope="module")
+def base_replay(recorded: Recorded, tmp_path_factory: pytest.TempPathFactory
+                ) -> tuple[Any, dict[str, Any], Path]:
+    """The recorded bag replayed as it is: (result, summary, output directory)."""
+    out = tmp_path_factory.mktemp("replay")
+    res, doc = replay_bag(recorded.bag, recorded.landmarks, out)
+    return res, doc, out
+
+
 def _mcap_messages(bag: Path) -> list[tuple[str, str, int, Any]]:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -190,8 +199,8 @@ def test_laser_scans_carry_the_live_scans(recorded: Recorded) -> None:
         np.testing.assert_allclose(np.exp(1j * a), np.exp(1j * s.angles_rad), atol=1e-5)
 
 
-def test_replay_reproduces_the_live_estimates(recorded: Recorded, tmp_path: Path) -> None:
-    res, doc = replay_bag(recorded.bag, recorded.landmarks, tmp_path / "replay")
+def test_replay_reproduces_the_live_estimates(recorded: Recorded, base_replay: Any) -> None:
+    res, doc, out = base_replay
     assert res.followed_resets
     live = {C.stamp_ns(t): p for t, p in recorded.live.estimates}  # the last of each instant
     first_fix = min(C.stamp_ns(t) for t, _, k in recorded.live.events if k == "reset")
@@ -203,7 +212,6 @@ def test_replay_reproduces_the_live_estimates(recorded: Recorded, tmp_path: Path
     assert np.max(np.hypot(d[:, 0], d[:, 1])) <= 1e-9  # the issue's reproduction tolerance
     assert np.max(np.abs(d[:, 2])) <= 1e-9
     assert doc["max_difference_to_recorded_m"] <= 1e-9
-    out = tmp_path / "replay"
     tum = np.loadtxt(out / "traj_est.tum")
     np.testing.assert_allclose(tum[:, 1:3], res.traj[:, 1:3], atol=1e-12)
     lines = (out / "scans.csv").read_text().splitlines()
@@ -268,7 +276,8 @@ def _copy_bag(src: Path, dst: Path, keep: Any) -> None:
 DROP_S = (1.0, 4.0)  # a stretch of the first drive (S1 is reached at ~7 s, printing from ~8 s)
 
 
-def test_dropped_scanner_degrades_and_recovers(recorded: Recorded, tmp_path: Path) -> None:
+def test_dropped_scanner_degrades_and_recovers(recorded: Recorded, base_replay: Any,
+                                               tmp_path: Path) -> None:
     from twin.ros.replay import ReplayConfig
 
     gone = recorded.live.extrinsics[-1].name
@@ -276,7 +285,7 @@ def test_dropped_scanner_degrades_and_recovers(recorded: Recorded, tmp_path: Pat
     cut = tmp_path / "cut"
     _copy_bag(recorded.bag, cut,
               lambda topic, ns: not (topic == C.scan_topic(gone) and lo <= ns < hi))
-    base, _ = replay_bag(recorded.bag, recorded.landmarks, tmp_path / "base")
+    base = base_replay[0]
     res, doc = replay_bag(cut, recorded.landmarks, tmp_path / "cut_replay")
     age = ReplayConfig().max_scan_age_s
     assert len(res.rows) == len(base.rows)
@@ -306,7 +315,7 @@ def test_dropped_scanner_degrades_and_recovers(recorded: Recorded, tmp_path: Pat
     assert max(err) < 3 * recorded.cfg.pos_tol_m
 
 
-def test_replay_reads_ros1(recorded: Recorded, tmp_path: Path) -> None:
+def test_replay_reads_ros1(recorded: Recorded, base_replay: Any, tmp_path: Path) -> None:
     """The same recording converted to a ROS 1 bag (rosbags' converter; the metadata with the
     odometry period is a rosbag2 feature and is lost, so dt comes from the stamps)."""
     from rosbags.convert.converter import convert
@@ -315,9 +324,66 @@ def test_replay_reads_ros1(recorded: Recorded, tmp_path: Path) -> None:
     markers = ["/reflectors", "/detections", "/walls"]  # Marker differs between ROS 1 and 2
     convert([recorded.bag], ros1, "sqlite3", 9, None, "file", None, None, markers, [], [], [])
     res, doc = replay_bag(ros1, recorded.landmarks, tmp_path / "r1")
-    ref, _ = replay_bag(recorded.bag, recorded.landmarks, tmp_path / "r2")
+    ref = base_replay[0]
     assert res.followed_resets and len(res.traj) == len(ref.traj)
     # whole-nanosecond stamps: dt within 1 ns of the period, 0.5 m/s x 1 ns per tick, far
     # below a micrometre over the run
     np.testing.assert_allclose(res.traj[:, 1:3], ref.traj[:, 1:3], atol=1e-6)
     assert doc["max_difference_to_recorded_m"] < 1e-6
+
+
+def test_foxglove_layout_names_the_bag_topics(recorded: Recorded) -> None:
+    """docs/foxglove_layout.json is valid JSON and shows only topics the bag has."""
+    import json
+
+    from twin.ros.bagread import Bag
+
+    doc = json.loads((ROOT / "docs" / "foxglove_layout.json").read_text())
+    panel = doc["configById"]["3D!twin"]
+    with Bag(recorded.bag) as bag:
+        topics = set(bag.types)
+    assert set(panel["topics"]) <= topics
+    assert {C.scan_topic(e.name) for e in recorded.live.extrinsics} <= set(panel["topics"])
+    frames = {k.removeprefix("frame:") for k in panel["transforms"]}
+    assert {"map", "base_link", "base_link_truth"} | {e.name for e in recorded.live.extrinsics} \
+        <= frames
+    plotted = {p["value"].split(".")[0] for p in doc["configById"]["Plot!error"]["paths"]}
+    assert plotted <= topics
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3, -2.9])
+def test_templates_give_the_bytes_of_rosbags(yaw: float) -> None:
+    """The recorder's template serialization equals rosbags' own for every frequent message."""
+    from twin.core.geometry import wrap_angle
+    from twin.ros import messages as M
+    from twin.ros.ticks import EstimateMessages, ScanMessages, TickMessages
+
+    rng = np.random.default_rng(7)
+    ns = 3_141_592_653_589
+    T, U, V = (1.5, -2.25, yaw), (4.0, 5.0, -yaw), (0.1, 0.2, 0.5 * yaw)
+    t = TickMessages(0.002)
+
+    def ref(msg: Any, typ: str) -> bytes:
+        return bytes(M.TYPESTORE.serialize_cdr(msg, typ))
+
+    assert t.odometry(ns, T, (0.1, -0.02), 0.05) == ref(
+        M.odometry(ns, T, (0.1, -0.02), 0.05, "odom", "base_link"), M.ODOMETRY)
+    assert t.gyro(ns, 0.05) == ref(M.imu(ns, 0.05, "base_link", 0.002), M.IMU)
+    tfs = [M.transform(ns, "odom", "base_link", T), M.transform(ns, "world", "base_link_truth", U)]
+    assert t.transforms(ns, T, U, None) == ref(M.tf_message(tfs), M.TF_MESSAGE)
+    tfs.append(M.transform(ns, "map", "odom", V))
+    assert t.transforms(ns, T, U, V) == ref(M.tf_message(tfs), M.TF_MESSAGE)
+    assert t.truth_pose(ns, U) == ref(M.pose_stamped(ns, "world", U), M.POSE)
+    n = 720
+    r = np.round(rng.uniform(0.2, 30.0, n), 3).astype(np.float32).astype(float)
+    r[::7] = np.nan
+    i = np.round(rng.uniform(32, 4095, n))
+    i[np.isnan(r)] = np.nan
+    s = Scan("scanner_x", 1.0, np.asarray(wrap_angle(np.arange(n) * 2 * np.pi / n)), r, i,
+             i > 1200, np.zeros(n, bool), np.zeros(3))
+    assert ScanMessages(s, 10.0, 0.1, 30.0).serialize(ns, s) == ref(
+        M.laser_scan(s, ns, 10.0, 0.1, 30.0), M.LASER_SCAN)
+    P = rng.normal(size=(3, 3))
+    P = P @ P.T
+    assert EstimateMessages().serialize(ns, T, P) == ref(M.pose_with_cov(ns, "map", T, P),
+                                                         M.POSE_COV)
