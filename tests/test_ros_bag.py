@@ -387,3 +387,59 @@ def test_templates_give_the_bytes_of_rosbags(yaw: float) -> None:
     P = P @ P.T
     assert EstimateMessages().serialize(ns, T, P) == ref(M.pose_with_cov(ns, "map", T, P),
                                                          M.POSE_COV)
+
+
+def test_replay_with_calibration_file(recorded: Recorded, base_replay: Any,
+                                      tmp_path: Path) -> None:
+    """Mounts from docs/examples/calibration.yaml (given to 1e-6 rad / 0.1 mm) instead of
+    /tf_static: the same estimates within the mount rounding (1e-6 rad x 30 m range = 3e-5 m,
+    margin x3)."""
+    res, _ = replay_bag(recorded.bag, recorded.landmarks, tmp_path / "cal",
+                        calibration=ROOT / "docs" / "examples" / "calibration.yaml")
+    np.testing.assert_allclose(res.traj[:, 1:3], base_replay[0].traj[:, 1:3], atol=1e-4)
+
+
+@pytest.mark.parametrize("text, key", [
+    ("scanners: [{name: a, mount: [1, 2]}]", "scanners[0].mount"),
+    ("repeat_count: 0", "repeat_count"),
+    ("thresold: 1200", "thresold"),
+])
+def test_bad_calibration_is_one_line(recorded: Recorded, tmp_path: Path, text: str,
+                                     key: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from twin.cli.main import main
+
+    cal = tmp_path / "cal.yaml"
+    cal.write_text(text + "\n")
+    mapfile = tmp_path / "map.yaml"
+    _write_map(recorded, mapfile)
+    rc = main(["replay", str(recorded.bag), "--map", str(mapfile), "--calibration", str(cal),
+               "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert f"{cal}: {key}:" in err
+    assert not (tmp_path / "out").exists()
+
+
+def _write_map(recorded: Recorded, path: Path) -> None:
+    from twin.tools.mapfile import write_map
+
+    w = recorded.world
+    write_map(path, survey_map(w, SEED), {r.id: r.diameter_m for r in w.reflectors})
+
+
+def test_replay_cli(recorded: Recorded, tmp_path: Path,
+                    capsys: pytest.CaptureFixture[str]) -> None:
+    from twin.cli.main import main
+
+    mapfile = tmp_path / "map.yaml"
+    _write_map(recorded, mapfile)
+    out = tmp_path / "out"
+    assert main(["replay", str(recorded.bag), "--map", str(mapfile), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    line = next(t for t in text.splitlines() if t.startswith("largest difference"))
+    assert float(line.split(":")[1].split()[0]) <= 1e-9
+    assert {p.name for p in out.iterdir()} == {"traj_est.tum", "scans.csv", "errors.csv",
+                                               "summary.json"}
+    rc = main(["replay", str(recorded.bag), "--map", str(mapfile), "--odom-topic", "/nope",
+               "--out", str(tmp_path / "o2")])
+    assert rc == 2 and "--odom-topic: /nope:" in capsys.readouterr().err

@@ -5,8 +5,8 @@ They come, in increasing priority, from the defaults below, from a twin recordin
 calibration file (``--calibration``)::
 
     scanners:                       # mounts on base_link; replace /tf_static when given
-      - {name: scanner_front_left, mount: [1.15, 0.65, 0.785398]}   # [x_m, y_m, yaw_rad]
-      - {name: scanner_rear_right, mount: [-1.15, -0.65, -2.356194], topic: /rear/scan}
+      - {name: scanner_front_left, mount: [1.2, 0.7, 0.785398]}   # [x_m, y_m, yaw_rad]
+      - {name: scanner_rear_right, mount: [-1.2, -0.7, -2.356194], topic: /rear/scan}
     reflector_threshold: 1200       # echo amplitude at or above which a beam is a reflector
     range_sigma_m: 0.005            # scanner range noise (1 sigma)
     repeat_count: 5                 # scans per scanner in a repeated measurement
