@@ -75,7 +75,8 @@ def scan_from_msg(msg: Any, threshold: float) -> Scan:
         inten = np.full(n, np.nan)
     inten[~valid] = np.nan
     flag = valid & (inten >= threshold)
-    return Scan(scanner=str(msg.header.frame_id), t_s=stamp(msg) * 1e-9, angles_rad=angles,
+    return Scan(scanner=str(msg.header.frame_id).lstrip("/"), t_s=stamp(msg) * 1e-9,
+                angles_rad=angles,
                 ranges_m=ranges, intensity=inten, flag=flag, self_hit=np.zeros(n, bool),
                 pose_world=np.full(3, np.nan))
 
