@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "budget": "twin.cli.budget",
     "plan-layout": "twin.cli.plan_layout",
     "import": "twin.cli.importer",
+    "replay": "twin.cli.replay",
 }
 
 

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from twin.core.geometry import wrap_angle
 from twin.core.scan import Scan
 from twin.sim.imperfect_scan import ScanContext, imperfect_scan
+from twin.sim.r2000_output import wire_amplitudes, wire_ranges
 from twin.sim.walls import RAY_GROUPS
 from twin.world.imperfections import ScannerModel, ScannerTerms
 from twin.world.schema import ScannerConfig
@@ -119,14 +120,14 @@ class ScannerSim:
         hit = np.isfinite(dist) & (dist <= cfg.range_max_m) & (dist >= cfg.range_min_m)
         sigma = math.hypot(cfg.range_sigma_m, self.extra_sigma_m)
         noisy = dist + rng.normal(0.0, sigma, dist.shape)
-        ranges = np.where(hit, noisy, np.nan)
+        ranges = wire_ranges(np.where(hit, noisy, np.nan))
         g = np.maximum(gid, 0)
         im = cfg.intensity
         amp = (AMPLITUDE_MAX * self._reflectivity[g] * np.clip(cos_inc, 0.0, 1.0)
                ** im.incidence_exponent
                * np.minimum(1.0, (im.r_ref_m / np.maximum(dist, 1e-6)) ** im.range_exponent))
         amp *= 1.0 + im.noise_rel * rng.standard_normal(amp.shape)
-        amp = np.clip(amp, AMPLITUDE_MIN, AMPLITUDE_MAX)
+        amp = wire_amplitudes(np.clip(amp, AMPLITUDE_MIN, AMPLITUDE_MAX))
         intensity = np.where(hit, amp, np.nan)
         flag = hit & (amp >= im.threshold)
         self_hit = hit & self._geom_is_robot[g]
