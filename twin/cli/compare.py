@@ -58,11 +58,16 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--survey-sigma", "S", f"a distance sigma > 0 m, got {args.survey_sigma}")
     world = load_world_checked(args)
     cfg = mission_config(args, world)
+    bags = {n: Path(args.bag) / n if args.bag else None for n in ("initial", "optimized")}
+    for b in bags.values():
+        if b is not None and b.exists():
+            raise InputError("--bag", str(b), "a directory that does not exist yet")
     with output_dir(Path(args.out)) as out:
-        return _compare(args, world, cfg, out)
+        return _compare(args, world, cfg, out, bags)
 
 
-def _compare(args: argparse.Namespace, world: Any, cfg: Any, out: Path) -> int:
+def _compare(args: argparse.Namespace, world: Any, cfg: Any, out: Path,
+             bags: dict[str, Path | None]) -> int:
     from twin.mission.maps import landmark_maps, survey_map
     from twin.tools.mapfile import write_map
     from twin.tools.scanfile import write_json_atomic
@@ -74,7 +79,7 @@ def _compare(args: argparse.Namespace, world: Any, cfg: Any, out: Path) -> int:
     for name in ("initial", "optimized"):
         print(f"mission with the {name} map")
         results[name] = run_one(args, world, maps[name], cfg, out / name, name,
-                                video=name == "optimized")
+                                video=name == "optimized", bag=bags[name])
     s0, s1 = _stats(results["initial"]), _stats(results["optimized"])
     red = None
     if s0["mean_error_m"] and s1["mean_error_m"] is not None:

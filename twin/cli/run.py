@@ -41,6 +41,9 @@ def add_mission_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", default="perspective",
                    help="render camera: top | perspective | follow (default perspective)")
     p.add_argument("--stills", default="", help="stations with a PNG still, e.g. S1,S8")
+    p.add_argument("--bag", default=None, metavar="DIR",
+                   help="record a ROS 2 bag (MCAP) in DIR, a new directory (compare: "
+                        "DIR/initial and DIR/optimized); needs the ros extra")
 
 
 def mission_config(args: argparse.Namespace, world: Any) -> Any:
@@ -93,14 +96,33 @@ def recorder(args: argparse.Namespace, sim_model: Any, out_dir: Path) -> Iterato
         yield r
 
 
+def bag_observers(bag: Path | None, world: Any, cfg: Any) -> list[Any]:
+    """The ROS bag recorder of ``--bag`` (checked before the mission starts)."""
+    if bag is None:
+        return []
+    if bag.exists():
+        raise InputError("--bag", str(bag), "a directory that does not exist yet")
+    try:
+        from twin.ros.recorder import mission_recorder
+    except ModuleNotFoundError as exc:
+        raise InputError("--bag", str(bag), f"the ros extra installed ({exc.name} missing: "
+                         "pip install -e '.[ros]')") from None
+    from twin.mission.loop import mission_world
+
+    return [mission_recorder(bag, mission_world(world, cfg), cfg.gyro.sigma_rad_s,
+                             cfg.repeat_count, cfg.map_sigma_m)]
+
+
 def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out: Path,
-            map_name: str, video: bool) -> Any:
-    """Run a mission (with the video recorder when asked) and write its report to ``out``."""
+            map_name: str, video: bool, bag: Path | None = None) -> Any:
+    """Run a mission (with the video recorder when asked, and the bag recorder with ``bag``)
+    and write its report to ``out``."""
     from twin.mission.loop import mission_world, run_mission
     from twin.mission.report import write_mission
     from twin.sim.simulation import Simulation
 
     hook, rate, still = None, 0.0, None
+    observers = bag_observers(bag, world, cfg)
     with contextlib.ExitStack() as stack:
         sim = None
         if args.calibration is not None:
@@ -117,7 +139,7 @@ def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out:
                 hook, rate, still = rec.frame, float(args.fps) / float(args.speedup), rec.still
         result = run_mission(world, landmarks, cfg, args.seed, progress=not args.no_progress,
                              frame_hook=hook, frame_rate_hz=rate, map_name=map_name, sim=sim,
-                             station_hook=still)
+                             station_hook=still, observers=observers)
     write_mission(result, out)
     return result
 
@@ -136,8 +158,13 @@ def run(args: argparse.Namespace) -> int:
     world = load_world_checked(args)
     landmarks = load_map(args.map, args.map_source)
     cfg = mission_config(args, world)
+    bag = Path(args.bag) if args.bag else None
+    if bag is not None and bag.exists():
+        raise InputError("--bag", str(bag), "a directory that does not exist yet")
     with output_dir(Path(args.out)) as out:
-        result = run_one(args, world, landmarks, cfg, out, args.map_source, video=True)
+        result = run_one(args, world, landmarks, cfg, out, args.map_source, video=True, bag=bag)
     print(station_table(result))
     print(f"wrote {out}/stations.csv, summary.json, traj_est.tum, traj_truth.tum")
+    if bag is not None:
+        print(f"wrote bag {bag}")
     return 0

@@ -5,7 +5,7 @@
    both gauge distances are placed incrementally from any two placed reflectors (mirror
    ambiguity resolved by further distances), which generalizes the paper to large sites.
 2. :func:`optimize_map` - Eqs. 4-13: every distance is an edge of the graph of Fig. 7, the
-   gauge is fixed, solved by Levenberg-Marquardt (``scipy.optimize.least_squares``).
+   gauge is fixed, solved by Levenberg-Marquardt (:func:`levenberg_marquardt`, Eq. 12).
 
 Residuals (Eqs. 5, 9). The paper squares distances and its Eq. 5 has typos
 (``y_l3 - x_l1`` for ``y_l3 - y_l1``). We implement the geometric meaning with *distance*
@@ -15,12 +15,19 @@ Gaussian distance noise their least-squares minimum is the maximum-likelihood ma
 long edges by ``d^2`` (their noise grows with d) and would need re-weighting to be ML.
 
 Solver (measured in ``scripts/bench_map.py``). Small maps (<= 100 unknowns, the paper's 9
-reflectors): ``least_squares(method="lm")`` (MINPACK LM, Eq. 12) on the dense analytic Jacobian;
-robust losses ("huber", "soft_l1") there use ``method="trf"`` with exact steps. Large maps:
+reflectors): :func:`levenberg_marquardt` (Eq. 12) on the dense analytic Jacobian, each step one
+LAPACK Cholesky solve (MINPACK's ``least_squares(method="lm")``, used before, reaches the same
+optimum but its overhead made 10 reflectors 2x slower than GTSAM); robust losses ("huber",
+"soft_l1") there use ``least_squares(method="trf")`` with exact steps. Large maps:
 ``least_squares(method="trf", tr_solver="lsmr")`` with the sparse Jacobian measured far too
 slow (1000 reflectors: 0.3 s per iteration and it does not reach its tolerances in 20), so
 :func:`sparse_lm` implements Eq. 12 directly: sparse ``J^T J``, each damped step by
-block-Jacobi preconditioned conjugate gradients. After a robust solve, measurements with a
+conjugate gradients preconditioned by a sparse direct factorization (SuperLU with a
+minimum-degree fill-reducing ordering) that is refreshed only when PCG slows down; 3-4
+iterations at 1000-5000 reflectors. Block-Jacobi PCG, used before, needed ~260 CG iterations
+per step at 5000 reflectors (the condition number grows with the site's size). CHOLMOD
+(cvxopt's bundled copy) factors 3x faster but is not plain numpy/scipy; scikit-sparse builds
+only against a system SuiteSparse. After a robust solve, measurements with a
 normalized residual above ``blunder_threshold`` are flagged and the map re-solved without them.
 Covariances ``(J^T J)^-1``: dense inverse for small problems, else only the 2x2 diagonal blocks
 by a block-tridiagonal (reverse Cuthill-McKee) recursion.
@@ -38,9 +45,9 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 from scipy.optimize import least_squares
 from scipy.sparse.csgraph import reverse_cuthill_mckee
-from scipy.sparse.linalg import LinearOperator, cg
 
 from twin.core.initial_map import InitialMap, initial_map, unfixable
+from twin.core.spd_solve import DenseSpdSolver, SparseSpdSolver
 from twin.core.survey import MapError, Measurement, Survey
 
 FloatArray = NDArray[np.float64]
@@ -55,7 +62,7 @@ class SolverConfig:
     loss: str = "linear"  # "linear", "huber", "soft_l1"
     f_scale: float = 2.0  # robust-loss knee, in sigmas
     blunder_threshold: float = 4.0  # |normalized residual| flagged after a robust solve
-    tol: float = 1e-12  # ftol = xtol = gtol of least_squares
+    tol: float = 1e-12  # ftol = xtol = gtol of least_squares; ftol of levenberg_marquardt
     dense_max_unknowns: int = 100  # up to this many (2 per free reflector): dense LM/TRF
     dense_cov_max_unknowns: int = 400
 
@@ -103,6 +110,7 @@ class DistanceGraph:
         self._mask = np.stack([va >= 0, va >= 0, vb >= 0, vb >= 0], axis=1)
         self._indices = cols[self._mask].astype(np.int32)
         self._indptr = np.concatenate([[0], np.cumsum(self._mask.sum(axis=1))]).astype(np.int32)
+        self._rows = np.repeat(np.arange(len(ms)), self._mask.sum(axis=1))
 
     def pack(self, xy_m: FloatArray) -> FloatArray:
         return np.asarray(xy_m, dtype=float)[self.var >= 0].ravel()
@@ -130,6 +138,14 @@ class DistanceGraph:
         shape = (len(self.d), 2 * self.n_free)
         return sp.csr_matrix((vals, self._indices, self._indptr), shape=shape)
 
+    def jacobian_dense(self, x: FloatArray) -> FloatArray:
+        """:meth:`jacobian` as a dense array (small maps: no sparse-matrix overhead)."""
+        diff, dist = self._diff(x)
+        g = diff / (dist * self.s)[:, None]
+        out = np.zeros((len(self.d), 2 * self.n_free))
+        out[self._rows, self._indices] = np.concatenate([g, -g], axis=1)[self._mask]
+        return out
+
 
 def _robust_weights(r: FloatArray, loss: str, c: float) -> FloatArray:
     """IRLS weights rho'(r^2) of scipy's robust losses (``c`` = f_scale, in sigmas)."""
@@ -152,37 +168,48 @@ def _robust_cost(r: FloatArray, loss: str, c: float) -> float:
 
 
 def sparse_lm(graph: DistanceGraph, x0: FloatArray, loss: str = "linear", f_scale: float = 2.0,
-              xtol_m: float = 1e-10, max_iter: int = 100) -> tuple[FloatArray, int]:
-    """Levenberg-Marquardt of Eq. 12, ``(J^T W J + lambda diag(J^T W J)) dx = -J^T W e``,
-    each step by conjugate gradients with a 2x2 block-Jacobi preconditioner (robust losses by
-    IRLS weights W); damping by Nielsen's gain-ratio rule. Returns (x*, iterations)."""
+              xtol_m: float = 1e-10, ftol: float = 1e-12,
+              max_iter: int = 100) -> tuple[FloatArray, int]:
+    """:func:`levenberg_marquardt` on the sparse Jacobian (large maps)."""
+    return levenberg_marquardt(graph, x0, loss, f_scale, xtol_m, ftol, max_iter, dense=False)
+
+
+def levenberg_marquardt(graph: DistanceGraph, x0: FloatArray, loss: str = "linear",
+                        f_scale: float = 2.0, xtol_m: float = 1e-10, ftol: float = 1e-12,
+                        max_iter: int = 100, *, dense: bool) -> tuple[FloatArray, int]:
+    """Levenberg-Marquardt of Eq. 12, ``(J^T W J + lambda diag(J^T W J)) dx = -J^T W e``
+    (robust losses by IRLS weights W); damping by Nielsen's gain-ratio rule. Each step by a
+    dense Cholesky solve (``dense``: small maps) or :class:`SparseSpdSolver`. Converged
+    (MINPACK's tests) when a step is below ``xtol_m`` or its predicted decrease below ``ftol``
+    times the cost; that last step is taken unless it raises the cost by more than ``ftol``
+    (the cost's rounding level); or when the gradient vanishes. Returns (x*, iterations)."""
     x, lam, nu, it = np.array(x0, dtype=float), LAMBDA0, 2.0, 0
     r = graph.residuals(x)
     cost = _robust_cost(r, loss, f_scale)
+    solver = DenseSpdSolver() if dense else SparseSpdSolver()
     for it in range(1, max_iter + 1):
-        w = _robust_weights(r, loss, f_scale)
-        jac = graph.jacobian(x)
-        h = (jac.T @ sp.diags(w) @ jac).tocsr()
-        g = jac.T @ (w * r)
+        jac: Any = graph.jacobian_dense(x) if dense else graph.jacobian(x)
+        if loss == "linear":  # W = I
+            h, g = jac.T @ jac, jac.T @ r
+        else:
+            w = _robust_weights(r, loss, f_scale)
+            h = jac.T @ (w[:, None] * jac) if dense else jac.T @ sp.diags(w) @ jac
+            g = jac.T @ (w * r)
+        if not dense:
+            h = sp.csr_matrix(h)
+        if np.max(np.abs(g)) < 1e-12:
+            break
         dg = h.diagonal()
         while True:
-            a = (h + sp.diags(lam * dg)).tocsr()
-            d00, d11 = a.diagonal()[0::2], a.diagonal()[1::2]
-            d01 = np.asarray(a[np.arange(0, a.shape[0], 2), np.arange(1, a.shape[0], 2)]).ravel()
-            det = d00 * d11 - d01**2
-
-            def pre(v: FloatArray, d00: Any = d00, d11: Any = d11, d01: Any = d01,
-                    det: Any = det) -> FloatArray:
-                out = np.empty_like(v)
-                out[0::2] = (d11 * v[0::2] - d01 * v[1::2]) / det
-                out[1::2] = (d00 * v[1::2] - d01 * v[0::2]) / det
-                return out
-
-            step, _ = cg(a, -g, rtol=1e-10, maxiter=20 * len(g) + 100,
-                         M=LinearOperator(a.shape, matvec=pre))
+            a = h + np.diag(lam * dg) if dense else (h + sp.diags(lam * dg)).tocsr()
+            step = solver.solve(a, -g, lam)
             r_new = graph.residuals(x + step)
             cost_new = _robust_cost(r_new, loss, f_scale)
-            predicted = 0.5 * float(step @ (lam * dg * step - g))
+            predicted = -float(g @ step) - 0.5 * float(step @ (h @ step))  # model decrease
+            if np.max(np.abs(step)) < xtol_m or predicted <= ftol * cost:  # converged
+                if cost_new - cost <= ftol * cost:  # not worse beyond the cost's rounding
+                    x = x + step
+                return x, it
             rho = (cost - cost_new) / predicted if predicted > 0 else -1.0
             if rho > 0:  # accept (Eq. 13), relax the damping
                 x, r, cost = x + step, r_new, cost_new
@@ -192,8 +219,6 @@ def sparse_lm(graph: DistanceGraph, x0: FloatArray, loss: str = "linear", f_scal
             lam, nu = lam * nu, nu * 2.0
             if lam > 1e12:
                 return x, it
-        if np.max(np.abs(step)) < xtol_m or np.max(np.abs(g)) < 1e-12:
-            break
     return x, it
 
 
@@ -203,13 +228,14 @@ def _solve(graph: DistanceGraph, x0: FloatArray, cfg: SolverConfig,
     method = cfg.method
     if method == "auto":
         method = ("lm" if loss == "linear" else "trf") if small else "sparse-lm"
-    if method == "sparse-lm":
-        x, it = sparse_lm(graph, x0, loss, cfg.f_scale)
+    if method in ("lm", "sparse-lm"):
+        x, it = levenberg_marquardt(graph, x0, loss, cfg.f_scale, ftol=cfg.tol,
+                                    dense=method == "lm")
         return x, it, method
     tol = {"ftol": cfg.tol, "xtol": cfg.tol, "gtol": cfg.tol}
-    if small:  # dense Jacobian: MINPACK LM (Eq. 12) or exact trust-region steps
-        sol = least_squares(graph.residuals, x0, jac=lambda x: graph.jacobian(x).toarray(),
-                            method=method, loss=loss, f_scale=cfg.f_scale, **tol)
+    if small:  # dense Jacobian: exact trust-region steps
+        sol = least_squares(graph.residuals, x0, jac=graph.jacobian_dense, method=method,
+                            loss=loss, f_scale=cfg.f_scale, **tol)
     else:  # sparse Jacobian, LSMR trust-region subproblems (slow here: see bench_map.py)
         sol = least_squares(graph.residuals, x0, jac=graph.jacobian, method="trf", loss=loss,
                             f_scale=cfg.f_scale, x_scale="jac", tr_solver="lsmr", **tol)
@@ -238,7 +264,9 @@ def optimize_map(survey: Survey, initial: InitialMap, config: SolverConfig | Non
             x, more, _ = _solve(graph, x, replace(cfg, method=redo), "linear")
             iterations += more
     cov = np.zeros((len(survey.ids), 2, 2))
-    cov[graph.var >= 0] = marginal_covariances(graph.jacobian(x), cfg.dense_cov_max_unknowns)
+    small = 2 * graph.n_free <= cfg.dense_max_unknowns  # dense J: no sparse overhead
+    jac = graph.jacobian_dense(x) if small else graph.jacobian(x)
+    cov[graph.var >= 0] = marginal_covariances(jac, cfg.dense_cov_max_unknowns)
     r_m = graph.residuals(x) * graph.s
     return MapResult(ids=survey.ids, gauge=survey.gauge, initial_xy_m=initial.xy_m.copy(),
                      optimized_xy_m=graph.unpack(x), cov_xy=cov, measurements=survey.measurements,
@@ -252,20 +280,22 @@ def build_map(survey: Survey, sides: Mapping[str, int] | None = None,
     return optimize_map(survey, initial_map(survey, sides, source=source), config, source=source)
 
 
-def marginal_covariances(jac: sp.spmatrix, dense_max_unknowns: int = 400,
+def marginal_covariances(jac: sp.spmatrix | FloatArray, dense_max_unknowns: int = 400,
                          min_block: int = 64) -> FloatArray:
-    """(n, 2, 2) diagonal blocks of (J^T J)^-1, the Gauss-Newton covariance of Eq. 12.
+    """(n, 2, 2) diagonal blocks of (J^T J)^-1, the Gauss-Newton covariance of Eq. 12
+    (``jac`` sparse, or a dense array for small maps).
 
     Small problems: dense inverse. Large ones: reflectors reordered by reverse Cuthill-McKee
     make J^T J block tridiagonal; a forward Schur-complement sweep and the backward recursion
     ``S_kk = A_k^-1 + G_k S_k+1,k+1 G_k^T`` (``G_k = A_k^-1 C_k``) give the diagonal blocks
     in O(n b^2) for bandwidth b.
     """
-    h = (jac.T @ jac).tocsr()
+    h = jac.T @ jac
     n = h.shape[0] // 2
     if h.shape[0] <= dense_max_unknowns:  # inv = W^T W with W = L^-1: only its 2x2 blocks
-        w = _inv_cholesky(h.toarray()).reshape(2 * n, n, 2)
+        w = _inv_cholesky(h if isinstance(h, np.ndarray) else h.toarray()).reshape(2 * n, n, 2)
         return np.asarray(np.einsum("kpi,kpj->pij", w, w))
+    h = sp.csr_matrix(h)
     adj = sp.csr_matrix(abs(h[0::2, 0::2]) + abs(h[1::2, 1::2]) + abs(h[0::2, 1::2]))
     order = reverse_cuthill_mckee(adj + adj.T, symmetric_mode=True)
     perm = np.stack([2 * order, 2 * order + 1], axis=1).ravel()

@@ -81,9 +81,15 @@ class ClosedLoop:
             o.on_estimate(self.time_s, est.pose, est.cov, est.status)
         return est
 
-    def reset_to(self, est: PoseEstimate) -> None:
-        """The filter restarts from a station measurement."""
+    def reset_to(self, est: PoseEstimate, station: str = "", how: str = "prior") -> None:
+        """The filter restarts from a repeated measurement (``how``: "global" when it was
+        taken without the prior). Observers hear it as a ``reset`` event: a replay of the
+        recorded data resets its filter at the same instants (``twin.ros.replay``)."""
         self.estimator.reset_to(est, self.time_s)
+        for o in self.observers:
+            o.on_event(self.time_s, station, "reset", f"{how} {est.status}")
+            o.on_estimate(self.time_s, self.estimator.pose, self.estimator.state.cov,
+                          est.status)
 
     def event(self, station: str, kind: str, detail: str = "") -> None:
         for o in self.observers:

@@ -113,7 +113,7 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
         est0 = loop.measure(use_prior=False)
         if est0.status in ("lost", "ambiguous"):
             raise RuntimeError(f"no initial fix at the start pose: {est0.status}")
-        loop.reset_to(est0)
+        loop.reset_to(est0, "", "global")
         results: list[StationResult] = []
         if progress:
             from tqdm import tqdm

@@ -25,7 +25,7 @@ def run_station(loop: ClosedLoop, driver: Driver, printer: Printer, policy: Stat
     n_approaches = 1
     decision = policy.decide(est, target, n_approaches, failure)
     while decision.action == "reapproach":  # the repeated measurement is off the target
-        loop.reset_to(est)
+        loop.reset_to(est, st.id)
         failure = driver.drive_to(st)
         est = settle_and_measure(loop, settle_s, scan_hz)
         n_approaches += 1
@@ -39,7 +39,7 @@ def run_station(loop: ClosedLoop, driver: Driver, printer: Printer, policy: Stat
     t1 = loop.time_s
     printed = decision.action == "print"
     if printed:
-        loop.reset_to(est)
+        loop.reset_to(est, st.id)
         placement, nozzle_rms = printer.run(st, est.pose)
         driver.printed_units.append(st.unit)
         loop.event(st.id, "printed", f"placement {placement * 1e3:.1f} mm")

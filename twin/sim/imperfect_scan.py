@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.scan import Scan
+from twin.sim.r2000_output import wire_amplitudes, wire_ranges
 from twin.world.imperfections import ScannerModel, ScannerTerms
 
 FloatArray = NDArray[np.float64]
@@ -164,8 +165,10 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
     o_last = origin_at(float(tau[-1]))
     R_last = _rz(wz * float(tau[-1]) if moving else 0.0) @ R_s
     pose = np.array([o_last[0], o_last[1], np.arctan2(R_last[1, 0], R_last[0, 0])])
+    amp = wire_amplitudes(amp)
     return Scan(scanner=name, t_s=float(t_s), angles_rad=angles_rad.copy(),
-                ranges_m=np.where(hit, noisy, np.nan), intensity=np.where(hit, amp, np.nan),
+                ranges_m=wire_ranges(np.where(hit, noisy, np.nan)),
+                intensity=np.where(hit, amp, np.nan),
                 flag=hit & (amp >= threshold), self_hit=self_hit, pose_world=pose,
                 beam_time_s=bt if mdl.per_beam_time else None)
 
