@@ -23,6 +23,7 @@ import argparse
 import sys
 import time
 import tracemalloc
+from collections.abc import Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -56,6 +57,18 @@ def random_site(n: int, rng: np.random.Generator) -> tuple[list[str], np.ndarray
     return ids, xy, sides, (ids[g1], ids[g2])
 
 
+SMALL_CALLS = 20  # assumption: 20 warm calls make a sub-millisecond median stable
+
+
+def median_call(f: Callable[[], object], calls: int) -> float:
+    ts = []
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        f()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+
 def one_run(n: int, seed: int, gtsam: bool = False) -> dict[str, float]:
     rng = np.random.default_rng(seed)
     ids, xy, sides, gauge = random_site(n, rng)
@@ -66,9 +79,14 @@ def one_run(n: int, seed: int, gtsam: bool = False) -> dict[str, float]:
     t2 = time.perf_counter()
     res = optimize_map(survey, init, SolverConfig())
     t3 = time.perf_counter()
+    calls = SMALL_CALLS if gtsam and n <= 100 else 1  # sub-ms: median of warm calls, both sides
+    if calls > 1:
+        t3 = t2 + median_call(lambda: optimize_map(survey, init, SolverConfig()), calls)
     graph = DistanceGraph(survey)  # the covariances alone, again: solve = optimize - this
-    marginal_covariances(graph.jacobian(graph.pack(res.optimized_xy_m)))
-    cov_s = time.perf_counter() - t3
+    x = graph.pack(res.optimized_xy_m)
+    small = 2 * graph.n_free <= SolverConfig().dense_max_unknowns  # as optimize_map does
+    cov_s = median_call(lambda: marginal_covariances(
+        graph.jacobian_dense(x) if small else graph.jacobian(x)), calls)
     free = [i for i, r in enumerate(ids) if r not in gauge]
     e0 = np.hypot(*(res.initial_xy_m - xy).T)[free]
     e1 = np.hypot(*(res.optimized_xy_m - xy).T)[free]
@@ -79,9 +97,11 @@ def one_run(n: int, seed: int, gtsam: bool = False) -> dict[str, float]:
     if gtsam:
         from map_gtsam import solve_gtsam  # noqa: PLC0415 - optional: needs the gtsam extra
 
-        ref = solve_gtsam(survey, init.xy_m, np.random.default_rng(seed))
-        out.update(gt_lm_s=ref.lm_s, gt_marg_s=ref.marginals_s, gt_sampled=ref.sampled,
-                   gt_iters=ref.iterations,
+        refs = [solve_gtsam(survey, init.xy_m, np.random.default_rng(seed)) for _ in range(calls)]
+        ref = refs[0]
+        out.update(gt_lm_s=float(np.median([r.lm_s for r in refs])),
+                   gt_marg_s=float(np.median([r.marginals_s for r in refs])),
+                   gt_sampled=ref.sampled, gt_iters=ref.iterations,
                    gt_dxy_m=float(np.abs(ref.xy_m - res.optimized_xy_m).max()))
     return out
 
@@ -93,8 +113,8 @@ def print_gtsam(n: int, runs: list[dict[str, float]]) -> None:
     solve_ratio = np.median([r["gt_lm_s"] / r["solve_s"] for r in runs])
     sampled = int(runs[0]["gt_sampled"])
     note = f"marginals of {sampled} sampled, extrapolated" if sampled else "all marginals"
-    print(f"{n:>6}{ours:>12.3f}{np.median([r['solve_s'] for r in runs]):>9.3f}"
-          f"{np.median([r['gt_lm_s'] for r in runs]):>9.3f}{theirs:>13.3f}"
+    print(f"{n:>6}{ours * 1e3:>12.2f}{np.median([r['solve_s'] for r in runs]) * 1e3:>10.2f}"
+          f"{np.median([r['gt_lm_s'] for r in runs]) * 1e3:>10.2f}{theirs * 1e3:>14.1f}"
           f"{theirs / ours:>8.2f}{solve_ratio:>8.2f}"
           f"{np.median([r['iterations'] for r in runs]):>5.0f}"
           f"{np.median([r['gt_iters'] for r in runs]):>4.0f}"
@@ -134,11 +154,11 @@ def main() -> None:
     print(f"times: median over {args.repeats} repeats ({min(args.repeats, 3)} for n >= 5000) of "
           "initial_map and optimize_map (solve + covariances); survey simulation excluded")
     if args.gtsam:
-        print(f"\n{'n':>6}{'ours s':>12}{'solve s':>9}{'LM s':>9}{'LM+marg s':>13}{'ratio':>8}"
-              f"{'solve':>8}{'it':>5}{'LM':>4}{'max dxy m':>11}")
+        print(f"\n{'n':>6}{'ours ms':>12}{'solve ms':>10}{'LM ms':>10}{'LM+marg ms':>14}"
+              f"{'ratio':>8}{'solve':>8}{'it':>5}{'LM':>4}{'max dxy m':>11}")
         for n, runs in compare:
             print_gtsam(n, runs)
-        print("ours s = optimize_map (solve + all covariances); LM+marg s = GTSAM LM + Marginals "
+        print("ours = optimize_map (solve + all covariances); LM+marg = GTSAM LM + Marginals "
               "of every free reflector (graph building not timed); ratio = LM+marg / ours, solve = "
               "LM / our solve (medians; > 1: ours faster); max dxy = largest position difference "
               "of the two optima over the repeats")

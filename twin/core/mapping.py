@@ -157,6 +157,8 @@ def _robust_weights(r: FloatArray, loss: str, c: float) -> FloatArray:
 
 
 def _robust_cost(r: FloatArray, loss: str, c: float) -> float:
+    if loss == "linear":
+        return 0.5 * float(r @ r)
     z = (r / c) ** 2
     if loss == "huber":
         rho = np.where(z <= 1.0, z, 2.0 * np.sqrt(z) - 1.0)
