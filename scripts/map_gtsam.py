@@ -9,7 +9,7 @@ templated ``RangeFactor<Point2, Point2>``; ``RangeFactor2D`` is Pose2-Point2) wi
 
 Timed: ``LevenbergMarquardtOptimizer.optimize()`` and ``gtsam.Marginals`` with
 ``marginalCovariance`` of every free reflector; building the factor graph is not timed (it
-favours GTSAM). Marginals cost ~60 ms per reflector at 1000 reflectors here, so above
+favours GTSAM). Marginals cost 18-57 ms per reflector at 1000 reflectors here, so above
 ``all_max`` reflectors a uniform random sample of ``sample`` reflectors is timed and the time
 extrapolated linearly to all of them (each key's cost depends on its place in the Bayes tree;
 a uniform sample estimates the sum without bias); the caller prints that it did.
