@@ -63,8 +63,7 @@ def main() -> None:
     cfg = MissionConfig(fast_print=a.fast, samples=a.samples, station_order=order)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "bag"
-        rec = mission_recorder(bag, mission_world(world, cfg), cfg.gyro.sigma_rad_s,
-                               cfg.repeat_count, cfg.map_sigma_m)
+        rec = mission_recorder(bag, mission_world(world, cfg), cfg)
         timed = Timed(rec)
         with_bag = run_mission(world, lm, cfg, a.seed, progress=False, observers=[timed])
         size_mb = sum(p.stat().st_size for p in bag.iterdir()) / 1e6

@@ -81,8 +81,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
     lm = landmark_maps(world, survey_map(world, SEED))["optimized"]
     cfg = MissionConfig(fast_print=True, station_order=STATIONS)
     bag = tmp_path_factory.mktemp("bag") / "mission"
-    rec = mission_recorder(bag, mission_world(world, cfg), cfg.gyro.sigma_rad_s,
-                           cfg.repeat_count, cfg.map_sigma_m)
+    rec = mission_recorder(bag, mission_world(world, cfg), cfg)
     live = Capture()
     run_mission(world, lm, cfg, SEED, progress=False, observers=[live, rec])
     return Recorded(world, lm, bag, live, cfg)
@@ -219,8 +218,8 @@ def test_replay_reproduces_the_live_estimates(recorded: Recorded, base_replay: A
     assert len(lines) == 1 + len(recorded.live.scans)
     assert (out / "errors.csv").is_file()
     # the replay's own errors against the bag's truth, while driving and measuring: the
-    # station tolerance of the paper's application (1 cm, MissionConfig.pos_tol_m) x 3
-    assert doc["mean_error_m"] < 3 * recorded.cfg.pos_tol_m
+    # station tolerance of the paper's application (1 cm, MissionConfig.arrival.pos_tol_m) x 3
+    assert doc["mean_error_m"] < 3 * recorded.cfg.arrival.pos_tol_m
 
 
 def test_evo_reads_the_bag(recorded: Recorded, tmp_path: Path) -> None:
@@ -312,7 +311,7 @@ def test_dropped_scanner_degrades_and_recovers(recorded: Recorded, base_replay: 
     truth = {round(t * 1e9): p for t, *p in res.truth.tolist()}
     err = [math.dist(x.pose[:2], truth[round(x.t_s * 1e9)][:2])
            for x in rows(res, *DROP_S)]
-    assert max(err) < 3 * recorded.cfg.pos_tol_m
+    assert max(err) < 3 * recorded.cfg.arrival.pos_tol_m
 
 
 def test_replay_reads_ros1(recorded: Recorded, base_replay: Any, tmp_path: Path) -> None:

@@ -109,8 +109,7 @@ def bag_observers(bag: Path | None, world: Any, cfg: Any) -> list[Any]:
                          "pip install -e '.[ros]')") from None
     from twin.mission.loop import mission_world
 
-    return [mission_recorder(bag, mission_world(world, cfg), cfg.gyro.sigma_rad_s,
-                             cfg.repeat_count, cfg.map_sigma_m)]
+    return [mission_recorder(bag, mission_world(world, cfg), cfg)]
 
 
 def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out: Path,

@@ -30,11 +30,13 @@ from twin.core.detection import DetectionConfig, detect_batch
 from twin.core.geometry import compose, inverse
 from twin.core.landmarks import LandmarkMap
 from twin.core.scan import Scan, ScannerExtrinsics
+from twin.mission.config import MissionConfig
 from twin.mission.observer import FloatArray, MissionObserver
 from twin.ros import conventions as C
 from twin.ros import messages as M
 from twin.ros.settings import ReplaySettings
 from twin.ros.ticks import EstimateMessages, ScanMessages, TickMessages
+from twin.world.localization import MIN_DETECTION_RANGE_M
 from twin.world.schema import ScannerConfig, World
 
 # latched like a static transform publisher, so `ros2 bag play` re-delivers it to late joiners
@@ -216,12 +218,13 @@ class BagRecorder(MissionObserver):
         return M.marker_array(ms)
 
 
-def mission_recorder(path: str | Path, world: World, gyro_sigma_rad_s: float,
-                     repeat_count: int, map_sigma_m: float) -> BagRecorder:
-    """A recorder for a mission of ``world`` (the mission's world, beams overridden), with the
-    settings a replay needs to reproduce the mission's estimator."""
+def mission_recorder(path: str | Path, world: World, config: MissionConfig) -> BagRecorder:
+    """A recorder for a mission of ``world`` (the mission's world, beams overridden) run with
+    ``config``, with the settings a replay needs to reproduce the mission's estimator."""
     sc = world.scanner
     settings = ReplaySettings(reflector_threshold=sc.intensity.threshold,
-                              range_sigma_m=sc.range_sigma_m, repeat_count=repeat_count,
-                              map_sigma_m=map_sigma_m)
-    return BagRecorder(path, RecordConfig(sc, settings, gyro_sigma_rad_s), world)
+                              range_sigma_m=sc.range_sigma_m, repeat_count=config.repeat_count,
+                              map_sigma_m=config.estimator.map_sigma_m,
+                              min_range_m=max(sc.range_min_m, MIN_DETECTION_RANGE_M),
+                              max_range_m=sc.range_max_m)
+    return BagRecorder(path, RecordConfig(sc, settings, config.gyro.sigma_rad_s), world)

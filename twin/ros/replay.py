@@ -31,7 +31,7 @@ from twin.core.integrity import IntegrityConfig, Status, assess
 from twin.core.landmarks import LandmarkMap
 from twin.core.scan import Scan, ScannerExtrinsics
 from twin.core.trilateration import residuals_and_jacobian
-from twin.mission.estimator import Estimator, EstimatorConfig, configured
+from twin.mission.estimator import Estimator
 from twin.ros import conventions as C
 from twin.ros.bagread import Bag, Event, parse_event, planar, scan_from_msg, stamp
 from twin.ros.settings import ReplaySettings
@@ -100,9 +100,7 @@ def _quality(est: Estimator, scans: Sequence[Scan], cfg: IntegrityConfig
 def replay(bag: Bag, landmarks: LandmarkMap, settings: ReplaySettings,
            mounts: Sequence[ScannerExtrinsics], cfg: ReplayConfig) -> ReplayResult:
     """Run the estimator on the bag's odometry and scans (see the module doc)."""
-    ecfg = configured(landmarks, settings.range_sigma_m, settings.repeat_count,
-                      EstimatorConfig(map_sigma_m=settings.map_sigma_m))
-    est = Estimator(landmarks, mounts, ecfg)
+    est = Estimator(landmarks, mounts, settings.estimator_config(landmarks))
     scan_topics = set(cfg.scan_topics or bag.topics_of("sensor_msgs/msg/LaserScan"))
     names = sorted(m.name for m in mounts)
     follow = any(e.kind == "reset" for e in bag.events())

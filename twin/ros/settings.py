@@ -11,6 +11,8 @@ calibration file (``--calibration``)::
     range_sigma_m: 0.005            # scanner range noise (1 sigma)
     repeat_count: 5                 # scans per scanner in a repeated measurement
     map_sigma_m: 0.02               # reflector error of a map without covariance
+    min_range_m: 0.2                # detections nearer than this are ignored
+    max_range_m: 30.0               # ... and farther than this
     odom_period_s: 0.02             # nominal odometry period (default: from the stamps)
 
 Every key is optional; unknown keys are rejected (``twin/tools/validate.py``).
@@ -18,18 +20,23 @@ Every key is optional; unknown keys are rejected (``twin/tools/validate.py``).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
+from twin.core.detection import DetectionConfig
+from twin.core.landmarks import LandmarkMap
 from twin.core.scan import ScannerExtrinsics
 from twin.mission.config import MissionConfig
+from twin.mission.estimator import EstimatorConfig
 from twin.tools.validate import Node, load_yaml
 from twin.world.schema import IntensityModel, ScannerConfig
 
-_KEYS = ("reflector_threshold", "range_sigma_m", "repeat_count", "map_sigma_m", "odom_period_s")
+_KEYS = ("reflector_threshold", "range_sigma_m", "repeat_count", "map_sigma_m", "odom_period_s",
+         "min_range_m", "max_range_m")
 
 
 @dataclass(frozen=True)
@@ -39,8 +46,21 @@ class ReplaySettings:
     reflector_threshold: float = IntensityModel().threshold
     range_sigma_m: float = ScannerConfig().range_sigma_m
     repeat_count: int = MissionConfig().repeat_count
-    map_sigma_m: float = MissionConfig().map_sigma_m
+    map_sigma_m: float = EstimatorConfig().map_sigma_m
     odom_period_s: float | None = None
+    min_range_m: float = DetectionConfig().min_range_m
+    max_range_m: float = DetectionConfig().max_range_m
+
+    def estimator_config(self, landmarks: LandmarkMap) -> EstimatorConfig:
+        """The estimator the live mission ran (``twin.world.localization.localizer_config`` of
+        a world without imperfections), from these settings and the map."""
+        base = EstimatorConfig(map_sigma_m=self.map_sigma_m)
+        loc = base.localizer
+        det = replace(loc.detection, diameter_m=float(np.median(landmarks.diameter_m)),
+                      range_sigma_m=self.range_sigma_m, min_range_m=self.min_range_m,
+                      max_range_m=self.max_range_m)
+        return replace(base, localizer=replace(loc, detection=det,
+                                               repeat_count=self.repeat_count))
 
     def to_yaml(self) -> str:
         return yaml.safe_dump({k: v for k, v in asdict(self).items() if v is not None},
@@ -62,7 +82,9 @@ def read_settings(node: Node, base: ReplaySettings) -> ReplaySettings:
         range_sigma_m=node.num("range_sigma_m", base.range_sigma_m, lo=0.0, lo_open=True),
         repeat_count=node.integer("repeat_count", base.repeat_count, lo=1),
         map_sigma_m=node.num("map_sigma_m", base.map_sigma_m, lo=0.0, lo_open=True),
-        odom_period_s=base.odom_period_s if period is None else period)
+        odom_period_s=base.odom_period_s if period is None else period,
+        min_range_m=node.num("min_range_m", base.min_range_m, lo=0.0),
+        max_range_m=node.num("max_range_m", base.max_range_m, lo=0.0, lo_open=True))
 
 
 def settings_from_text(source: str, text: str, base: ReplaySettings) -> ReplaySettings:
