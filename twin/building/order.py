@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from twin.building.footprint import FloatArray
-from twin.mission.planner import GridPlanner, Obstacle, polyline_obstacle
+from twin.mission.planner import GridPlanner, Obstacle, polyline_obstacle, sweep_free
 
 CELL_M = 0.05  # the mission planner's grid (MissionConfig.grid_m)
 #: The mission's planner falls back to half the world's clearance when the full one finds no
@@ -72,7 +72,7 @@ class _Reach:
            b_xy: Sequence[float], yaw_deg: float) -> bool:
         gp, lab = self.labels(printed, yaw_deg)
         if abs((a_yaw_deg - yaw_deg + 180.0) % 360.0 - 180.0) > 1e-6 and \
-                not gp.sweep_free(a_xy, 0.0):
+                not sweep_free(gp, a_xy, 0.0):
             return False  # the mission turns on the spot first (twin.mission.loop.drive_to)
         ia, ib = gp.cell(a_xy), gp.cell(b_xy)
         if not (gp.inside(ia) and gp.inside(ib)):

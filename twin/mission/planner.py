@@ -149,16 +149,6 @@ class GridPlanner:
             blocked[:, -mj:] = True
         return np.asarray(blocked)
 
-    def sweep_free(self, xy: ArrayLike, clearance_m: float) -> bool:
-        """Whether the circle the footprint sweeps when turning on the spot is free (the
-        importer's print order checks the turns the mission makes before it translates)."""
-        R = 0.5 * math.hypot(*self.footprint_m) + clearance_m
-        ii, jj = np.nonzero(self.occupied)
-        if ii.size == 0:
-            return True
-        pts = np.stack([ii, jj], 1) * self.cell_m + self.origin
-        return bool(np.min(np.linalg.norm(pts - np.asarray(xy, float)[:2], axis=1)) > R)
-
     def line_free(self, blocked: BoolArray, a: FloatArray, b: FloatArray) -> bool:
         n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / (0.5 * self.cell_m))) + 1)
         pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
@@ -253,3 +243,15 @@ class GridPlanner:
             out.append(pts[j])
             i = j
         return np.array(out)
+
+
+def sweep_free(planner: GridPlanner, xy: ArrayLike, clearance_m: float) -> bool:
+    """Whether the circle the footprint sweeps when turning on the spot at ``xy`` is free of
+    the planner's obstacles (the importer's print order checks the turns the mission makes
+    before it translates)."""
+    R = 0.5 * math.hypot(*planner.footprint_m) + clearance_m
+    ii, jj = np.nonzero(planner.occupied)
+    if ii.size == 0:
+        return True
+    pts = np.stack([ii, jj], 1) * planner.cell_m + planner.origin
+    return bool(np.min(np.linalg.norm(pts - np.asarray(xy, float)[:2], axis=1)) > R)

@@ -51,7 +51,7 @@ from typing import Any
 from twin.core.integrity import IntegrityConfig
 from twin.core.matching import MatchingConfig
 from twin.errors import InputError
-from twin.tools.validate import Node, check_vec, load_yaml
+from twin.tools.validate import Node, check_vec, load_yaml, spec_header
 from twin.world import World, load_world
 
 TOP_KEYS = ("name", "description", "base_world", "candidates", "keep_out", "fixed",
@@ -167,13 +167,7 @@ def load_plan_spec(path: str | Path) -> PlanSpec:
     p = Path(path)
     src = str(p)
     root = Node(src, "", load_yaml(p), TOP_KEYS)
-    name = root.text("name", p.stem)
-    if root.has("description") and not isinstance(root.raw("description"), str):
-        raise root.error("description", "a string")
-    bw = root.text("base_world")
-    world_path = (p.parent / bw).resolve()
-    if not world_path.is_file():
-        raise root.error("base_world", f"an existing world file (no file at {world_path})")
+    name, world_path = spec_header(root, p)
     world = load_world(world_path)
     cn = root.child("candidates", ("regions", "lines", "points"))
     regions = tuple(_region(src, k, v) for k, v in cn.items("regions", []))

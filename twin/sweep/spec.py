@@ -50,7 +50,7 @@ from typing import Any
 from twin.errors import InputError
 from twin.sweep import variants
 from twin.sweep.variants import ReflectorXY
-from twin.tools.validate import Node, check_float, check_vec, load_yaml
+from twin.tools.validate import Node, check_float, check_vec, load_yaml, spec_header
 from twin.world import World, load_world
 from twin.world.loader import footprint_conflict
 
@@ -127,13 +127,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     p = Path(path)
     src = str(p)
     root = Node(src, "", load_yaml(p), TOP_KEYS)
-    name = root.text("name", p.stem)
-    if root.has("description") and not isinstance(root.raw("description"), str):
-        raise root.error("description", "a string")
-    bw = root.text("base_world")
-    world_path = (p.parent / bw).resolve()
-    if not world_path.is_file():
-        raise root.error("base_world", f"an existing world file (no file at {world_path})")
+    name, world_path = spec_header(root, p)
     base = load_world(world_path)  # errors name the world file
     base_doc = variants.base_document(load_yaml(world_path), world_path)
     mode = root.text("mode", "static", choices=MODES)

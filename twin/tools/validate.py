@@ -214,6 +214,19 @@ class Node:
         return check_vec(self.source, self.sub(k), self.raw(k, default), n, abs_max)
 
 
+def spec_header(root: Node, path: Path) -> tuple[str, Path]:
+    """The header every spec that builds on a world shares (sweep specs, plan specs): its
+    ``name`` (default: the file's stem), an optional ``description`` and the ``base_world``
+    file, relative to the spec. Returns (name, resolved world path)."""
+    name = root.text("name", path.stem)
+    if root.has("description") and not isinstance(root.raw("description"), str):
+        raise root.error("description", "a string")
+    world_path = (path.parent / root.text("base_world")).resolve()
+    if not world_path.is_file():
+        raise root.error("base_world", f"an existing world file (no file at {world_path})")
+    return name, world_path
+
+
 def check_float(source: str, key: str, v: Any, *, lo: float | None = None,
                 hi: float | None = None, lo_open: bool = False,
                 abs_max: float | None = None) -> float:
