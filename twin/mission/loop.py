@@ -20,12 +20,14 @@ from twin.mission.closed_loop import ClosedLoop
 from twin.mission.config import MissionConfig
 from twin.mission.drive import Driver
 from twin.mission.estimator import Estimator
+from twin.mission.faults import MissionFaults
 from twin.mission.observer import MissionObserver
 from twin.mission.plant import ModelChange, Plant, Stepper, mj_stepper
 from twin.mission.policy import StationPolicy, arrival_limits
 from twin.mission.printer import Printer
 from twin.mission.results import MissionResult, StationResult
 from twin.mission.station import run_station
+from twin.sim.faults import FaultSchedule
 from twin.sim.simulation import Simulation
 from twin.world.localization import localizer_config
 from twin.world.schema import World
@@ -95,6 +97,9 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
     driver = Driver(loop, world, config.controller, scan_hz, config.grid_m, clearance,
                     config.drive_timeout_s, arr.pos_tol_m, arr.yaw_tol_rad)
     printer = Printer(loop, world, config)
+    faults = MissionFaults(FaultSchedule.of(sim), loop.event) if world.faults else None
+    if faults is not None:
+        plant.hooks.append(faults.hook)
     for uid in config.preprinted_units:
         plant.set_wall_layers(uid, world.walls.n_layers)
         driver.printed_units.append(uid)
@@ -123,8 +128,12 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
             if bar is not None:
                 bar.set_postfix_str(f"{st.id} sim {plant.time_s:.0f}s")
             policy = StationPolicy(arrival_limits(arr, world, st), integrity)
-            results.append(run_station(loop, driver, printer, policy, st, config.settle_s,
-                                       scan_hz))
+            if faults is not None:
+                faults.station = st.id
+            res = run_station(loop, driver, printer, policy, st, config.settle_s, scan_hz)
+            if faults is not None:
+                res = replace(res, faults=faults.since_last())
+            results.append(res)
             if station_hook is not None:
                 station_hook(sim, st.id)
             if bar is not None:
@@ -139,7 +148,8 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
             wall_s=clock() - wall0, n_physics_steps=k.n_steps, n_scans=k.n_scans,
             n_control_ticks=k.n_ticks, n_collisions=k.n_collide,
             n_arm_contact_ticks=k.n_arm_contact, physics_wall_s=k.physics_wall_s,
-            scan_wall_s=k.scan_wall_s)
+            scan_wall_s=k.scan_wall_s,
+            faults=faults.all_events() if faults is not None else ())
     finally:
         if bar is not None:
             bar.close()

@@ -39,6 +39,9 @@ class StationResult:
     arrival_offset_m: float = float("nan")  # |estimate - target| when the station was decided
     arrival_yaw_offset_rad: float = float("nan")  # estimate yaw - target yaw (wrapped)
     n_approaches: int = 1  # drives to the station (1 + re-approaches)
+    excluded: tuple[str, ...] = ()  # reflectors the localizer left out (moved, doubled, outliers)
+    faults: tuple[str, ...] = ()  # injected faults that started, ended or stood during the station
+    silent_scanners: tuple[str, ...] = ()  # scanners without a single return at the measurement
 
     @property
     def measured(self) -> bool:
@@ -62,6 +65,7 @@ class MissionResult:
     n_arm_contact_ticks: int = 0  # printing ticks with a contact (arm vs the walls' boxes)
     physics_wall_s: float = 0.0  # wall time inside mj_step during the mission
     scan_wall_s: float = 0.0  # wall time inside Simulation.scan (ray casts) during the mission
+    faults: tuple[str, ...] = ()  # every injected fault event of the run (world ``faults:``)
 
     @property
     def n_printed(self) -> int:

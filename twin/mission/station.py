@@ -34,7 +34,10 @@ def run_station(loop: ClosedLoop, driver: Driver, printer: Printer, policy: Stat
                f"{n_approaches} approaches")
     drive_s = loop.time_s - t0
     truth = loop.plant.base_pose()
-    n_visible, n_unmatched = loop.estimator.visible(loop.recent[-loop.n_scanners:], est)
+    last = loop.recent[-loop.n_scanners:]
+    n_visible, n_unmatched = loop.estimator.visible(last, est)
+    # a scanner whose latest scan returned nothing at all: dead, blinded or unplugged
+    silent = tuple(sorted(s.scanner for s in last if not np.isfinite(s.ranges_m).any()))
     placement, nozzle_rms = float("nan"), float("nan")
     t1 = loop.time_s
     printed = decision.action == "print"
@@ -57,4 +60,5 @@ def run_station(loop: ClosedLoop, driver: Driver, printer: Printer, policy: Stat
         drive_s=drive_s, print_s=loop.time_s - t1, pos_sigma_m=position_sigma_m(est.cov),
         nozzle_rms_m=nozzle_rms, gdop=est.gdop, residual_m=est.residual_m,
         n_unmatched=n_unmatched, arrival_offset_m=decision.offset_m,
-        arrival_yaw_offset_rad=decision.yaw_offset_rad, n_approaches=n_approaches)
+        arrival_yaw_offset_rad=decision.yaw_offset_rad, n_approaches=n_approaches,
+        excluded=tuple(est.excluded), silent_scanners=silent)

@@ -111,7 +111,8 @@ def fault_geom_name(fault_index: int, k: int = 0) -> str:
 
 def add_fault_geoms(spec: mujoco.MjSpec, world: World) -> None:
     """Cylinders for the reflectors faults add later, hidden (alpha 0 and no material: rays
-    skip them; no collision) until :mod:`twin.sim.faults` shows them: no recompile."""
+    skip them; collision switched off after compiling, :func:`build_model`) until
+    :mod:`twin.sim.faults` shows them: no recompile."""
     for f in world.faults:
         if f.kind not in ("reflector_added", "spurious_targets"):
             continue
@@ -119,7 +120,8 @@ def add_fault_geoms(spec: mujoco.MjSpec, world: World) -> None:
             spec.worldbody.add_geom(
                 name=fault_geom_name(f.index, k), type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                 size=[0.5 * f.diameter_m, 0.5 * f.height_m, 0], pos=[x, y, 0.5 * f.height_m],
-                rgba=[0.92, 0.92, 0.95, 0.0], contype=0, conaffinity=0,
+                rgba=[0.92, 0.92, 0.95, 0.0],
+                contype=OBSTACLE_CONTYPE, conaffinity=OBSTACLE_CONAFFINITY,
                 group=GROUP_STATIC, userdata=[f.reflectivity])
 
 
@@ -210,4 +212,17 @@ def _add_cameras(spec: mujoco.MjSpec, world: World) -> None:
 
 def build_model(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool = False
                 ) -> mujoco.MjModel:
-    return build_spec(world, chunk_m, for_scans).compile()
+    model = build_spec(world, chunk_m, for_scans).compile()
+    _hide_fault_geoms(model, world)
+    return model
+
+
+def _hide_fault_geoms(model: mujoco.MjModel, world: World) -> None:
+    """The faults' reflectors are compiled colliding (a geom compiled without collision can
+    never be made to collide: mj_setConst, which wall growth calls, rejects it) and switched
+    off here until :mod:`twin.sim.faults` shows them."""
+    for f in world.faults:
+        for k in range(len(f.xy) if f.kind in ("reflector_added", "spurious_targets") else 0):
+            g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, fault_geom_name(f.index, k))
+            model.geom_contype[g] = 0
+            model.geom_conaffinity[g] = 0
