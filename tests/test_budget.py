@@ -48,7 +48,9 @@ def ideal(paper_world):
 
 
 def test_ideal_reproduces_todays_station_errors(today) -> None:
-    """Recorded with the code before imperfections (commit b215c3e): seed 1, optimized map."""
+    """Golden static errors (scripts/golden_ideal.py; seed 1, optimized map): first recorded
+    with the code before imperfections (commit b215c3e), regenerated once, deliberately, for
+    the R2000 wire format (whole millimetres, integer amplitudes)."""
     ideal = today
     ref = json.loads((DATA / "ideal_static_errors_seed1.json").read_text())
     assert ideal.station == tuple(ref)

@@ -1,11 +1,11 @@
 """The imperfect scanner emulation: each term moves the scans as its geometry says, the ideal
-preset reproduces the scans of the code before imperfections existed, bit for bit."""
+preset keeps its golden scans bit for bit (no imperfection term leaks into the ideal path)."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,31 +18,24 @@ from twin.core.geometry import compose, inverse, rot2
 from twin.sim.simulation import Simulation
 from twin.world.imperfections import Imperfections, ScannerModel, ScannerTerms, SiteTerms
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+from golden_ideal import ideal_scan_digests  # noqa: E402
+
 DATA = Path(__file__).resolve().parent / "data"
 FL, RR = "scanner_front_left", "scanner_rear_right"
 DET = DetectionConfig()
 
 
-def _digest(s) -> str:
-    h = hashlib.sha256()
-    for a in (s.ranges_m, s.intensity, s.flag, s.self_hit, s.pose_world):
-        h.update(np.ascontiguousarray(a).tobytes())
-    return h.hexdigest()
-
-
-def test_ideal_scans_bit_identical_to_before(paper_world) -> None:
-    """Digests recorded with the code before imperfections (commit b215c3e), seed 11."""
+def test_ideal_scans_bit_identical_to_golden(paper_world) -> None:
+    """Golden digests (scripts/golden_ideal.py, seed 11). They were first recorded with the
+    code before imperfections (commit b215c3e) and held bit for bit through the imperfection
+    model; regenerated once, deliberately, when both scanner paths began to output the R2000's
+    wire format (whole millimetres, integer amplitudes: twin/sim/r2000_output.py)."""
     ref = json.loads((DATA / "ideal_scan_sha256.json").read_text())
-    got = {}
-    with Simulation(paper_world, threads=False) as sim:
-        for sid, printed in (("S1", 0), ("S7", None), ("S13", 0)):
-            st = paper_world.station(sid)
-            sim.set_base_pose((*st.xy, st.yaw_rad))
-            sim.walls.set_all(printed)
-            for s in sim.scan(np.random.default_rng(11)):
-                got[f"{sid}/{s.scanner}"] = _digest(s)
-                assert s.beam_time_s is None
+    got = ideal_scan_digests(paper_world)
     assert got == ref
+    with Simulation(paper_world, threads=False) as sim:
+        assert all(s.beam_time_s is None for s in sim.scan(np.random.default_rng(11)))
 
 
 def scans_with(world, imp: Imperfections, sid: str = "S1", seed: int = 3,

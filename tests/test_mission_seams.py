@@ -109,11 +109,16 @@ def test_observers_hear_the_run_in_time_order(observed) -> None:
     assert all(b >= a for a, b in zip(t, t[1:], strict=False))
     assert log.n_odometry == log.n_truth == r.n_control_ticks  # every tick, measured odometry
     assert log.n_scans == r.n_scans
-    # one estimate per fused scan set, plus the initial fix and every station measurement
+    # one estimate per fused scan set, plus the initial fix and every station measurement,
+    # plus one per filter reset (after the initial fix, before every re-approach and print)
     n_measure = 1 + sum(s.n_approaches for s in r.stations)
-    assert log.n_estimates == r.n_scans + n_measure
-    kinds = [(s, k) for s, k, _ in log.events]
+    n_resets = 1 + sum(s.n_approaches - 1 + int(s.printed) for s in r.stations)
+    assert log.n_estimates == r.n_scans + n_measure + n_resets
+    kinds = [(s, k) for s, k, _ in log.events if k != "reset"]
     assert kinds == [("S1", "arrived"), ("S1", "printed"), ("S2", "arrived"), ("S2", "printed")]
+    resets = [(s, d.split()[0]) for s, k, d in log.events if k == "reset"]
+    assert len(resets) == n_resets and resets[0] == ("", "global")
+    assert all(how == "prior" for _, how in resets[1:])
 
 
 def test_injected_stepper_and_clock(observed) -> None:
