@@ -78,7 +78,7 @@ def main() -> None:
             rows.append((f"double scan, {name}, {label}",
                          median_ms(lambda s=sim: s.scan(rng), args.repeats)))
     unit = world.units[0].id
-    n = world.walls.n_layers
+    n = world.units[0].n_layers(world.walls)
     k = [0]
 
     def layer_change() -> None:

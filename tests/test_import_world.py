@@ -36,25 +36,63 @@ def house(tmp_path_factory):
     return b, site, write_world(site, out), out
 
 
-def test_units_are_the_walls_minus_the_door_gaps(house):
+def _wall_units(world, wall):
+    return [u for u in world.units if u.source is not None and u.source.entity == wall.entity]
+
+
+def test_units_are_the_walls_minus_the_openings(house):
     b, site, world, _ = house
     assert not site.uncovered
     for w in b.walls:
-        units = [u for u in world.units if u.source is not None and u.source.entity == w.entity]
+        units = _wall_units(world, w)
         assert units, w.name
         assert all(u.type == "straight" and u.thickness_m == pytest.approx(w.thickness_m)
                    for u in units)
         doors = [o for o in w.openings if o.kind == "door"]
-        # printed length = wall length - door widths - the bead overhang at each door edge
-        printed = sum(u.geometry.length_m for u in units)
-        expected = w.length_m - sum(o.width_m for o in doors) - w.thickness_m * len(doors)
-        np.testing.assert_allclose(printed, expected, atol=1e-3, err_msg=w.name)
+        # full-height length = wall length - opening widths - the bead overhang at each edge
+        full = sum(u.geometry.length_m for u in units if u.height_m is None)
+        expected = w.length_m - sum(o.width_m + w.thickness_m for o in w.openings)
+        np.testing.assert_allclose(full, expected, atol=1e-3, err_msg=w.name)
         # no unit (with its bead overhang of t/2) intrudes into a door opening
         for o in doors:
             centre = w.point_at(0.5 * (o.s0_m + o.s1_m))
             for u in units:
                 gap = np.linalg.norm(u.geometry.points(0.01) - centre, axis=1).min()
                 assert gap >= 0.5 * o.width_m + 0.5 * w.thickness_m - 2e-3, (w.name, o.entity)
+
+
+def _ifc_sill_m(f, opening_gid, wall_gid):
+    """The window's own sill in metres: its placement's z above its wall's (ifcopenshell)."""
+    import ifcopenshell.util.placement as up
+    import ifcopenshell.util.unit
+
+    win = f.by_guid(opening_gid).HasFillings[0].RelatedBuildingElement
+    z = up.get_local_placement(win.ObjectPlacement)[2, 3]
+    z_wall = up.get_local_placement(f.by_guid(wall_gid).ObjectPlacement)[2, 3]
+    return float(z - z_wall) * ifcopenshell.util.unit.calculate_unit_scale(f)
+
+
+def test_every_window_is_a_gap_with_a_sill_piece_below(house):
+    import ifcopenshell
+
+    b, _, world, out = house
+    f = ifcopenshell.open(str(FZK))
+    windows = [(w, o) for w in b.walls for o in w.openings if o.kind == "window"]
+    assert len(windows) == 9  # the ground floor's (tests/test_import_ifc.py)
+    for w, o in windows:
+        units = _wall_units(world, w)
+        mid = w.point_at(0.5 * (o.s0_m + o.s1_m))
+        half = 0.5 * o.width_m
+        near = [u for u in units
+                if np.linalg.norm(u.geometry.points(0.01) - mid, axis=1).min() < half]
+        # a gap in the full-height pieces: only the sill stands in the opening's span
+        assert len(near) == 1 and near[0].height_m is not None, (w.name, o.entity)
+        sill = near[0]
+        np.testing.assert_allclose(sill.geometry.length_m, o.width_m - w.thickness_m, atol=1e-3)
+        sill_ifc = _ifc_sill_m(f, o.entity, w.entity)
+        assert sill.height_m == pytest.approx(sill_ifc, abs=0.01), (w.name, o.entity)
+        assert sill.n_layers(world.walls) == round(sill_ifc / world.walls.layer_height_m)
+        assert f"lintel over window {o.entity}: place a precast lintel" in out.read_text()
 
 
 def test_every_unit_is_covered_in_reach_from_its_station(house):

@@ -77,9 +77,9 @@ class Wall:
         return self.start_deg + sign * math.degrees(s_m / self.radius_m)
 
     def solid_intervals(self) -> list[tuple[float, float]]:
-        """Path intervals that stand on the floor: the wall minus its door-like openings."""
-        cuts = sorted((max(0.0, o.s0_m), min(self.length_m, o.s1_m))
-                      for o in self.openings if o.kind == "door")
+        """Path intervals that rise to the wall's full height: the wall minus its openings
+        (doors and windows alike; what stands below a window's sill is its own piece)."""
+        cuts = sorted((max(0.0, o.s0_m), min(self.length_m, o.s1_m)) for o in self.openings)
         out, s = [], 0.0
         for a, b in cuts:
             if a > s:

@@ -1,15 +1,17 @@
-"""Printable pieces of a building's walls: door gaps cut out, long runs split for reach.
+"""Printable pieces of a building's walls: openings cut out, long runs split for reach.
 
 A piece is a path interval [s0, s1] of one wall; it becomes one world unit of an existing
 type (``straight`` or ``arc``). The twin's bead overhangs a unit's ends by half the wall
-thickness (``twin.sim.walls.chunk_pieces``), so a piece next to a door stops half a
-thickness short of the opening: the printed faces stand exactly at the opening's edges.
+thickness (``twin.sim.walls.chunk_pieces``), so a piece next to an opening stops half a
+thickness short of it: the printed faces stand exactly at the opening's edges. A window
+cuts the wall like a door; below it a sill piece as high as the sill spans the opening (the
+lintel zone above the window is not printed: a precast lintel goes there).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -17,6 +19,7 @@ import numpy as np
 from twin.building.model import FloatArray, Wall
 
 MIN_PIECE_M = 0.3  # assumption: shorter solid stubs beside an opening are not worth a station
+LAYER_HEIGHT_M = 0.05  # as worlds/paper_workshop.yaml (assumption there: 5 cm print layers)
 
 
 @dataclass(frozen=True)
@@ -24,6 +27,7 @@ class Piece:
     wall: Wall
     s0_m: float
     s1_m: float
+    height_m: float | None = None  # None: the wall's full height; a sill piece: the sill's
 
     @property
     def length_m(self) -> float:
@@ -46,21 +50,36 @@ class Piece:
         return np.array([self.wall.point_at(s) for s in np.linspace(self.s0_m, self.s1_m, n)])
 
 
-def solid_pieces(wall: Wall) -> list[Piece]:
-    """The wall's runs between door-like openings, ends pulled back by half a thickness at
-    each opening (the bead's overhang)."""
+def _inset(wall: Wall, s0: float, s1: float, height_m: float | None = None) -> Piece | None:
+    """The piece on [s0, s1], ends pulled back by half a thickness where they meet an
+    opening (the bead's overhang); None if less than MIN_PIECE_M is left."""
     half = 0.5 * wall.thickness_m
-    out = []
-    for s0, s1 in wall.solid_intervals():
-        a = s0 + (half if s0 > 0.0 else 0.0)
-        b = s1 - (half if s1 < wall.length_m else 0.0)
-        if b - a >= MIN_PIECE_M:
-            out.append(Piece(wall, a, b))
-    return out
+    a = s0 + (half if s0 > 0.0 else 0.0)
+    b = s1 - (half if s1 < wall.length_m else 0.0)
+    return Piece(wall, a, b, height_m) if b - a >= MIN_PIECE_M else None
+
+
+def solid_pieces(wall: Wall) -> list[Piece]:
+    """The wall's full-height runs between its openings (doors and windows)."""
+    pieces = (_inset(wall, s0, s1) for s0, s1 in wall.solid_intervals())
+    return [p for p in pieces if p is not None]
+
+
+def sill_pieces(wall: Wall, layer_height_m: float = LAYER_HEIGHT_M) -> list[Piece]:
+    """One piece below each window, across its span, as high as its sill above the wall's
+    base; none for a sill lower than one print layer."""
+    pieces = (_inset(wall, max(0.0, o.s0_m), min(wall.length_m, o.s1_m), o.z0_m)
+              for o in wall.openings if o.kind == "window" and o.z0_m >= layer_height_m)
+    return [p for p in pieces if p is not None]
+
+
+def wall_pieces(wall: Wall, layer_height_m: float = LAYER_HEIGHT_M) -> list[Piece]:
+    """Every printable piece of a wall: its full-height runs, then its window sills."""
+    return solid_pieces(wall) + sill_pieces(wall, layer_height_m)
 
 
 def split(piece: Piece, n: int) -> list[Piece]:
-    """``n`` pieces of equal length."""
+    """``n`` pieces of equal length (and the piece's own height)."""
     edges = np.linspace(piece.s0_m, piece.s1_m, n + 1)
-    return [Piece(piece.wall, float(a), float(b)) for a, b in zip(edges[:-1], edges[1:],
-                                                                   strict=True)]
+    return [replace(piece, s0_m=float(a), s1_m=float(b))
+            for a, b in zip(edges[:-1], edges[1:], strict=True)]

@@ -15,7 +15,7 @@ import numpy as np
 from twin.building.footprint import FloatArray
 from twin.building.model import Building
 from twin.building.order import OrderItem, check_order, outside_region, plan_order
-from twin.building.pieces import Piece, solid_pieces
+from twin.building.pieces import Piece, wall_pieces
 from twin.building.reflectors import arm_fan, place_reflectors
 from twin.building.stations import RobotGeometry, StationPose, a1_positions, cover
 from twin.mission.planner import Obstacle
@@ -67,7 +67,7 @@ def outline(pieces: list[Piece]) -> tuple[FloatArray, FloatArray]:
 def plan_site(building: Building, robot: RobotGeometry = DEFAULT_ROBOT,
               with_reflectors: bool = True, seed: int = 0) -> SitePlan:
     """Pieces, stations, order, home and reflectors (``seed``: the reflector ring's jitter)."""
-    solid = [p for w in building.walls for p in solid_pieces(w)]
+    solid = [p for w in building.walls for p in wall_pieces(w)]  # full height and sills
     lo, hi = outline(solid)
     plan_lo, plan_hi = lo - PLAN_MARGIN_M, hi + PLAN_MARGIN_M
     yaw0 = dominant_yaw_deg(building)

@@ -13,7 +13,7 @@ def site_report(site: SitePlan, world: World, out: Path) -> str:
     doors = sum(o.kind == "door" for w in b.walls for o in w.openings)
     wins = sum(o.kind == "window" for w in b.walls for o in w.openings)
     lines = [
-        f"{b.file}: {len(b.walls)} walls ({doors} door gaps, {wins} windows not cut) -> "
+        f"{b.file}: {len(b.walls)} walls ({doors} door gaps, {wins} windows cut, sills printed) -> "
         f"{len(world.units)} units, {len(world.stations)} stations, "
         f"{len(world.reflectors)} reflectors ({len(site.reflectors_ring)} ring, "
         f"{len(site.reflectors_inside)} inside, {len(site.reflectors_drawn)} drawn)",

@@ -36,8 +36,6 @@ def reflectors_in_view(world: World, seed: int = 0) -> list[ViewRow]:
     out = []
     with Simulation(world) as sim:
         sim.reset()
-        n = world.walls.n_layers
-
         def seen() -> tuple[str, ...]:
             vis = visible_per_scanner(sim.scan(rng), world)
             return tuple(sorted({ids[i] for v in vis.values() for i in v}, key=ids.index))
@@ -49,7 +47,7 @@ def reflectors_in_view(world: World, seed: int = 0) -> list[ViewRow]:
                 sim.set_base_pose((st.xy[0], st.xy[1], st.yaw_rad))
                 views[st.id].append(seen())
                 if phase == "order":
-                    sim.walls.set_layers(st.unit, n)
+                    sim.walls.set_layers(st.unit, None)
                     views[st.id].append(seen())
         for st in world.stations:
             e, a, p = views[st.id]

@@ -1,9 +1,9 @@
 """Write a planned site as a world YAML file (``twin.world.loader`` format), editable by hand.
 
 Units, stations (in print order) and reflectors are written one per line in flow style; what
-was not imported (skipped elements, windows, uncovered pieces) is listed in comments at the
-top. The file is checked with the world loader before it replaces ``out``: nothing is
-written half-way.
+was not imported (skipped elements, lintels over windows, uncovered pieces) is listed in
+comments at the top. The file is checked with the world loader before it replaces ``out``:
+nothing is written half-way.
 """
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.building.model import Building
+from twin.building.pieces import LAYER_HEIGHT_M
 from twin.building.plan import SitePlan
 from twin.world import World, load_world
 
 REPO = Path(__file__).resolve().parents[2]
 ROBOT_XML = REPO / "models" / "robot" / "robot.xml"
-LAYER_HEIGHT_M = 0.05  # as worlds/paper_workshop.yaml (assumption there: 5 cm print layers)
 
 
 def _v(p: object) -> str:
@@ -45,22 +46,18 @@ def world_text(site: SitePlan, name: str, out_dir: Path) -> str:
     lines = [
         f"# Imported by `twin import` from {src_name}" + (f", storey {b.storey!r}" if b.storey
                                                           else "") + ".",
-        "# Units are the printable wall pieces (door gaps cut out, long runs split so one station",
-        "# prints each); stations are listed in print order (no robot walled in, the exit is",
-        "# home); reflectors are the default layout (twin/building/reflectors.py).",
+        "# Units are the printable wall pieces (doors and windows cut out, a sill piece below each",
+        "# window, long runs split so one station prints each); stations are listed in print",
+        "# order (no robot walled in, the exit is home); reflectors are the default layout",
+        "# (twin/building/reflectors.py).",
         f"# Walls: {len(b.walls)}; units: {len(site.pieces)}; stations: {len(site.stations)}.",
-        f"# One wall height for the world: {height:g} m (the tallest wall; the twin extrudes every",
-        "# unit to walls.height_m). Per-wall heights from the source:",
+        f"# One wall height for the world: {height:g} m (the tallest wall; every unit without a",
+        "# height_m of its own rises to walls.height_m). Per-wall heights from the source:",
     ]
     for w in b.walls:
         lines.append(f"#   {w.entity} {w.name}: height {w.height_m:.3f} m, thickness "
                      f"{w.thickness_m:.3f} m, length {w.length_m:.3f} m")
-    wins = [(w, o) for w in b.walls for o in w.openings if o.kind == "window"]
-    if wins:
-        lines.append("# Windows (NOT cut: a unit is a full-height extrusion; the sills lie above "
-                     "the scan plane, so scans are unaffected):")
-        lines += [f"#   {o.entity} in {w.name}: s {o.s0_m:.3f}..{o.s1_m:.3f} m, sill "
-                  f"{o.z0_m:.3f} m, head {o.z1_m:.3f} m" for w, o in wins]
+    lines += _lintel_lines(b)
     if site.uncovered:
         lines.append("# Wall pieces no station covers (left out):")
         lines += [f"#   {p.wall.entity} {p.wall.name} s {p.s0_m:.2f}..{p.s1_m:.2f} m: {why}"
@@ -109,8 +106,9 @@ def world_text(site: SitePlan, name: str, out_dir: Path) -> str:
         body = ", ".join(f"{key}: {val if isinstance(val, str) else _v(val)}"
                          for key, val in prm.items())
         src = f"{{file: {_v(src_name)}, entity: {_v(p.wall.entity)}}}"
+        own_h = "" if p.height_m is None else f"height_m: {_num(p.height_m)}, "
         lines.append(f"  - {{id: U{k + 1}, {body}, thickness_m: {_num(p.wall.thickness_m)}, "
-                     f"source: {src}}}")
+                     f"{own_h}source: {src}}}")
     lines += ["", "stations:  # print order"]
     for k, st in enumerate(site.stations):
         lines.append(f"  - {{id: S{k + 1}, xy: {_xy(st.xy)}, yaw_deg: {_num(st.yaw_deg)}, "
@@ -118,6 +116,18 @@ def world_text(site: SitePlan, name: str, out_dir: Path) -> str:
     hx, hy, hyaw = site.home
     lines += ["", f"home: {{xy: {_xy((hx, hy))}, yaw_deg: {_num(math.degrees(hyaw))}}}", ""]
     return "\n".join(lines)
+
+
+def _lintel_lines(b: Building) -> list[str]:
+    """Header lines for the windows: the wall above each one is not printed."""
+    wins = [(w, o) for w in b.walls for o in w.openings if o.kind == "window"]
+    if not wins:
+        return []
+    return ["# Windows (cut; the units below them are the sills, height_m = sill height). The "
+            "wall above a window is not printed:"] + [
+        f"#   lintel over window {o.entity}: place a precast lintel ({w.name}, s "
+        f"{o.s0_m:.3f}..{o.s1_m:.3f} m, sill {o.z0_m:.3f} m, head {o.z1_m:.3f} m, wall top "
+        f"{w.height_m:.3f} m)" for w, o in wins]
 
 
 def write_world(site: SitePlan, out: str | Path, name: str | None = None) -> World:

@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("--camera", args.camera,
                              "top, perspective, follow or a camera of the model") from None
         for u in units:
-            sim.walls.set_layers(u, world.walls.n_layers)
+            sim.walls.set_layers(u, None)
         sim.set_base_pose((st.xy[0], st.xy[1], st.yaw_rad))
         cfg = RenderConfig(width=args.width, height=args.height, camera=args.camera,
                            shadows=args.shadows)

@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     yaw = math.radians(args.yaw) if args.yaw_deg else args.yaw
     with Simulation(world) as sim:
         for u in units:
-            sim.walls.set_layers(u, world.walls.n_layers)
+            sim.walls.set_layers(u, None)
         sim.set_base_pose((args.x, args.y, yaw))
         scans = sim.scan(np.random.default_rng(args.seed))
     write_scans(args.out, scans)

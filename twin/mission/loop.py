@@ -101,7 +101,7 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
     if faults is not None:
         plant.hooks.append(faults.hook)
     for uid in config.preprinted_units:
-        plant.set_wall_layers(uid, world.walls.n_layers)
+        plant.set_wall_layers(uid, None)  # fully printed
         driver.printed_units.append(uid)
     order = config.station_order or tuple(s.id for s in world.stations)
     stations = [world.station(sid) for sid in order]

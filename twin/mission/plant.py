@@ -124,7 +124,8 @@ class Plant:
         self.change(legs.retract)
         self.legs_down = False
 
-    def set_wall_layers(self, unit: str, layers: int) -> None:
+    def set_wall_layers(self, unit: str, layers: int | None) -> None:
+        """``layers`` of a unit printed (None: all of them, see WallState.set_layers)."""
         self.change(lambda s: s.walls.set_layers(unit, layers))
 
     def set_wall_progress(self, unit: str, printed_m: float) -> None:

@@ -33,8 +33,9 @@ class Printer:
         self.q_ready = np.asarray(m.keyframe("print_ready").qpos, float)[plant.sim.arm_qpos]
         self.hold: FloatArray | None = None  # station keeping target while printing
 
-    def layers(self) -> int:
-        n = self.world.walls.n_layers
+    def layers(self, uid: str) -> int:
+        """Layers printed of unit ``uid``: its own (Unit.n_layers), capped by --layers."""
+        n = self.world.unit(uid).n_layers(self.world.walls)
         return n if self.cfg.layers is None else min(self.cfg.layers, n)
 
     def print_unit(self, st: Station, T_est: FloatArray) -> tuple[float, float]:
@@ -69,7 +70,7 @@ class Printer:
                     offset: FloatArray) -> float:
         w, cfg, loop, plant = self.world, self.cfg, self.loop, self.loop.plant
         arm_xy = np.asarray(w.robot.arm_base_xy_m, float)
-        traj = plan_print(ik, polys, self.layers(), w.walls.layer_height_m, cfg.print_speed_m_s,
+        traj = plan_print(ik, polys, self.layers(uid), w.walls.layer_height_m, cfg.print_speed_m_s,
                           cfg.ik_spacing_m, plant.arm_q(), self.q_ready, self.q_stow,
                           cfg.travel_speed_rad_s, T_est, arm_xy)
         t0 = loop.time_s
@@ -93,7 +94,7 @@ class Printer:
                 nozzle.append(plant.nozzle_xyz().tolist())
             if t >= traj.duration_s + 0.5:
                 break
-        plant.set_wall_progress(uid, self.layers() * w.unit(uid).geometry.length_m)
+        plant.set_wall_progress(uid, self.layers(uid) * w.unit(uid).geometry.length_m)
         if not nozzle:
             return float("nan")
         P, N = np.array(nominal), np.array(nozzle)  # nominal path, moved as the wall was
@@ -105,7 +106,7 @@ class Printer:
         """Whole layers at once; the arm visits a few IK poses (start, middle, end)."""
         w, cfg, loop, plant = self.world, self.cfg, self.loop, self.loop.plant
         arm_xy = np.asarray(w.robot.arm_base_xy_m, float)
-        layers = self.layers()
+        layers = self.layers(uid)
         pts = np.concatenate(polys, axis=0)
         picks = [pts[0], pts[len(pts) // 2], pts[-1]]
         z = 0.5 * w.walls.layer_height_m

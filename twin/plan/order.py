@@ -52,7 +52,7 @@ class OrderModel:
             for u in range(n_u + 1):
                 sim.walls.set_all(0)
                 if u > 0:
-                    sim.walls.set_layers(self.units[u - 1], world.walls.n_layers)
+                    sim.walls.set_layers(self.units[u - 1], None)
                 for i, s in enumerate(world.stations):
                     sim.set_base_pose((s.xy[0], s.xy[1], s.yaw_rad))
                     for q in qs:

@@ -180,7 +180,7 @@ def compute_visibility(world: World, cand_xy: FloatArray, poses: Sequence[EvalPo
         for i in sorted(range(len(poses)), key=lambda j: poses[j].phase):
             pose = poses[i]
             while printed < pose.phase:
-                sim.walls.set_layers(units[printed], world.walls.n_layers)
+                sim.walls.set_layers(units[printed], None)
                 printed += 1
             sim.set_base_pose(pose.T_world_base)
             v = np.ones((len(sim.scanners), len(cand_xy)), dtype=bool)

@@ -133,7 +133,7 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
         # (so a beam skips whole units it cannot meet), and a misplaced unit moves as one.
         body = spec.worldbody.add_body(name=unit_body_name(unit.id))
         t = unit.wall_thickness_m(wc)
-        for ch in layer_chunks(unit, wc.n_layers, chunk_m):
+        for ch in layer_chunks(unit, unit.n_layers(wc), chunk_m):
             z0, z1 = ch.layer * wc.layer_height_m, (ch.layer + 1) * wc.layer_height_m
             on_plane = z0 <= h_scan < z1
             if scan_plane_only and not on_plane:
@@ -161,6 +161,7 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
             )
         if scan_plane_only:
             continue
+        h = unit.wall_height_m(wc)
         for i, (a, b, _) in enumerate(_segments(unit)):
             d = b - a
             L = float(np.linalg.norm(d))
@@ -168,8 +169,8 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
             yaw = float(np.arctan2(d[1], d[0]))
             body.add_geom(
                 name=f"wallcol_{unit.id}_{i:02d}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[0.5 * L + 0.5 * t, 0.5 * t, 0.5 * wc.height_m],
-                pos=[c[0], c[1], 0.5 * wc.height_m],
+                size=[0.5 * L + 0.5 * t, 0.5 * t, 0.5 * h],
+                pos=[c[0], c[1], 0.5 * h],
                 quat=_yaw_quat(yaw),
                 rgba=[0.5, 0.5, 0.5, 0.0], contype=WALL_CONTYPE, conaffinity=WALL_CONAFFINITY,
                 group=GROUP_COLLISION,
@@ -204,7 +205,7 @@ class _Binding:
     """Geom ids of the wall chunks and collision boxes inside one compiled model."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, world: World,
-                 chunk_m: float, n_layers: int) -> None:
+                 chunk_m: float) -> None:
         self.model, self.data = model, data
         self.chunks: dict[str, list[tuple[list[int], Chunk]]] = {}
         self.cols: dict[str, list[int]] = {}
@@ -217,7 +218,8 @@ class _Binding:
                 by_chunk.setdefault(nm[:-4] if piece else nm, []).append(g)
         for u in world.units:
             self.chunks[u.id] = [(by_chunk[c.name], c)
-                                 for c in layer_chunks(u, n_layers, chunk_m) if c.name in by_chunk]
+                                 for c in layer_chunks(u, u.n_layers(world.walls), chunk_m)
+                                 if c.name in by_chunk]
             self.cols[u.id] = [names[f"wallcol_{u.id}_{i:02d}"] for i in range(len(_segments(u)))
                                if f"wallcol_{u.id}_{i:02d}" in names]
         self.bodies = {u.id: model.body(unit_body_name(u.id)).id for u in world.units}
@@ -243,8 +245,9 @@ class WallState:
                  models: list[tuple[mujoco.MjModel, mujoco.MjData]]) -> None:
         self.world = world
         self.length_m = {u.id: u.geometry.length_m for u in world.units}
-        self.n_layers = world.walls.n_layers
-        self._bind = [_Binding(m, d, world, chunk_m, self.n_layers) for m, d in models]
+        #: layers of each unit (its own height_m, else the world's wall height)
+        self.n_layers = {u.id: u.n_layers(world.walls) for u in world.units}
+        self._bind = [_Binding(m, d, world, chunk_m) for m, d in models]
         self._printed_m = dict.fromkeys(self.length_m, 0.0)
         self._offset = {u.id: np.zeros(3) for u in world.units}
         for u in world.units:
@@ -267,10 +270,10 @@ class WallState:
         The unit's collision boxes stand as high as the layers begun so far (the layer
         under the nozzle counts), so the arm and the base meet the wall as it really is.
         """
-        L = self.length_m[unit_id]
-        printed_m = float(np.clip(printed_m, 0.0, L * self.n_layers))
+        L, n = self.length_m[unit_id], self.n_layers[unit_id]
+        printed_m = float(np.clip(printed_m, 0.0, L * n))
         self._printed_m[unit_id] = printed_m
-        begun = min(self.n_layers, int(np.ceil(printed_m / L - 1e-9)))
+        begun = min(n, int(np.ceil(printed_m / L - 1e-9)))
         height = begun * self.world.walls.layer_height_m
         for b in self._bind:
             done = printed_m >= b.chunk_done_m[unit_id] - 1e-9
@@ -287,14 +290,16 @@ class WallState:
             if begun:
                 _refresh_bounds(b.model, b.data)
 
-    def set_layers(self, unit_id: str, layers: float) -> None:
-        """Print ``layers`` whole (or fractional) layers of a unit."""
-        self.set_progress(unit_id, layers * self.length_m[unit_id])
+    def set_layers(self, unit_id: str, layers: float | None) -> None:
+        """Print ``layers`` whole (or fractional) layers of a unit (None: fully printed; more
+        than the unit has are clipped to its height)."""
+        n = self.n_layers[unit_id] if layers is None else layers
+        self.set_progress(unit_id, n * self.length_m[unit_id])
 
     def set_all(self, layers: float | None) -> None:
         """Every unit to ``layers`` layers (None: fully printed)."""
         for uid in self.unit_ids:
-            self.set_layers(uid, self.n_layers if layers is None else layers)
+            self.set_layers(uid, layers)
 
     def offset(self, unit_id: str) -> NDArray[np.float64]:
         return self._offset[unit_id].copy()

@@ -136,12 +136,11 @@ def evaluate_static(sim: Simulation, world: World, landmarks: LandmarkMap,
     extrinsics = sim.extrinsics()
     loc = Localizer(landmarks, extrinsics, cfg)
     ids = [r.id for r in world.reflectors]
-    n_layers = world.walls.n_layers
     rows: list[StationPhaseRow] = []
     printed = 0
     for k, stations in phase_plan(len(world.stations), phases):
         while printed < k:  # walls grow monotonically: print the next station's unit
-            sim.walls.set_layers(world.stations[printed].unit, n_layers)
+            sim.walls.set_layers(world.stations[printed].unit, None)
             printed += 1
         for si in stations:
             st = world.stations[si]

@@ -85,7 +85,7 @@ def load_world(path: str | Path, preset: str | None = None) -> World:
     )
     if walls.height_m <= scanner.height_m:
         raise wn.error("height_m", f"a wall height above the scanner plane ({scanner.height_m} m)")
-    units = _units(root)
+    units = _units(root, walls)
     stations = _stations(root, {u.id for u in units})
     hn = root.child("home", ("xy", "yaw_deg"))
     hxy = hn.vec("xy", 2)
@@ -178,7 +178,7 @@ def _survey(root: Node, ids: set[str]) -> SurveyConfig:
     )
 
 
-def _units(root: Node) -> list[Unit]:
+def _units(root: Node, walls: WallConfig) -> list[Unit]:
     out: list[Unit] = []
     for key, raw in root.items("units"):
         typ = raw.get("type") if isinstance(raw, dict) else None
@@ -186,7 +186,7 @@ def _units(root: Node) -> list[Unit]:
             raise InputError(root.source, f"{key}.type",
                              f"one of {', '.join(UNIT_TYPES)}, got {typ!r}")
         n = Node(root.source, key, raw, ("id", "type", *UNIT_PARAMS[typ], "thickness_m",
-                                         "source"))
+                                         "height_m", "source"))
         params: dict[str, Any] = {}
         for p in UNIT_PARAMS[typ]:
             if p in ("start", "end", "center"):
@@ -211,7 +211,8 @@ def _units(root: Node) -> list[Unit]:
             sn = n.child("source", ("file", "entity"))
             source = UnitSource(sn.text("file"), sn.text("entity"))
         out.append(Unit(id=n.text("id"), type=str(typ), geometry=unit_geometry(str(typ), params),
-                        thickness_m=n.opt_num("thickness_m", lo=0.0, lo_open=True), source=source))
+                        thickness_m=n.opt_num("thickness_m", lo=0.0, lo_open=True), source=source,
+                        height_m=n.opt_num("height_m", lo=0.0, lo_open=True, hi=walls.height_m)))
     _unique(root.source, "units", [u.id for u in out])
     return out
 

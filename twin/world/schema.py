@@ -127,9 +127,20 @@ class Unit:
     geometry: UnitGeometry
     thickness_m: float | None = None  # None: the world's walls.thickness_m
     source: UnitSource | None = None  # optional, imported units (twin import)
+    height_m: float | None = None  # None: the world's walls.height_m (e.g. a window's sill)
 
     def wall_thickness_m(self, walls: WallConfig) -> float:
         return walls.thickness_m if self.thickness_m is None else self.thickness_m
+
+    def wall_height_m(self, walls: WallConfig) -> float:
+        return walls.height_m if self.height_m is None else self.height_m
+
+    def n_layers(self, walls: WallConfig) -> int:
+        """Layers printed for this unit: ``round(height / layer height)``, at least 1 (the
+        world's own :attr:`WallConfig.n_layers` when the unit has no height of its own)."""
+        if self.height_m is None:
+            return walls.n_layers
+        return max(1, int(round(self.height_m / walls.layer_height_m)))
 
 
 @dataclass(frozen=True)
