@@ -204,16 +204,17 @@ class BagRecorder(MissionObserver):
         uid = w.station(station).unit
         ms = []
         k = 0
-        for poly in w.unit(uid).geometry.polylines:
+        unit = w.unit(uid)
+        t, h = unit.wall_thickness_m(w.walls), unit.wall_height_m(w.walls)
+        for poly in unit.geometry.polylines:
             P = np.asarray(poly, float)
             for a, b in zip(P[:-1], P[1:], strict=True):
                 d = b - a
                 T = (float(0.5 * (a[0] + b[0])), float(0.5 * (a[1] + b[1])),
                      math.atan2(float(d[1]), float(d[0])))
                 ms.append(M.marker(ns, C.FRAME_MAP, f"walls/{uid}", k, M.MARKER_CUBE, T,
-                                   (float(np.hypot(*d)) + w.walls.thickness_m,
-                                    w.walls.thickness_m, w.walls.height_m),
-                                   M.color(*WALL_MARKER_COLOR), 0.5 * w.walls.height_m))
+                                   (float(np.hypot(*d)) + t, t, h),
+                                   M.color(*WALL_MARKER_COLOR), 0.5 * h))
                 k += 1
         return M.marker_array(ms)
 
