@@ -73,3 +73,17 @@ def test_walls_of_a_lower_unit_stop_at_its_height(tmp_path):
         assert sim.walls.printed_layers(other.id) == pytest.approx(w.walls.n_layers)
         sim.walls.set_layers(u.id, w.walls.n_layers)  # the world's count: clipped
         assert sim.walls.printed_layers(u.id) == pytest.approx(n)
+
+
+@pytest.mark.parametrize(("cap", "expected"), [(None, 8), (30, 8), (5, 5)])
+def test_printer_prints_the_units_own_layers(tmp_path, cap, expected):
+    from types import SimpleNamespace
+
+    from twin.mission.config import MissionConfig
+    from twin.mission.printer import Printer
+
+    w = _world_with(tmp_path, 0.42)
+    me = SimpleNamespace(world=w, cfg=MissionConfig(layers=cap))
+    assert Printer.layers(me, w.units[UNIT].id) == expected  # type: ignore[arg-type]
+    full = w.walls.n_layers if cap is None else min(cap, w.walls.n_layers)
+    assert Printer.layers(me, w.units[0].id) == full  # type: ignore[arg-type]

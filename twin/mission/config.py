@@ -79,7 +79,7 @@ class MissionConfig:
     # printing
     print_speed_m_s: float = 0.2
     fast_print: bool = False
-    layers: int | None = None  # None = all layers of the world
+    layers: int | None = None  # None = all layers of each unit (Unit.n_layers); else a cap
     ik_spacing_m: float = 0.05  # joint waypoints along the print path
     travel_speed_rad_s: float = 0.5  # joint-space moves to / from the print path
     hold_gain_1_s: float = 0.0  # station keeping on the estimate while printing (0 = off)
