@@ -1,10 +1,12 @@
 """Printed walls that grow: preallocated layer chunks toggled at runtime.
 
-Every unit's wall is cut into layers (``walls.layer_height_m``) and each layer along its
-print path into chunks of at most ``chunk_m``. All chunks are compiled into the model at
-their nominal pose, as mesh geoms made with trimesh, and hidden (alpha 0: rays and renders
-skip them). Printing reveals chunks in path order; a whole unit can be moved rigidly to
-where the robot really printed it (a localization error shows as a misplaced wall).
+Every unit's wall is cut into layers (``walls.layer_height_m``; as many as its height holds,
+``Unit.n_layers``: its own ``height_m``, e.g. a window's sill, or ``walls.height_m``) and each
+layer along its print path into chunks of at most ``chunk_m``. All chunks are compiled into
+the model at their nominal pose, as mesh geoms made with trimesh, and hidden (alpha 0: rays
+and renders skip them). Printing reveals chunks in path order; a whole unit can be moved
+rigidly to where the robot really printed it (a localization error shows as a misplaced
+wall).
 
 Ray culling: the scanners' beams are horizontal at the scan height (the base moves in the
 plane, see models/robot), so a beam can only hit a layer whose z-range contains the scan
