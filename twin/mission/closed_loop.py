@@ -57,7 +57,7 @@ class ClosedLoop:
             o.on_odometry(t, s.v_xy_base_m_s, s.wz_rad_s, s.dt_s)
             o.on_truth(t, truth)  # type: ignore[arg-type]
         if s.scans is not None:
-            est.update(s.scans)
+            est.update(s.scans, (*s.v_xy_base_m_s, s.wz_rad_s))
             self.recent = (self.recent + list(s.scans))[-2 * len(s.scans) * self.repeat_count:]
             for o in self.observers:
                 o.on_scans(t, s.scans)

@@ -94,9 +94,11 @@ class Estimator:
     def predict(self, v_xy_base: Sequence[float], wz_rad_s: float, dt_s: float) -> None:
         self.state = predict_step(self.state, v_xy_base, wz_rad_s, dt_s, self.config.ekf)
 
-    def update(self, scans: Sequence[Scan]) -> int:
-        """Fuse one set of scans (one per scanner); returns the accepted observations."""
-        d, _ = self.single.detections(scans)
+    def update(self, scans: Sequence[Scan], twist_base: Sequence[float] | None = None) -> int:
+        """Fuse one set of scans (one per scanner); returns the accepted observations.
+        ``twist_base``: the odometry (vx, vy, wz) while the scans were taken, which de-skews
+        scans that carry per-beam times (``twin.core.deskew``; a no-op for ideal scans)."""
+        d, _ = self.single.detections(scans, twist_base)
         n_acc = 0
         if len(d.batch) >= self.config.min_update_reflectors:
             pairs = associate_tracking(d.points_base, d.cov_base, self.state.T_map_base,

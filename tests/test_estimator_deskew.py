@@ -1,0 +1,53 @@
+"""The mission's estimator de-skews scans with the odometry twist (issue 11 item 2): an update
+with the twist equals an update on the scans de-skewed beforehand, and differs from one without
+it when the scans carry per-beam times; ideal scans (no per-beam times) are unaffected."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from synthetic import EXTRINSICS, paper_map, paper_world, synth_robot_scans
+
+from twin.core.deskew import deskew
+from twin.core.localizer import PoseEstimate
+from twin.mission.estimator import Estimator, EstimatorConfig
+
+T_TRUE = np.array([3.35, 3.86, 1.5708])
+TWIST = (0.5, 0.0, 0.3)  # base frame while scanning: the mission's driving limits (m/s, rad/s)
+
+
+def _estimator() -> Estimator:
+    est = Estimator(paper_map(), EXTRINSICS, EstimatorConfig())
+    cov = np.diag([0.01**2, 0.01**2, np.radians(0.5) ** 2])
+    est.reset_to(PoseEstimate(*T_TRUE, cov, "ok", (), 0.0, 0), 0.0)
+    return est
+
+
+def _scans(with_times: bool) -> list:  # type: ignore[type-arg]
+    scans = synth_robot_scans(paper_world(), T_TRUE, np.random.default_rng(5))
+    if not with_times:
+        return scans
+    n = len(scans[0].ranges_m)
+    tau = (np.arange(n) - (n - 1)) / (n * 50.0)  # one 50 Hz revolution ending at the stamp
+    return [dataclasses.replace(s, beam_time_s=tau) for s in scans]
+
+
+def test_update_with_the_twist_equals_update_on_deskewed_scans() -> None:
+    scans = _scans(with_times=True)
+    a, b, c = _estimator(), _estimator(), _estimator()
+    a.update(scans, TWIST)
+    ext = {e.name: e.T_base_scanner for e in EXTRINSICS}
+    b.update([deskew(s, TWIST, ext[s.scanner]) for s in scans])
+    c.update(scans)
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-12)
+    # at 0.5 m/s and 0.3 rad/s over 20 ms a beam moves by up to 1 cm: the skew must show
+    assert float(np.abs(a.pose - c.pose).max()) > 1e-5
+
+
+def test_ideal_scans_are_not_touched() -> None:
+    scans = _scans(with_times=False)
+    a, b = _estimator(), _estimator()
+    a.update(scans, TWIST)
+    b.update(scans)
+    np.testing.assert_array_equal(a.pose, b.pose)
