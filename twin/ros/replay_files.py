@@ -16,8 +16,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import tempfile
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -30,22 +28,11 @@ from twin.errors import InputError
 from twin.ros.bagread import Bag
 from twin.ros.replay import ReplayConfig, ReplayResult, replay
 from twin.ros.settings import ReplaySettings, load_calibration, settings_dict, settings_from_text
-from twin.tools.scanfile import write_json_atomic
+from twin.tools.scanfile import write_json_atomic, write_text_atomic
 
 SCAN_COLUMNS = ("t_s", "x_m", "y_m", "yaw_rad", "status", "n_reflectors", "reflectors",
                 "residual_m", "n_accepted", "scanners", "reasons")
 TRUTH_TOL_S = 0.005  # assumption: a truth sample this close in time is the same instant
-
-
-def _write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def tum_text(traj: np.ndarray) -> str:
@@ -96,15 +83,15 @@ def write_replay(result: ReplayResult, out: Path, settings: ReplaySettings) -> d
                            "followed_resets": result.followed_resets,
                            "settings": settings_dict(settings),
                            "max_difference_to_recorded_m": recorded_difference_m(result)}
-    _write_text(out / "traj_est.tum", tum_text(result.traj))
-    _write_text(out / "scans.csv", buf.getvalue())
+    write_text_atomic(out / "traj_est.tum", tum_text(result.traj))
+    write_text_atomic(out / "scans.csv", buf.getvalue())
     if len(err):
         eb = io.StringIO()
         ew = csv.writer(eb)
         ew.writerow(("t_s", "ex_m", "ey_m", "pos_error_m", "yaw_error_rad"))
         for row in err:
             ew.writerow([f"{row[0]:.9f}", *(repr(float(v)) for v in row[1:])])
-        _write_text(out / "errors.csv", eb.getvalue())
+        write_text_atomic(out / "errors.csv", eb.getvalue())
         doc.update(mean_error_m=float(np.mean(err[:, 3])),
                    rms_error_m=float(np.sqrt(np.mean(err[:, 3] ** 2))),
                    max_error_m=float(np.max(err[:, 3])),
