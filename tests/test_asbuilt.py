@@ -176,7 +176,7 @@ def test_joint_gap_follows_the_two_pose_errors(world: World) -> None:
 
 
 def test_a_laid_chunk_moves_for_the_scans_too(world: World) -> None:
-    """place_chunk moves the chunk's mesh (simulation model) and its boxes (scan model)."""
+    """place_chunk moves the chunk's mesh (view model) and its boxes (scan model)."""
     import mujoco
 
     w = dataclasses.replace(world, faults=())
@@ -190,9 +190,9 @@ def test_a_laid_chunk_moves_for_the_scans_too(world: World) -> None:
             mujoco.mj_kinematics(m, d)
             return float(mujoco.mj_ray(m, d, origin, ray, None, 1, -1, gid))
 
-        before = [hit(sim.model, sim.data), hit(sim.scan_model, sim.scan_data)]
+        before = [hit(sim.view_model, sim.view_data), hit(sim.scan_model, sim.scan_data)]
         sim.walls.place_chunk("U1", ch.name, np.array([0.3, 0.0, 0.0]), 0.0)
-        after = [hit(sim.model, sim.data), hit(sim.scan_model, sim.scan_data)]
+        after = [hit(sim.view_model, sim.view_data), hit(sim.scan_model, sim.scan_data)]
         np.testing.assert_allclose(np.subtract(after, before), 0.3, atol=1e-9)
         np.testing.assert_allclose(sim.walls.chunk_transform("U1", ch.name), [0.3, 0, 0, 0])
 

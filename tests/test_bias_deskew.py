@@ -105,6 +105,15 @@ def test_deskew_inverts_constant_twist_motion() -> None:
     back = out.ranges_m[:, None] * np.stack([np.cos(out.angles_rad), np.sin(out.angles_rad)], 1)
     np.testing.assert_allclose(back, pts0, atol=1e-9)
     assert out.beam_time_s is None
+    # a mask corrects just those beams, exactly as the whole-scan de-skew, and keeps the rest
+    mask = np.zeros(n, bool)
+    mask[100:140] = True
+    part = deskew(scan, twist, Tbs, beams=mask)
+    # (equal up to rounding: numpy's SIMD loops may round a short array's tail otherwise)
+    np.testing.assert_allclose(part.ranges_m[mask], out.ranges_m[mask], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(part.angles_rad[mask], out.angles_rad[mask], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(part.ranges_m[~mask], scan.ranges_m[~mask])
+    np.testing.assert_array_equal(part.angles_rad[~mask], scan.angles_rad[~mask])
     # without motion the scan is returned as it is
     assert deskew(scan, (0.0, 0.0, 0.0), Tbs) is scan
 

@@ -60,7 +60,7 @@ def test_walls_of_a_lower_unit_stop_at_its_height(tmp_path):
     u, other = w.units[UNIT], w.units[0]
     n, L, lh = u.n_layers(w.walls), u.geometry.length_m, w.walls.layer_height_m
     with Simulation(w, threads=False) as sim:
-        names = {sim.model.geom(g).name for g in range(sim.model.ngeom)}
+        names = {sim.view_model.geom(g).name for g in range(sim.view_model.ngeom)}
         assert chunk_name(u.id, n - 1, 0) in names and chunk_name(u.id, n, 0) not in names
         assert chunk_name(other.id, w.walls.n_layers - 1, 0) in names
         sim.walls.set_progress(u.id, 100.0 * L)  # far more than the unit has

@@ -21,10 +21,9 @@ def sim_off_boundary(paper_world):
 
 
 def _cast_full(sim, k):
-    """Cast scanner k in the full model against every geom group (no culling)."""
+    """Cast scanner k in the full (view) model against every geom group (no culling)."""
     s = sim.scanners[k]
-    m, d = sim.model, sim.data
-    mujoco.mj_kinematics(m, d)
+    m, d = sim.view_model, sim.view()
     site = m.site(f"{s.name}_site").id
     vec = s._local @ d.site_xmat[site].reshape(3, 3).T
     n = vec.shape[0]
@@ -59,9 +58,9 @@ def test_walls_grow_chunk_by_chunk(paper_world):
         unit = paper_world.units[1]
         L = unit.geometry.length_m
         chunks = layer_chunks(unit, paper_world.walls.n_layers, 0.6)
-        gid = {c.name: sim.model.geom(c.name).id for c in chunks}
+        gid = {c.name: sim.view_model.geom(c.name).id for c in chunks}
         sim.walls.set_progress(unit.id, 1.5 * L)  # one and a half layers
-        shown = {c.name for c in chunks if sim.model.geom_rgba[gid[c.name], 3] > 0}
+        shown = {c.name for c in chunks if sim.view_model.geom_rgba[gid[c.name], 3] > 0}
         expected = {c.name for c in chunks if c.layer == 0 or (c.layer == 1 and c.s1_m <= 0.5 * L)}
         assert shown == expected
         assert sim.walls.printed_layers(unit.id) == pytest.approx(1.5)
@@ -141,3 +140,16 @@ def test_chunk_mesh_equals_trimesh_boxes(paper_world) -> None:
             np.testing.assert_allclose(got.vertices, ref.vertices, atol=1e-12)
             np.testing.assert_array_equal(got.faces, ref.faces)
             assert got.volume > 0.0
+
+
+def test_stepped_model_has_no_render_only_geoms(paper_world):
+    """mj_step computes every geom's pose each step: the stepped model carries the walls'
+    collision boxes but none of the render chunks, which the view model keeps."""
+    with Simulation(paper_world, threads=False) as sim:
+        names = {sim.model.geom(g).name for g in range(sim.model.ngeom)}
+        view = {sim.view_model.geom(g).name for g in range(sim.view_model.ngeom)}
+        chunks = {c.name for u in paper_world.units
+                  for c in layer_chunks(u, u.n_layers(paper_world.walls), 0.6)}
+        assert chunks <= view and not chunks & names
+        assert {n for n in view if n.startswith("wallcol_")} <= names
+        assert sim.model.nq == sim.view_model.nq

@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     st = world.station(sid)
     with Simulation(world, threads=False) as sim:
         try:
-            sim.model.camera(CAMERA_CHECK.get(args.camera, args.camera))
+            sim.view_model.camera(CAMERA_CHECK.get(args.camera, args.camera))
         except KeyError:
             raise InputError("--camera", args.camera,
                              "top, perspective, follow or a camera of the model") from None
@@ -50,8 +50,8 @@ def run(args: argparse.Namespace) -> int:
         sim.set_base_pose((st.xy[0], st.xy[1], st.yaw_rad))
         cfg = RenderConfig(width=args.width, height=args.height, camera=args.camera,
                            shadows=args.shadows)
-        with SceneRenderer(sim.model, cfg) as r:
-            img = r.render(sim.data)
+        with SceneRenderer(sim.view_model, cfg) as r:
+            img = r.render(sim.view())
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     iio.imwrite(args.out, img)
     print(f"wrote {args.out} ({args.width}x{args.height}, camera {args.camera}, robot at {sid})")

@@ -162,7 +162,7 @@ def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out:
         if video and args.video:
             if sim is None:
                 sim = stack.enter_context(Simulation(mission_world(world, cfg)))
-            rec = stack.enter_context(recorder(args, sim.model, out))
+            rec = stack.enter_context(recorder(args, sim.view_model, out))
             if rec is not None:
                 hook, rate, still = rec.frame, float(args.fps) / float(args.speedup), rec.still
         return mission_report(out, lambda: run_mission(

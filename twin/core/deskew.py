@@ -19,35 +19,47 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
+from numpy.typing import NDArray
 
-from twin.core.geometry import wrap_angle
 from twin.core.scan import Scan
 
 
 def deskew(scan: Scan, twist_base: Sequence[float], T_base_scanner: Sequence[float],
-           time_offset_s: float = 0.0) -> Scan:
-    """The scan as if every beam had been taken at ``t_s`` (see the module docstring)."""
+           time_offset_s: float = 0.0, beams: NDArray[np.bool_] | None = None) -> Scan:
+    """The scan as if every beam had been taken at ``t_s`` (see the module docstring).
+
+    ``beams`` (a mask): correct only these and leave the others as measured, for a caller
+    that reads no other beam (the reflector detection reads the flagged ones: ~50 of 3600).
+    """
     vx, vy, wz = (float(v) for v in twist_base)
     if (scan.beam_time_s is None and time_offset_s == 0.0) or not (vx or vy or wz):
         return scan
-    tau = (np.zeros_like(scan.ranges_m) if scan.beam_time_s is None
-           else np.asarray(scan.beam_time_s, float)) - time_offset_s
+    sel = np.flatnonzero(beams) if beams is not None else slice(None)
+    r = scan.ranges_m[sel]
+    tau = (np.zeros_like(r) if scan.beam_time_s is None
+           else np.asarray(scan.beam_time_s, float)[sel]) - time_offset_s
     th = wz * tau
     small = np.abs(th) < 1e-9
     ths = np.where(small, 1.0, th)
-    a = np.where(small, 1.0, np.sin(ths) / ths)
-    b = np.where(small, 0.0, (1.0 - np.cos(ths)) / ths)
+    c, s = np.cos(th), np.sin(th)
+    a = np.where(small, 1.0, s / ths)
+    b = np.where(small, 0.0, (1.0 - c) / ths)
     tx = (a * vx - b * vy) * tau
     ty = (b * vx + a * vy) * tau
     bx, by, byaw = (float(v) for v in T_base_scanner)
-    ang = scan.angles_rad + byaw
-    px = bx + scan.ranges_m * np.cos(ang)  # base frame at tau
-    py = by + scan.ranges_m * np.sin(ang)
-    c, s = np.cos(th), np.sin(th)
+    ang = scan.angles_rad[sel] + byaw
+    px = bx + r * np.cos(ang)  # base frame at tau
+    py = by + r * np.sin(ang)
     qx = tx + c * px - s * py - bx  # base frame at the stamp, relative to the scanner
     qy = ty + s * px + c * py - by
     ranges = np.hypot(qx, qy)
-    angles = np.where(np.isfinite(ranges), wrap_angle(np.arctan2(qy, qx) - byaw),
-                      scan.angles_rad)
-    return replace(scan, angles_rad=np.asarray(angles), ranges_m=np.where(
-        np.isfinite(scan.ranges_m), ranges, np.nan), beam_time_s=None)
+    # the bearing in the scanner frame: (qx, qy) turned by -byaw, whose atan2 is already in
+    # (-pi, pi] (no wrap of a 3600-beam array: np.mod is the slow part of a de-skew)
+    cb, sb = np.cos(byaw), np.sin(byaw)
+    ok = np.isfinite(ranges)
+    angles_rad = scan.angles_rad.copy()
+    ranges_m = scan.ranges_m.copy()
+    angles_rad[sel] = np.where(ok, np.arctan2(cb * qy - sb * qx, cb * qx + sb * qy),
+                               scan.angles_rad[sel])
+    ranges_m[sel] = np.where(np.isfinite(r), ranges, np.nan)
+    return replace(scan, angles_rad=angles_rad, ranges_m=ranges_m, beam_time_s=None)

@@ -84,7 +84,9 @@ class Localizer:
             chosen += group
             is_latest += [False] * (len(group) - 1) + [True]
         if twist_base is not None:
-            chosen = [deskew(s, twist_base, tuple(self.extrinsics[s.scanner])) for s in chosen]
+            # only the beams detect_batch reads (flagged, not the robot's own body)
+            chosen = [deskew(s, twist_base, tuple(self.extrinsics[s.scanner]),
+                             beams=s.flag > s.self_hit) for s in chosen]
         b = detect_batch(chosen, self.config.detection)
         Tbs_scan = np.array([self.extrinsics[s.scanner] for s in chosen], float).reshape(-1, 3)
         k = b.scan_index

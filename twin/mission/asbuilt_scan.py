@@ -39,7 +39,7 @@ def scan_walls(sim: Simulation, positions_xy: Sequence[tuple[float, float]], hei
                rng: np.random.Generator, n_beams: int = 3600, range_sigma_m: float = 0.002,
                range_max_m: float = 30.0) -> tuple[FloatArray, list[str]]:
     """Hit points (n, 2) on the printed walls from every position, and the unit of each."""
-    m, d = sim.model, sim.data
+    m, d = sim.view_model, sim.view()
     groups = np.zeros(6, np.uint8)
     groups[[GROUP_SCAN_PLANE, GROUP_OFF_PLANE]] = 1
     body_unit = {m.body(unit_body_name(u.id)).id: u.id for u in sim.world.units}

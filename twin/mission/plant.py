@@ -38,6 +38,7 @@ SERVO_LEAD_S = 0.01  # arm servos: kv / kp (models/robot README): velocity feed-
 # teleport of the robot), so the mission stops on the first one instead
 UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
             mujoco.mjtWarning.mjWARN_BADQVEL)
+_UNSTABLE_IDX = [int(w) for w in UNSTABLE]
 
 
 class SimulationUnstable(RuntimeError):
@@ -88,6 +89,8 @@ class Plant:
         self._v_last = (0.0, 0.0, 0.0)
         self._v_last_t = -1.0
         self._arm_goal: FloatArray | None = None  # the arm set-point asked for (slowed arm)
+        self._warn_data: mujoco.MjData | None = None
+        self._warn_number = np.zeros(0, np.int32)
         sim.reset("home")
         self.nozzle_site = sim.model.site("nozzle_site").id
         self._n_warn = self._unstable_count()
@@ -98,15 +101,23 @@ class Plant:
         state = self.__dict__.copy()
         for k in ("hooks", "change_listeners", "stepper", "clock"):
             state.pop(k)
+        for k in ("_warn_data", "_warn_number"):  # views of the live mjData
+            state.pop(k, None)
         return state
 
     def __setstate__(self, state: dict[str, object]) -> None:
         self.__dict__.update(state)
         self.hooks, self.change_listeners = [], []
+        self._warn_data, self._warn_number = None, np.zeros(0, np.int32)
         self.stepper, self.clock = mj_stepper, time.perf_counter
 
     def _unstable_count(self) -> int:
-        return sum(int(self.sim.data.warning[w].number) for w in UNSTABLE)
+        # the live counter array, looked up once per mjData (the wrappers cost ~10 us a tick)
+        data = self.sim.data
+        if self._warn_data is not data:
+            self._warn_data, self._warn_number = data, data.warning.number
+        n = self._warn_number
+        return int(n[_UNSTABLE_IDX[0]] + n[_UNSTABLE_IDX[1]] + n[_UNSTABLE_IDX[2]])
 
     # -- truth (plant side only) --------------------------------------------------------------
     @property

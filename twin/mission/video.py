@@ -39,7 +39,7 @@ class VideoRecorder:
 
     def frame(self, sim: Simulation, t_s: float) -> None:
         """Render the current state as the next video frame."""
-        self._writer.append_data(self._renderer.render(sim.data))
+        self._writer.append_data(self._renderer.render(sim.view()))
         self.n_frames += 1
 
     def still(self, sim: Simulation, station_id: str) -> Path | None:
@@ -48,7 +48,7 @@ class VideoRecorder:
             return None
         self._stills_dir.mkdir(parents=True, exist_ok=True)
         p = self._stills_dir / f"station_{station_id}.png"
-        iio.imwrite(p, self._renderer.render(sim.data))
+        iio.imwrite(p, self._renderer.render(sim.view()))
         self.stills.append(p)
         return p
 

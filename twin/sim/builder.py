@@ -27,11 +27,14 @@ def _yaw_quat(yaw: float) -> list[float]:
     return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
 
 
-def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool = False
-               ) -> mujoco.MjSpec:
+def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool = False,
+               for_physics: bool = False) -> mujoco.MjSpec:
     """The world's spec. ``for_scans`` leaves out what no scan beam can meet (decor, wall
     layers off the scan plane, collision boxes, cameras): ``mj_multiRay`` costs time per
-    geom and beam, so scans run on this lighter twin of the model (see ``Simulation``)."""
+    geom and beam, so scans run on this lighter twin of the model (see ``Simulation``).
+    ``for_physics`` leaves out what only a camera sees (the walls' render chunks and the
+    floor decor): ``mj_step`` computes every geom's pose at every step, and the ~1000 chunk
+    geoms of a building cost it 20-40 % (the stepped twin of the model)."""
     scene = Path(world.robot.model).with_name("scene.xml")
     try:
         spec = mujoco.MjSpec.from_file(str(scene))
@@ -78,9 +81,10 @@ def build_spec(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool =
                     contype=OBSTACLE_CONTYPE, conaffinity=OBSTACLE_CONAFFINITY,
                     group=GROUP_STATIC, userdata=[o.reflectivity])
     add_fault_geoms(spec, world)
-    if not for_scans:
+    if not for_scans and not for_physics:
         _add_decor(spec, world)
-    add_walls(spec, world, chunk_m, scan_plane_only=for_scans, band_m=band_m)
+    add_walls(spec, world, chunk_m, scan_plane_only=for_scans, band_m=band_m,
+              chunks=not for_physics)
     for g in spec.geoms:
         if len(g.userdata) == 0:
             g.userdata = [world.walls.reflectivity if g.name.startswith("wall") else 0.1]
@@ -225,9 +229,9 @@ def _cover_view_with_floor(spec: mujoco.MjSpec, centre: np.ndarray, fovy_m: floa
         floor.size = [max(half_m, floor.size[0]), max(half_m, floor.size[1]), floor.size[2]]
 
 
-def build_model(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool = False
-                ) -> mujoco.MjModel:
-    model = build_spec(world, chunk_m, for_scans).compile()
+def build_model(world: World, chunk_m: float = DEFAULT_CHUNK_M, for_scans: bool = False,
+                for_physics: bool = False) -> mujoco.MjModel:
+    model = build_spec(world, chunk_m, for_scans, for_physics).compile()
     _hide_fault_geoms(model, world)
     return model
 

@@ -82,7 +82,7 @@ class FaultSchedule:
 
 
 def _models(sim: Simulation) -> list[tuple[mujoco.MjModel, mujoco.MjData]]:
-    return [(sim.model, sim.data), (sim.scan_model, sim.scan_data)]
+    return sim.bound_models()
 
 
 def _geom_ids(model: mujoco.MjModel, names: list[str]) -> list[int]:

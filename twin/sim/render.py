@@ -27,7 +27,8 @@ class RenderConfig:
 
 
 class SceneRenderer:
-    """Renders the simulation's model; one OpenGL context, closed on exit."""
+    """Renders a model (a Simulation's ``view_model``, its data from ``view()``); one OpenGL
+    context, closed on exit."""
 
     def __init__(self, model: mujoco.MjModel, config: RenderConfig) -> None:
         if config.width > model.vis.global_.offwidth or config.height > model.vis.global_.offheight:

@@ -33,15 +33,18 @@ class Simulation:
     def __init__(self, world: World, chunk_m: float = DEFAULT_CHUNK_M,
                  threads: bool = True) -> None:
         self.world = world
-        self.model = build_model(world, chunk_m)
+        # Three compiled twins of one world: the stepped one (no render-only geoms), the one
+        # cameras see (view(): every wall chunk and the decor) and the one scans are cast in.
+        self.model = build_model(world, chunk_m, for_physics=True)
         self.data = mujoco.MjData(self.model)
+        self.view_model = build_model(world, chunk_m)
+        self.view_data = mujoco.MjData(self.view_model)
         # Scans are cast in a lighter twin of the model (see builder.build_spec).
         self.scan_model = build_model(world, chunk_m, for_scans=True)
         self.scan_data = mujoco.MjData(self.scan_model)
-        if self.scan_model.nq != self.model.nq:
-            raise RuntimeError("scan model and simulation model disagree on the robot's joints")
-        self.walls = WallState(world, chunk_m, [(self.model, self.data),
-                                                (self.scan_model, self.scan_data)])
+        if not self.scan_model.nq == self.view_model.nq == self.model.nq:
+            raise RuntimeError("scan, view and simulation models disagree on the robot's joints")
+        self.walls = WallState(world, chunk_m, self.bound_models())
         imp = world.imperfections
         names = world.robot.scanners
         for name, _ in imp.scanners:
@@ -160,6 +163,21 @@ class Simulation:
         """The scanner biases a localizer on this robot must consider (a calibrated driver,
         :class:`twin.sim.calibrated.CalibratedSimulation`, narrows them)."""
         return bias
+
+    def bound_models(self) -> list[tuple[mujoco.MjModel, mujoco.MjData]]:
+        """Every compiled twin with its data (a change of the site goes to all of them)."""
+        return [(self.model, self.data), (self.view_model, self.view_data),
+                (self.scan_model, self.scan_data)]
+
+    def view(self) -> mujoco.MjData:
+        """The view model's data at the current state, for cameras (renders, as-built scans):
+        the joint state copied over and its kinematics, cameras and lights refreshed."""
+        d = self.view_data
+        d.qpos[:] = self.data.qpos
+        d.time = self.data.time
+        mujoco.mj_kinematics(self.view_model, d)
+        mujoco.mj_camlight(self.view_model, d)
+        return d
 
     def sync_scan_model(self) -> None:
         """Copy the robot's joint state into the scan model and refresh its kinematics."""

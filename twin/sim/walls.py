@@ -123,9 +123,10 @@ def _yaw_quat(yaw: float) -> list[float]:
 
 
 def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
-              scan_plane_only: bool = False, band_m: float = 0.0) -> None:
+              scan_plane_only: bool = False, band_m: float = 0.0, chunks: bool = True) -> None:
     """Add every unit's chunks (hidden) and collision boxes (disabled) to the spec.
 
+    ``chunks=False``: the collision boxes only (the stepped model: no camera, no ray).
     ``scan_plane_only``: only the chunks of the layer that spans the scan height, no
     collision boxes (the lighter model scans are cast in). ``band_m``: those chunks stand
     at least +-band_m high around the scan plane (tilted scan planes, docs/imperfections.md;
@@ -141,7 +142,7 @@ def add_walls(spec: mujoco.MjSpec, world: World, chunk_m: float,
         for ch in layer_chunks(unit, unit.n_layers(wc), chunk_m):
             z0, z1 = ch.layer * wc.layer_height_m, (ch.layer + 1) * wc.layer_height_m
             on_plane = z0 <= h_scan < z1
-            if scan_plane_only and not on_plane:
+            if not chunks or (scan_plane_only and not on_plane):
                 continue
             if scan_plane_only:
                 # Primitive boxes: exact ray tests, far cheaper than mesh triangles. They are
@@ -215,7 +216,8 @@ class _Binding:
         self.chunks: dict[str, list[tuple[list[int], Chunk]]] = {}
         self.cols: dict[str, list[int]] = {}
         names = {model.geom(g).name: g for g in range(model.ngeom)}
-        # a chunk is one mesh geom (full model) or its boxes "<chunk>_pNN" (scan model)
+        # a chunk is one mesh geom (view model), its boxes "<chunk>_pNN" (scan model) or
+        # nothing (the stepped model: collision boxes only)
         by_chunk: dict[str, list[int]] = {}
         for nm, g in names.items():
             if nm.startswith("wall_"):
@@ -248,7 +250,7 @@ class WallState:
     """Which chunks of which unit are printed, and where each unit really stands.
 
     Works in place on the geom tables (alpha, collision bits, pose) of every model it is
-    bound to (the simulation's model and its lighter scan twin): no recompile.
+    bound to (the stepped model, the view model and the lighter scan twin): no recompile.
     """
 
     def __init__(self, world: World, chunk_m: float,
@@ -346,7 +348,7 @@ class WallState:
         Works on the preallocated geoms' pose in their unit's body (its rigid offset is
         undone first): no recompile, no bounds refresh (a geom's bounding box lives in its own
         frame; the collision boxes, which do not move, are the only geoms collisions use).
-        The scan model's boxes move with the full model's mesh (both bound here).
+        The scan model's boxes move with the view model's mesh (both bound here).
         """
         T = np.array([*(float(v) for v in T_world_design), float(dz_m)])
         self._chunk_T[unit_id][chunk] = T
