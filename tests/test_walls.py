@@ -153,3 +153,43 @@ def test_stepped_model_has_no_render_only_geoms(paper_world):
         assert chunks <= view and not chunks & names
         assert {n for n in view if n.startswith("wallcol_")} <= names
         assert sim.model.nq == sim.view_model.nq
+
+
+def _site_changes(sim: Simulation) -> None:
+    """Walls printed, a unit misplaced, a chunk laid off its design, faults started."""
+    from twin.sim.faults import FaultSchedule
+
+    sim.walls.set_progress("U1", 2.5 * sim.walls.length_m["U1"])
+    sim.walls.set_offset("U4", np.array([0.02, -0.03, 0.01]))
+    sim.walls.set_layers("U4", 3.0)
+    ch = sim.walls.chunks["U4"][1]
+    sim.walls.place_chunk("U4", ch.name, np.array([0.05, 0.01, 0.002]), 0.004)
+    FaultSchedule.of(sim).apply(sim, 0.0, "S1")
+
+
+def test_view_built_late_shows_what_one_built_first_shows(tmp_path):
+    """The view model is compiled on its first use: built after the walls grew, a unit moved,
+    a chunk was laid elsewhere and faults hid, moved and added reflectors, it shows exactly
+    what a view model bound from the start shows."""
+    from conftest import mutated_paper_world
+
+    from twin.world import load_world
+
+    def faults(d):
+        d["faults"] = [
+            {"kind": "reflector_moved", "reflector": "l9", "xy": [-1.8, 2.5], "at": {"time_s": 0}},
+            {"kind": "reflector_removed", "reflector": "l2", "at": {"time_s": 0}},
+            {"kind": "spurious_targets", "xy": [[0.25, 0.2]], "at": {"time_s": 0}}]
+
+    world = load_world(mutated_paper_world(tmp_path, faults))
+    with Simulation(world, threads=False) as early, Simulation(world, threads=False) as late:
+        early.view()  # bound before any change
+        for sim in (early, late):
+            sim.set_base_pose((3.0, -1.0, 0.4))
+            _site_changes(sim)
+        a, b = early.view(), late.view()
+        for f in ("geom_pos", "geom_quat", "geom_rgba", "geom_contype", "geom_size", "body_pos"):
+            np.testing.assert_array_equal(getattr(late.view_model, f),
+                                          getattr(early.view_model, f), err_msg=f)
+        np.testing.assert_allclose(b.geom_xpos, a.geom_xpos, rtol=0, atol=1e-12)
+        assert late.view_model.geom_rgba[late.view_model.geom("reflector_l2").id, 3] == 0

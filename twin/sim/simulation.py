@@ -27,23 +27,46 @@ BASE_JOINTS = ("base_x_joint", "base_y_joint", "base_yaw_joint")
 ARM_JOINTS = tuple(f"a{i}_joint" for i in range(1, 7))
 
 
+_GEOM_STATE = ("geom_pos", "geom_quat", "geom_size", "geom_rgba", "geom_matid",
+               "geom_contype", "geom_conaffinity")
+
+
+def copy_named_state(src: mujoco.MjModel, dst: mujoco.MjModel) -> None:
+    """Copy what the site's changes edit (poses, sizes, colours, collision bits) of every
+    NAMED geom and body of ``src`` to the one of that name in ``dst``, and the equality data
+    and joint ranges (same robot): unnamed geoms are the robot's, which nothing edits."""
+    for kind, obj, fields in ((mujoco.mjtObj.mjOBJ_GEOM, src.ngeom, _GEOM_STATE),
+                              (mujoco.mjtObj.mjOBJ_BODY, src.nbody, ("body_pos", "body_quat"))):
+        pairs = [(i, mujoco.mj_name2id(dst, kind, mujoco.mj_id2name(src, kind, i) or ""))
+                 for i in range(obj)]
+        s_ids = np.array([i for i, j in pairs if j >= 0 and mujoco.mj_id2name(src, kind, i)])
+        d_ids = np.array([j for i, j in pairs if j >= 0 and mujoco.mj_id2name(src, kind, i)])
+        if s_ids.size:
+            for f in fields:
+                getattr(dst, f)[d_ids] = getattr(src, f)[s_ids]
+    dst.eq_data[:] = src.eq_data
+    dst.jnt_range[:] = src.jnt_range
+
+
 class Simulation:
     """A world compiled into MuJoCo, with its printed walls and its two scanners."""
 
     def __init__(self, world: World, chunk_m: float = DEFAULT_CHUNK_M,
                  threads: bool = True) -> None:
         self.world = world
+        self.chunk_m = chunk_m
         # Three compiled twins of one world: the stepped one (no render-only geoms), the one
-        # cameras see (view(): every wall chunk and the decor) and the one scans are cast in.
+        # scans are cast in, and the one cameras see (every wall chunk and the decor), built
+        # on its first use (view_model, view()): it is most of the compile time (its meshes),
+        # and a sweep or a test that never renders never pays for it.
         self.model = build_model(world, chunk_m, for_physics=True)
         self.data = mujoco.MjData(self.model)
-        self.view_model = build_model(world, chunk_m)
-        self.view_data = mujoco.MjData(self.view_model)
+        self._view: tuple[mujoco.MjModel, mujoco.MjData] | None = None
         # Scans are cast in a lighter twin of the model (see builder.build_spec).
         self.scan_model = build_model(world, chunk_m, for_scans=True)
         self.scan_data = mujoco.MjData(self.scan_model)
-        if not self.scan_model.nq == self.view_model.nq == self.model.nq:
-            raise RuntimeError("scan, view and simulation models disagree on the robot's joints")
+        if self.scan_model.nq != self.model.nq:
+            raise RuntimeError("scan model and simulation model disagree on the robot's joints")
         self.walls = WallState(world, chunk_m, self.bound_models())
         imp = world.imperfections
         names = world.robot.scanners
@@ -165,9 +188,27 @@ class Simulation:
         return bias
 
     def bound_models(self) -> list[tuple[mujoco.MjModel, mujoco.MjData]]:
-        """Every compiled twin with its data (a change of the site goes to all of them)."""
-        return [(self.model, self.data), (self.view_model, self.view_data),
-                (self.scan_model, self.scan_data)]
+        """Every compiled twin with its data (a change of the site goes to all of them; the
+        view model only once built: it copies the state then, ``_build_view``)."""
+        view = [self._view] if self._view is not None else []
+        return [(self.model, self.data), *view, (self.scan_model, self.scan_data)]
+
+    @property
+    def view_model(self) -> mujoco.MjModel:
+        return self._build_view()[0]
+
+    @property
+    def view_data(self) -> mujoco.MjData:
+        return self._build_view()[1]
+
+    def _build_view(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        if self._view is None:
+            m = build_model(self.world, self.chunk_m)
+            copy_named_state(self.model, m)  # faults: reflectors moved, hidden or added
+            d = mujoco.MjData(m)
+            self.walls.bind(m, d)
+            self._view = (m, d)
+        return self._view
 
     def view(self) -> mujoco.MjData:
         """The view model's data at the current state, for cameras (renders, as-built scans):

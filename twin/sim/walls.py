@@ -259,6 +259,7 @@ class WallState:
         self.length_m = {u.id: u.geometry.length_m for u in world.units}
         #: layers of each unit (its own height_m, else the world's wall height)
         self.n_layers = {u.id: u.n_layers(world.walls) for u in world.units}
+        self.chunk_m = chunk_m
         self._bind = [_Binding(m, d, world, chunk_m) for m, d in models]
         self._printed_m = dict.fromkeys(self.length_m, 0.0)
         self._offset = {u.id: np.zeros(3) for u in world.units}
@@ -268,6 +269,21 @@ class WallState:
         self.chunks = {u.id: layer_chunks(u, self.n_layers[u.id], chunk_m) for u in world.units}
         for u in world.units:
             self.set_progress(u.id, 0.0)
+
+    def bind(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Bind one more compiled model (built later, e.g. the view model on its first use)
+        and bring it to the walls' present state: offsets, laid chunks, progress."""
+        new = _Binding(model, data, self.world, self.chunk_m)
+        bound, self._bind = self._bind, [new]  # replay through the public methods, on it only
+        try:
+            for uid in self.length_m:
+                placed = dict(self._chunk_T[uid])
+                self.set_offset(uid, self._offset[uid])  # (clears the unit's laid chunks)
+                for name, T in placed.items():
+                    self.place_chunk(uid, name, T[:3], float(T[3]))
+                self.set_progress(uid, self._printed_m[uid])
+        finally:
+            self._bind = bound + [new]
 
     @property
     def unit_ids(self) -> tuple[str, ...]:
