@@ -53,6 +53,9 @@ def make_world(d: Path, faults: list[dict[str, Any]]) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     from twin.mission import MissionConfig
     from twin.mission.loop import MissionFailed, run_mission
     from twin.mission.maps import landmark_maps, survey_map

@@ -51,6 +51,9 @@ class Timed(MissionObserver):
 
 
 def main() -> None:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stations", type=int, default=2)
     ap.add_argument("--samples", type=int, default=None, help="beams (default: the world's)")

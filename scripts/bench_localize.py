@@ -142,6 +142,9 @@ def true_map(world) -> LandmarkMap:
 
 
 def main() -> int:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
     args = ap.parse_args()

@@ -118,6 +118,9 @@ class Replay:
 
 
 def main() -> int:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", default=str(ROOT / "worlds" / "paper_workshop.yaml"))
     ap.add_argument("--stations", type=int, default=None, help="run only the first N stations")

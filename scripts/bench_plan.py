@@ -63,6 +63,9 @@ def verify_s(spec: PlanSpec, refl: list[tuple[str, float, float]]) -> float:
 
 
 def main() -> int:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="100,1000,5000")
     ap.add_argument("--no-verify", action="store_true")

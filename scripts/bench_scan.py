@@ -59,6 +59,9 @@ def imperfect_rows(path: str, st, repeats: int) -> list[tuple[str, float]]:
 
 
 def main() -> None:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", default=str(ROOT / "worlds" / "paper_workshop.yaml"))
     ap.add_argument("--repeats", type=int, default=200)

@@ -26,6 +26,9 @@ from twin.world import load_world
 
 
 def main(argv: list[str] | None = None) -> int:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--world", required=True)
     p.add_argument("--map", required=True)

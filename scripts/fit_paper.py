@@ -252,6 +252,9 @@ def fit(twin: Twin, target: np.ndarray, lo: np.ndarray, hi: np.ndarray,
 
 
 def main(argv: list[str] | None = None) -> int:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=3600)
     ap.add_argument("--seed", type=int, default=1)

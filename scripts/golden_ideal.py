@@ -45,6 +45,9 @@ def ideal_scan_digests(world) -> dict[str, str]:  # type: ignore[no-untyped-def]
 
 
 def main() -> None:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     world = load_world(ROOT / "worlds" / "paper_workshop.yaml")
     (DATA / "ideal_scan_sha256.json").write_text(
         json.dumps(ideal_scan_digests(world), indent=1) + "\n")

@@ -25,6 +25,9 @@ from twin.world import load_world  # noqa: E402
 
 
 def main() -> int:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("world")
     ap.add_argument("out")

@@ -18,6 +18,9 @@ from twin.world.loader import load_world
 
 
 def main() -> None:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--world", default="worlds/paper_workshop.yaml")
     p.add_argument("--seeds", type=int, default=30)

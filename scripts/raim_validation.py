@@ -27,6 +27,9 @@ PARK = (60.0, 60.0)
 
 
 def main(argv: list[str] | None = None) -> int:
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # as the CLI does (twin.tools.threads)
     import tempfile
 
     from twin.core.integrity import IntegrityConfig

@@ -11,6 +11,14 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """The suite runs as the CLI does: one BLAS thread (twin.tools.threads)."""
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()
+
 PAPER_WORLD = ROOT / "worlds" / "paper_workshop.yaml"
 PAPER_DIR_CANDIDATES = [ROOT.parent / "shared" / "paper", ROOT / "tests" / "data"]
 

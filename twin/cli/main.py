@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from twin.errors import InputError, RunFailed
+from twin.tools.threads import limit_blas_threads
 
 COMMANDS: dict[str, str] = {
     "scan": "twin.cli.scan",
@@ -66,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    limit_blas_threads()  # twin's own threads and processes do the parallel work
     try:
         return int(args._run(args))
     except InputError as err:

@@ -166,6 +166,9 @@ def run_task(task: dict[str, Any]) -> RunResult:
     """Execute one run (``task["kind"] == "run"``), nothing (``"noop"``, the benchmark) or
     ``"call"``: ``task["target"]`` ("module:function") applied to ``task["payload"]``, its
     list of rows returned (the layout planner's visibility chunks)."""
+    from twin.tools.threads import limit_blas_threads
+
+    limit_blas_threads()  # a worker process: one BLAS thread (twin.tools.threads)
     started = time.time()
     t0 = time.perf_counter()
     worker = f"{socket.gethostname()}:{os.getpid()}"
