@@ -10,7 +10,9 @@ worker's Simulation cache helps no configuration), one seed. Configurations, eac
   B  2 workers, 1 cast thread   (what the executor picks for --workers 2)
   C  1 worker,  2 cast threads  (what the executor picks for --workers 1 on 2 cores)
 
-Printed: median wall time with its spread (max - min over median), runs per minute, the
+Printed first: the host's ceiling, 2 processes of a physics kernel that shares nothing against
+one (:func:`host_ceiling`), which bounds every 1 -> 2 ratio below. Then: median wall time
+with its spread (max - min over median), runs per minute, the
 1 -> 2 worker speed-up B/A as the median of the per-repeat ratios (adjacent runs: the load
 drift cancels) with their range, per-core efficiency (speed-up / cores used), and "steady"
 figures with the pool start-up (time to the first result of a no-op task) taken out. The
@@ -124,6 +126,47 @@ def ratio_line(name: str, walls_a: list[float], walls_b: list[float], cores_b: i
     return ms
 
 
+def _kernel(seconds: float) -> float:
+    """Single-threaded MuJoCo physics (the stepped paper model) for about ``seconds``; returns
+    steps per second. Module level: it runs in pool workers."""
+    import mujoco
+
+    from twin.sim.builder import build_model
+    from twin.tools.threads import limit_blas_threads
+    from twin.world import load_world
+
+    limit_blas_threads()
+    m = build_model(load_world(ROOT / "worlds" / "paper_workshop.yaml"), for_physics=True)
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, nstep=200)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        mujoco.mj_step(m, d, nstep=500)
+        n += 500
+    return n / (time.perf_counter() - t0)
+
+
+def host_ceiling(seconds: float = 4.0, repeats: int = 3) -> float:
+    """What 2 processes on this host give over 1 for work that shares nothing (the same
+    physics kernel alone, then twice at once): the ceiling of any 1 -> 2 worker speed-up
+    here. Real cores give ~2.0x; hyper-threads of one core, or a host that lends this VM's
+    second vCPU elsewhere, give less."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    ratios = []
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_kernel, [0.2, 0.2]))  # start both workers (spawn + imports)
+        for _ in range(repeats):
+            one = pool.submit(_kernel, seconds).result()
+            two = sum(pool.map(_kernel, [seconds, seconds]))
+            ratios.append(two / one)
+    m = statistics.median(ratios)
+    print(f"host ceiling: 2 processes of single-threaded physics give {m:.2f}x the throughput "
+          f"of 1 (per repeat {', '.join(f'{r:.2f}' for r in ratios)}); no 1 -> 2 worker "
+          f"speed-up can exceed it here")
+    return m
+
+
 def bench_local(spec: Any, tmp: Path, n: int, repeats: int) -> None:
     configs = [("A 1 worker  x 1 cast thread ", 1, 1), ("B 2 workers x 1 cast thread ", 2, 1),
                ("C 1 worker  x 2 cast threads", 1, 2)]
@@ -205,6 +248,7 @@ def main() -> int:
         print(f"executor overhead: {per_run * 1e3:.2f} ms per run (pool submit, result "
               f"pickling, one SQLite commit) over {args.noop} no-op tasks; pool start "
               f"{first:.2f} s (1 worker)")
+        host_ceiling()
         bench_local(spec, tmp, n, args.repeats)
         if args.ray:
             bench_ray(spec, tmp, n, args.repeats)
