@@ -92,7 +92,7 @@ def _assemble(world: World, landmarks: LandmarkMap, config: MissionConfig, seed:
     extr = sim.extrinsics()
     monitor = MissionMonitor(landmarks, [e.T_base_scanner for e in extr],
                              loop.estimator.config.localizer.detection.min_range_m,
-                             [e.name for e in extr])
+                             [e.name for e in extr], world.robot.footprint_m)
     return MissionRun(world, landmarks, config, seed, map_name, plant, loop, driver, printer,
                       faults, monitor, [world.station(sid) for sid in order])
 

@@ -43,6 +43,13 @@ class Printer:
         n = self.world.unit(uid).n_layers(self.world.walls)
         return n if self.cfg.layers is None else min(self.cfg.layers, n)
 
+    def height_m(self, uid: str) -> float:
+        """Height [m] of unit ``uid`` once printed here (standing before the start: whole)."""
+        w = self.world
+        n = (w.unit(uid).n_layers(w.walls) if uid in self.cfg.preprinted_units
+             else self.layers(uid))
+        return n * w.walls.layer_height_m
+
     def print_unit(self, st: Station, T_est: FloatArray) -> PrintReport:
         """Print the station's unit (legs already down): placement error, nozzle RMS (NaN in
         fast mode) and the failure that stopped it, if any."""

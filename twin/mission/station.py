@@ -9,7 +9,7 @@ from twin.core.geometry import transform_points, wrap_angle
 from twin.mission.closed_loop import ClosedLoop
 from twin.mission.drive import Driver, site_obstacles
 from twin.mission.estimator import position_sigma_m
-from twin.mission.monitor import MissionMonitor
+from twin.mission.monitor import MissionMonitor, sight_units
 from twin.mission.policy import StationPolicy
 from twin.mission.printer import Printer
 from twin.mission.results import StationResult
@@ -45,7 +45,8 @@ def run_station(loop: ClosedLoop, driver: Driver, printer: Printer, policy: Stat
     silent = tuple(sorted(s.scanner for s in last if not np.isfinite(s.ranges_m).any()))
     named: tuple[str, ...] = ()
     if monitor is not None:
-        known = site_obstacles(driver.world, driver.printed_units, driver.grid_m, False)
+        tall = sight_units(driver.world, driver.printed_units, printer.height_m, monitor.names)
+        known = site_obstacles(driver.world, tall, driver.grid_m, False)
         named = monitor.observe(est, known, transform_points(est.pose, rest_base)
                                 if np.all(np.isfinite(est.pose)) else None, silent)
     placement, nozzle_rms = float("nan"), float("nan")
