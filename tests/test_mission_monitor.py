@@ -4,12 +4,19 @@ reflector named missing, a moved one named with what the robot did; lost station
 from __future__ import annotations
 
 import numpy as np
+from conftest import mutated_paper_world
 
+from twin.core.consistency import MonitorConfig
 from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import PoseEstimate
-from twin.mission.monitor import MissionMonitor, blocked
+from twin.mission import MissionConfig
+from twin.mission.drive import site_obstacles
+from twin.mission.loop import run_mission
+from twin.mission.maps import landmark_maps, survey_map
+from twin.mission.monitor import MissionMonitor, blocked, body_blocked, sight_units
 from twin.mission.planner import Obstacle
 from twin.mission.plots import _est
+from twin.world import load_world
 
 IDS = ("a", "b", "c", "d")
 XY = np.array([[3.0, 0.0], [0.0, 3.0], [-3.0, 0.0], [0.0, -3.0]])
@@ -64,3 +71,80 @@ def test_a_silent_scanner_expects_nothing() -> None:
     est = _est_at(("a", "b", "c"))
     assert "d" in mon.expected_visible(est, [])
     assert mon.expected_visible(est, [], silent=("front", "rear")) == []
+
+
+# a 2.4 x 1.4 m platform at the origin (yaw 0), one scanner on its front-left corner facing out
+BODY_M = (2.4, 1.4)
+CORNER = [(1.2, 0.7, 0.785)]
+AROUND = LandmarkMap(("out", "behind", "top", "side"),
+                     np.array([[6.0, 4.0], [-6.0, -4.0], [0.0, 8.0], [8.0, -6.0]]),
+                     np.full(4, 0.08))
+
+
+def test_a_reflector_behind_the_robot_body_is_not_expected() -> None:
+    """The corner scanner sees 270 degrees: the line to 'behind' crosses the platform."""
+    est = _est_at(("out", "top", "side"))
+    mon = MissionMonitor(AROUND, CORNER, 0.2, footprint_m=BODY_M)
+    assert mon.expected_visible(est, []) == ["out", "top", "side"]
+    for _ in range(5):  # never seen, never missing
+        named = mon.observe(est, [], None)
+    assert not any("missing" in n for n in named), named
+    # the same robot without a body would call it missing
+    assert "behind" in MissionMonitor(AROUND, CORNER, 0.2).expected_visible(est, [])
+
+
+def test_the_body_blocks_lines_into_it_not_lines_leaving_past_its_edge() -> None:
+    s, half = np.array([1.2, 0.7]), (1.2, 0.7)
+    ang = np.radians([-30.0, 0.0, 10.0, 45.0, 100.0])  # from the top edge (pointing -x), outward +
+    t = s + 10.0 * np.stack([-np.cos(ang), np.sin(ang)], axis=1)
+    # into the body (-30), along the edge (0: within the margin) blocked; 10, 45, 100 free
+    assert body_blocked(s, t, half).tolist() == [True, True, False, False, False]
+    # a scanner in the middle of a side sees nothing through the platform
+    assert body_blocked(np.array([0.0, -0.7]), np.array([[0.0, 5.0], [0.0, -5.0]]),
+                        half).tolist() == [True, False]
+
+
+def test_a_one_layer_wall_hides_no_reflector_and_a_removed_one_is_named(paper_world) -> None:
+    """A reduced print (one 5 cm layer) stands below the 0.40 m scan plane: the walls printed
+    before S5 must not hide l2 (taken away) from the robot at S5, which then names it; the
+    same walls printed whole do hide it."""
+    w = paper_world
+    st = w.station("S5")
+    used = ("l1", "l3", "l4", "l5", "l6", "l7", "l8", "l9")  # all but l2
+    est = PoseEstimate(st.xy[0], st.xy[1], st.yaw_rad, np.eye(3) * 1e-6, "ok",
+                       used, 0.001, 20, reflector_nis=tuple((u, 1.0) for u in used))
+    lmap = LandmarkMap(tuple(r.id for r in w.reflectors),
+                       np.array([r.xy for r in w.reflectors]), np.full(len(w.reflectors), 0.08))
+    mounts = [(1.2, 0.7, 0.785), (-1.2, -0.7, -2.356)]
+    names = list(w.robot.scanners)
+    printed = ["U1", "U2", "U3", "U4"]
+    L = w.walls.layer_height_m
+
+    def walls(height_m: float) -> list[Obstacle]:
+        tall = sight_units(w, printed, lambda _u: height_m, names)
+        return site_obstacles(w, tall, 0.1, False)
+
+    mon = MissionMonitor(lmap, mounts, 0.2, names, w.robot.footprint_m)
+    assert "l2" not in mon.expected_visible(est, walls(w.walls.height_m))  # U4 hides it
+    for _ in range(MonitorConfig().missing_after):
+        named = mon.observe(est, walls(L), None)
+    assert named == ("reflector l2 missing (not seen where it must be visible)",), named
+
+
+def test_a_mission_names_the_removed_reflector_and_no_other(tmp_path) -> None:
+    """A reduced mission (one layer, fast print, small scans): the front-left scanner dies at
+    S2 and l2 is taken away at S3. Only the rear-right scanner sees, its view partly hidden by
+    the platform, past one-layer walls that hide nothing (U4 between S5 and l2): l2 is named
+    missing by S5 (three stations without it), no reflector that is in place is."""
+    def faults(doc: dict) -> None:
+        doc["scanner"].update({"samples": 1800, "rate_hz": 10})
+        doc["faults"] = [
+            {"kind": "scanner_dead", "scanner": "scanner_front_left", "at": {"station": "S2"}},
+            {"kind": "reflector_removed", "reflector": "l2", "at": {"station": "S3"}}]
+
+    world = load_world(mutated_paper_world(tmp_path, faults))
+    lm = landmark_maps(world, survey_map(world, 3))["optimized"]
+    cfg = MissionConfig(fast_print=True, layers=1, station_order=("S1", "S2", "S3", "S4", "S5"))
+    res = run_mission(world, lm, cfg, 3, progress=False)
+    missing = {n.split()[1] for s in res.stations for n in s.monitor if "missing" in n}
+    assert missing == {"l2"}, [s.monitor for s in res.stations]
