@@ -6,7 +6,9 @@ Static fixes at the paper workshop's stations as the mission takes them (the bas
 station's true pose, the walls of the earlier stations printed, 5 scans per scanner, the EKF
 prior from a 1 cm / 0.2 deg error), over map seeds (survey noise) and scan seeds, optimized
 map; per case: clean, a decoy 0.3 m beside a reflector in view, a reflector moved 0.6 m.
-Prints per case: fixes, ok, the misses (ok and error > PL), error and PL percentiles.
+Prints per case: fixes, ok, the misses (ok and error > PL), error and PL percentiles, the
+largest error of a miss and the fixes the mission would print at (ok, PL within the print
+tolerance) with an error above that tolerance (a wrong print said to be fine).
 
     .venv/bin/python scripts/raim_validation.py [--map-seeds 4] [--scan-seeds 3]
 """
@@ -106,8 +108,10 @@ def main(argv: list[str] | None = None) -> int:
                             rows.append((e.status == "ok", err, e.protection_level_m))
                         if case != "clean":
                             _shift(sim, geoms, (-dxy[0], -dxy[1]))
+    tol = IntegrityConfig().print_tolerance_m * 1e3
     print(f"{'case':<8}{'fixes':>6}{'ok':>5}{'misses':>7}{'err p50/p99/max mm':>22}"
-          f"{'PL p50 mm':>10}{'max err/PL':>11}")
+          f"{'PL p50 mm':>10}{'max err/PL':>11}{'miss err max mm':>16}"
+          f"{f'wrong print (> {tol:.0f} mm)':>23}")
     worst = 0
     for case, rows in stats.items():
         ok = [(e, pl) for o, e, pl in rows if o]
@@ -117,7 +121,9 @@ def main(argv: list[str] | None = None) -> int:
         worst += miss
         print(f"{case:<8}{len(rows):>6}{len(ok):>5}{miss:>7}"
               f"{np.percentile(err, 50):>8.1f}/{np.percentile(err, 99):.1f}/{err.max():.1f}"
-              f"{np.median(pl):>10.1f}{np.max(err / pl):>11.2f}")
+              f"{np.median(pl):>10.1f}{np.max(err / pl):>11.2f}"
+              f"{err[err > pl].max(initial=0.0):>16.1f}"
+              f"{int(np.sum((pl <= tol) & (err > tol))):>23}")
     return 1 if worst else 0
 
 
