@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import mujoco
 import numpy as np
@@ -41,6 +42,7 @@ from twin.sim.r2000_output import wire_amplitudes, wire_ranges
 from twin.world.imperfections import ScannerModel, ScannerTerms
 
 FloatArray = NDArray[np.float64]
+_A = TypeVar("_A", NDArray[np.float64], NDArray[np.int32], NDArray[np.bool_])
 AMP_MIN, AMP_MAX = 32.0, 4095.0
 EDGE_JUMP_M = 0.02  # neighbouring ranges further apart: the footprint may straddle an edge
 # a moving scanner's beams share an origin per chunk, short enough that the shared origin is
@@ -147,8 +149,10 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
     amp0 = amplitude(gid, dist, cos_inc)
     width = mdl.exit_diameter_m + mdl.divergence_rad * np.where(np.isfinite(dist), dist, 0.0)
     if mdl.exit_diameter_m or mdl.divergence_rad:
-        peak = amplitude(gid, np.full(n, 1e-3), np.ones(n))  # head-on echo of each geom
-        bright = (peak >= threshold) & (gid >= 0)
+        # the head-on echo of each geom (evaluated per geom id, then looked up per beam)
+        g_all = np.arange(int(gid.max()) + 1 if gid.size else 1, dtype=np.int32)
+        peak = amplitude(g_all, np.full(g_all.size, 1e-3), np.ones(g_all.size))
+        bright = (peak[np.maximum(gid, 0)] >= threshold) & (gid >= 0)
         _footprint(dist, gid, amp0, bright, a_true, tau, width, origins, cast, directions,
                    amplitude, mdl.sub_beams, v_o, moving)
     hit = np.isfinite(dist) & (dist <= r_max) & (dist >= r_min)
@@ -202,6 +206,22 @@ def _cast_grouped(cast: Caster, origins: list[tuple[NDArray[np.intp], FloatArray
     return dist, gid, np.abs(nd)
 
 
+def _next(x: _A) -> _A:
+    """``x[i + 1]`` round the scan (``np.roll(x, -1)`` without its generality)."""
+    out = np.empty_like(x)
+    out[:-1] = x[1:]
+    out[-1:] = x[:1]
+    return out
+
+
+def _prev(x: _A) -> _A:
+    """``x[i - 1]`` round the scan (``np.roll(x, 1)``)."""
+    out = np.empty_like(x)
+    out[1:] = x[:-1]
+    out[:1] = x[-1:]
+    return out
+
+
 def _footprint(dist: FloatArray, gid: NDArray[np.int32], amp: FloatArray,
                bright: NDArray[np.bool_], a_true: FloatArray, tau: FloatArray, width: FloatArray,
                origins: list[tuple[NDArray[np.intp], FloatArray, float]], cast: Caster,
@@ -212,11 +232,12 @@ def _footprint(dist: FloatArray, gid: NDArray[np.int32], amp: FloatArray,
     footprint and store the mixed return in place (echo-weighted mean range, mean echo,
     strongest sub-beam's geom); all groups' sub-beams in one :func:`_cast_grouped`."""
     fin = np.where(np.isfinite(dist), dist, 1e9)
-    jump = np.abs(np.diff(fin, append=fin[:1])) > EDGE_JUMP_M
-    jump |= gid != np.roll(gid, -1)
-    jump &= bright | np.roll(bright, -1)  # the pair (i, i + 1) borders a reflective surface
-    edge = jump | np.roll(jump, 1)
-    r_ref = np.minimum(fin, np.minimum(np.roll(fin, 1), np.roll(fin, -1)))
+    fin_next = _next(fin)
+    jump = np.abs(fin_next - fin) > EDGE_JUMP_M
+    jump |= gid != _next(gid)
+    jump &= bright | _next(bright)  # the pair (i, i + 1) borders a reflective surface
+    edge = jump | _prev(jump)
+    r_ref = np.minimum(fin, np.minimum(_prev(fin), fin_next))
     edge &= r_ref < 1e8
     u = (np.arange(k) + 0.5) / k - 0.5  # sub-beam positions across the footprint
     sub = [(g[edge[g]], o, t_g) for g, o, t_g in origins]
