@@ -19,7 +19,7 @@ figures with the pool start-up (time to the first result of a no-op task) taken 
 host's cores and load average come first and last: a load above the cores means the runs
 shared them with other work, and the ratios, not the times, are what to read.
 
-    .venv/bin/python scripts/bench_sweep.py [--runs 16] [--repeats 3] [--noop 200] [--ray]
+    .venv/bin/python scripts/bench_sweep.py [--runs 32] [--repeats 3] [--noop 200] [--ray]
 """
 
 from __future__ import annotations
@@ -233,8 +233,9 @@ def bench_ray(spec: Any, tmp: Path, n: int, repeats: int) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    # 16 runs = 8 per worker: the last, unevenly long runs weigh less in the ratio
-    ap.add_argument("--runs", type=int, default=16)
+    # 32 runs = 16 per worker: the last, unevenly long runs weigh little in the ratio (with
+    # 16, a run now ~0.7 s, the per-repeat ratios spread 1.71 - 2.05 and the median 1.76x)
+    ap.add_argument("--runs", type=int, default=32)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--noop", type=int, default=200)
     ap.add_argument("--ray", action="store_true", help="also 1 -> 2 nodes on a local Ray cluster")
