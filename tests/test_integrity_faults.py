@@ -193,3 +193,17 @@ def test_monitor_names_moved_missing_and_unmapped() -> None:
     assert len(mon.faults()) == 3
     mon.update({"l4": 1.0}, expected_visible=("l4",))
     assert mon.missing() == ()
+
+
+@pytest.mark.parametrize(("early_exclusions", "named"), [(1, False), (2, False), (3, True)])
+def test_monitor_names_moved_on_a_majority_of_the_window(early_exclusions: int,
+                                                         named: bool) -> None:
+    """A good reflector excluded at the first fixes (a biased map there) and consistent after
+    is not 'moved' (it was, by the median of a 3-fix window, on map seed 3 of the adversarial
+    missions); one excluded in a majority of the window (3 of 5) is, whatever follows."""
+    mon = ReflectorMonitor(("l1", "l2"))
+    for _ in range(early_exclusions):
+        mon.update({"l2": 1.0}, expected_visible=("l1", "l2"), excluded=("l1",))
+    for _ in range(5 - early_exclusions):
+        mon.update({"l1": 2.0, "l2": 1.0}, expected_visible=("l1", "l2"))
+        assert ("l1" in mon.moved()) == named

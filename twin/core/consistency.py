@@ -52,7 +52,7 @@ def doubled_reflectors(points_map_m: FloatArray, scan_id: NDArray[np.intp],
 @dataclass(frozen=True)
 class MonitorConfig:
     # Assumption: chi2(2 dof) 99.9 % (13.8) as the tracking gate; a reflector is called moved
-    # when the median NIS of its last `window` fixes exceeds it (one blunder does not).
+    # when a majority of its last `window` fixes exceeds it (one blunder does not).
     nis_gate: float = 13.8
     window: int = 5
     # Assumption: 3 fixes running without the reflector where it must be visible (one can be
@@ -112,12 +112,14 @@ class ReflectorMonitor:
                 self._unmapped.append((p.copy(), 1))
 
     def moved(self) -> tuple[str, ...]:
+        """Reflectors with a majority of a full window above the gate (on a full window the
+        median NIS above it). Counting the high fixes, not the median of a short window, keeps
+        two early exclusions of a good reflector (a biased map at the first stations) from
+        naming it before a third fix agrees."""
         cfg = self.config
-        out = []
-        for rid, t in self._tracks.items():
-            if len(t.nis) >= min(cfg.window, 3) and float(np.median(t.nis)) > cfg.nis_gate:
-                out.append(rid)
-        return tuple(out)
+        need = cfg.window // 2 + 1
+        return tuple(rid for rid, t in self._tracks.items()
+                     if sum(v > cfg.nis_gate for v in t.nis) >= need)
 
     def missing(self) -> tuple[str, ...]:
         n = self.config.missing_after
