@@ -37,10 +37,10 @@ def copy_named_state(src: mujoco.MjModel, dst: mujoco.MjModel) -> None:
     and joint ranges (same robot): unnamed geoms are the robot's, which nothing edits."""
     for kind, obj, fields in ((mujoco.mjtObj.mjOBJ_GEOM, src.ngeom, _GEOM_STATE),
                               (mujoco.mjtObj.mjOBJ_BODY, src.nbody, ("body_pos", "body_quat"))):
-        pairs = [(i, mujoco.mj_name2id(dst, kind, mujoco.mj_id2name(src, kind, i) or ""))
-                 for i in range(obj)]
-        s_ids = np.array([i for i, j in pairs if j >= 0 and mujoco.mj_id2name(src, kind, i)])
-        d_ids = np.array([j for i, j in pairs if j >= 0 and mujoco.mj_id2name(src, kind, i)])
+        names = [(i, mujoco.mj_id2name(src, kind, i)) for i in range(obj)]
+        pairs = [(i, mujoco.mj_name2id(dst, kind, nm)) for i, nm in names if nm]
+        s_ids = np.array([i for i, j in pairs if j >= 0], dtype=np.intp)
+        d_ids = np.array([j for _, j in pairs if j >= 0], dtype=np.intp)
         if s_ids.size:
             for f in fields:
                 getattr(dst, f)[d_ids] = getattr(src, f)[s_ids]
