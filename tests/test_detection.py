@@ -149,3 +149,35 @@ def test_mean_intensity_skips_beams_without_intensity() -> None:
     np.testing.assert_allclose(got[round(np.pi / 2, 2)], np.mean(scan.intensity[beams[1:]]),
                                rtol=1e-12)
     np.testing.assert_allclose(got[0.0], ref[0.0], rtol=1e-12)
+
+
+@pytest.mark.parametrize("dist_m", [1.0, 4.0, 12.0])
+def test_fit_covariance_equals_the_matrix_sandwich(dist_m: float) -> None:
+    """The closed-form covariance of the circle fit is A^-1 B A^-1 of its Jacobian rows.
+
+    Rebuilt here with explicit 2x2 matrices at the fitted centre: A = sum Jr Jr^T, B = sum
+    sigma^2 (u . J)^2 Jr Jr^T with Jr the unit residual gradient in the centre's (radial,
+    tangential) frame, tangential metres turned into bearing radians, plus the quantisation
+    term (0.05 beam spacing)^2 the detector adds to the bearing. Agreement to rounding (1e-9
+    relative) is required: it is the same quantity computed two ways.
+    """
+    rng = np.random.default_rng(int(dist_m * 10))
+    c_world = dist_m * np.array([np.cos(0.7), np.sin(0.7)])
+    scan = synth_scan(World(reflectors_xy=c_world[None]), np.zeros(3), rng)
+    (det,) = detect_reflectors(scan, CFG)
+    centre = det.centre_scanner_m
+    sel = (scan.flag > scan.self_hit).nonzero()[0]
+    u = np.stack([np.cos(scan.angles_rad[sel]), np.sin(scan.angles_rad[sel])], axis=1)
+    p = scan.ranges_m[sel, None] * u
+    J = (centre - p) / np.linalg.norm(centre - p, axis=1, keepdims=True)
+    er = centre / np.linalg.norm(centre)
+    R = np.stack([er, [-er[1], er[0]]])  # rows: radial, tangential
+    Jr = J @ R.T
+    w = CFG.range_sigma_m**2 * np.einsum("ij,ij->i", u, J) ** 2
+    A = Jr.T @ Jr
+    B = (Jr * w[:, None]).T @ Jr
+    cov = np.linalg.inv(A) @ B @ np.linalg.inv(A)
+    S = np.diag([1.0, 1.0 / np.linalg.norm(centre)])
+    expected = S @ cov @ S
+    expected[1, 1] += (0.05 * 2 * np.pi / scan.angles_rad.size) ** 2
+    np.testing.assert_allclose(det.cov_rb, expected, rtol=1e-9, atol=0.0)

@@ -36,9 +36,9 @@ def doubled_reflectors(points_map_m: FloatArray, scan_id: NDArray[np.intp],
     if points_map_m.shape[0] < 2 or landmarks_xy_m.shape[0] == 0:
         return ()
     diff = points_map_m[:, None, :] - landmarks_xy_m[None, :, :]
-    d2 = np.einsum("ijk,ijk->ij", diff, diff)
-    nearest = np.argmin(d2, axis=1)
-    close = d2[np.arange(nearest.size), nearest] <= radius_m * radius_m
+    d2 = (diff * diff).sum(axis=2)
+    nearest = d2.argmin(axis=1)
+    close = d2.min(axis=1) <= radius_m * radius_m
     # (scan, reflector) of every close detection; a pair seen twice is a doubled reflector
     seen: set[tuple[int, int]] = set()
     out: set[int] = set()
@@ -141,7 +141,7 @@ class ReflectorMonitor:
 def nis_by_reflector(ids: Sequence[str], landmark_index: NDArray[np.intp],
                      nis: FloatArray) -> dict[str, float]:
     """Mean NIS of each reflector's observations of one fix."""
-    out: dict[str, float] = {}
-    for m in np.unique(landmark_index).tolist():
-        out[ids[m]] = float(nis[landmark_index == m].mean())
-    return out
+    li = np.asarray(landmark_index, dtype=np.intp)
+    total = np.bincount(li, weights=nis).tolist()  # one pass instead of a mask per reflector
+    count = np.bincount(li).tolist()
+    return {ids[m]: total[m] / c for m, c in enumerate(count) if c}

@@ -103,7 +103,7 @@ def _scan_clusters(scan: Scan, cfg: DetectionConfig
     to the front) when no more than ``max_gap_beams`` beams lie between them, whatever the
     angles of that seam (it is bearing 0 in the simulator's order, +-pi in a -pi..pi scan).
     """
-    idx = np.flatnonzero(scan.flag > scan.self_hit)  # flagged and not the robot itself
+    idx = (scan.flag > scan.self_hit).nonzero()[0]  # flagged and not the robot itself
     rr = scan.ranges_m[idx]
     inside = (rr >= cfg.min_range_m) & (rr <= cfg.max_range_m)  # NaN (no return) is False
     if not inside.all():
@@ -112,8 +112,8 @@ def _scan_clusters(scan: Scan, cfg: DetectionConfig
     if m == 0:
         return None
     a, inten = scan.angles_rad[idx], scan.intensity[idx]
-    brk = np.flatnonzero(((idx[1:] - idx[:-1]) > cfg.max_gap_beams + 1)
-                         | (np.abs(rr[1:] - rr[:-1]) > cfg.max_range_jump_m)) + 1
+    brk = (((idx[1:] - idx[:-1]) > cfg.max_gap_beams + 1)
+           | (np.abs(rr[1:] - rr[:-1]) > cfg.max_range_jump_m)).nonzero()[0] + 1
     n_beams = scan.angles_rad.shape[0]
     if brk.size:
         # angular gap from the last flagged beam round to the first one: the angles may wrap
@@ -191,7 +191,7 @@ def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
         mean_int = (np.add.reduceat(np.where(fin, inten, 0.0), st)
                     / np.add.reduceat(fin.astype(float), st))
     u0 = sums[:, 0] / np.abs(sums[:, 0])  # circular mean of the beam angles
-    rel = np.angle(U * u0.conj()[cid])
+    rel = _angle(U * u0.conj()[cid])
     width = np.maximum.reduceat(rel, st) - np.minimum.reduceat(rel, st) + spacing
     if cfg.method == "circle_fit" and (size >= 2).any():
         # start: mean hit range + pi R / 4 (mean depth of a half circle seen from afar)
@@ -201,17 +201,17 @@ def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
                                            cfg.fit_tol_m)
         cov_rb[:, 1, 1] += (0.05 * spacing) ** 2
         rng_c = np.abs(centre)
-        bearing = np.angle(centre)
+        bearing = _angle(centre)
         if not use.all():  # keep Eq. 19's range model where the fit is not usable
             c0, rc, cov0 = _range_model(rr, rel, width, spacing, st, cid, size, u0, R, sigma_cl)
             centre = np.where(use, centre, c0)
             rng_c = np.where(use, rng_c, rc)
-            bearing = np.where(use, bearing, np.angle(u0))
+            bearing = np.where(use, bearing, _angle(u0))
             cov_rb = np.where(use[:, None, None], cov_rb, cov0)
     else:
         centre, rng_c, cov_rb = _range_model(rr, rel, width, spacing, st, cid, size, u0, R,
                                              sigma_cl)
-        bearing = np.angle(u0)
+        bearing = _angle(u0)
 
     expected = 2.0 * np.arcsin(np.minimum(1.0, R / rng_c))
     tol = spacing * (1.0 + cfg.width_tolerance_beams) + cfg.width_tolerance_frac * expected
@@ -223,6 +223,11 @@ def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:
     xy = np.empty((centre.size, 2))
     xy[:, 0], xy[:, 1] = centre.real, centre.imag
     return DetectionBatch(scan_index, xy, rng_c, bearing, cov_rb, mean_int, size, width)
+
+
+def _angle(z: CArray) -> FloatArray:
+    """``np.angle`` without its Python wrapper (the same arctan2 of the same parts)."""
+    return np.arctan2(z.imag, z.real)
 
 
 def _range_model(rr: FloatArray, rel: FloatArray, width: FloatArray, spacing: FloatArray,
@@ -263,7 +268,7 @@ def _fit_circles(P: CArray, U: CArray, cid: IntArray,
     X = np.empty((P.size, 3), dtype=complex)
     single = size < 2
     any_single = bool(single.any())
-    half_n = 0.5 * size
+    half_n: FloatArray = 0.5 * size.astype(float)
     for _ in range(max(1, iters)):
         d = c[cid] - P
         nrm = np.abs(d)
@@ -301,24 +306,25 @@ def _fit_circles(P: CArray, U: CArray, cid: IntArray,
     X[:, 1] = w
     X[:, 2] = w * JJ
     s = np.add.reduceat(X, st, axis=0)
-    n = size.astype(float)
-    a, b = 0.5 * n, 0.5 * s[:, 0]  # A = a I + M(b), A^-1 = (a I - M(b)) / (a^2 - |b|^2)
+    a = half_n  # A = a I + M(b), A^-1 = (a I - M(b)) / (a^2 - |b|^2)
+    b = 0.5 * s[:, 0]
     ab = np.abs(b)
-    det = a * a - ab * ab
+    ab2 = ab * ab
+    det = a * a - ab2
     ok = (size >= 2) & (a - ab > 1e-8 * (a + ab))  # cond(J^T J) = (a + |b|) / (a - |b|) < 1e8
-    Ai = np.empty((c.size, 2, 2))  # det * A^-1
-    Ai[:, 0, 0], Ai[:, 1, 1] = a - b.real, a + b.real
-    Ai[:, 0, 1] = Ai[:, 1, 0] = -b.imag
-    B = np.empty((c.size, 2, 2))
+    # det^2 cov = (a I - M(b)) (b0 I + M(b1)) (a I - M(b)) = c I + M(z) in closed form, with
+    # M(u) M(v) acting as multiplication by u conj(v): c = b0 (a^2 + |b|^2) - 2 a Re(b conj(b1)),
+    # z = a^2 b1 - 2 a b0 b + b^2 conj(b1) (tests/test_detection.py checks it against matrices)
     b0, b1 = 0.5 * s[:, 1].real, 0.5 * s[:, 2]
-    B[:, 0, 0], B[:, 1, 1] = b0 + b1.real, b0 - b1.real
-    B[:, 0, 1] = B[:, 1, 0] = b1.imag
-    cov = Ai @ B @ Ai  # (radial, tangential) m^2, times det^2
-    scale = np.empty((c.size, 2, 2))  # 1 / det^2, tangential m -> bearing rad
-    scale[:, 0, 0] = 1.0 / np.where(ok, det, 1.0) ** 2
-    scale[:, 0, 1] = scale[:, 1, 0] = scale[:, 0, 0] / rng
-    scale[:, 1, 1] = scale[:, 0, 1] / rng
-    cov *= scale
+    bb1 = b * b1.conj()
+    cc = b0 * (a * a + ab2) - 2.0 * a * bb1.real
+    z = a * a * b1 - 2.0 * a * b0 * b + b * bb1
+    k = 1.0 / np.where(ok, det, 1.0) ** 2  # 1 / det^2
+    kt = k / rng  # tangential m -> bearing rad
+    cov = np.empty((c.size, 2, 2))  # (range, bearing)
+    cov[:, 0, 0] = (cc + z.real) * k
+    cov[:, 0, 1] = cov[:, 1, 0] = z.imag * kt
+    cov[:, 1, 1] = (cc - z.real) * kt / rng
     # a centre behind the arc (fit collapsed onto the wrong side) is not plausible
     use = ok & (rng >= min_range) & (np.abs(c - c0) < 2 * radius) & np.isfinite(rng)
     return use, c, cov

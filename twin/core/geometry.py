@@ -21,6 +21,11 @@ def wrap_angle(angle_rad: ArrayLike) -> FloatArray:
     return np.asarray((a + np.pi) % (2.0 * np.pi) - np.pi)
 
 
+def wrap_angle_float(angle_rad: float) -> float:
+    """:func:`wrap_angle` of one Python float (the same floored modulo, no array round trip)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
 def rot2(yaw_rad: float) -> FloatArray:
     """2x2 rotation matrix of a planar heading."""
     c, s = np.cos(yaw_rad), np.sin(yaw_rad)
@@ -58,7 +63,9 @@ def inverse(T_a_b: ArrayLike) -> FloatArray:
 def transform_points(T_a_b: ArrayLike, points_b: ArrayLike) -> FloatArray:
     """Map (n, 2) points from frame b to frame a."""
     ab = np.asarray(T_a_b, dtype=float)
-    p = np.atleast_2d(np.asarray(points_b, dtype=float))
+    p = np.asarray(points_b, dtype=float)
+    if p.ndim == 1:
+        p = p.reshape(1, -1)
     return np.asarray(p @ rot2(float(ab[2])).T + ab[:2])
 
 

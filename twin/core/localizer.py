@@ -202,7 +202,8 @@ class Localizer:
         used = tuple(sorted({ids[m] for m in obs.landmark_index.tolist()}))
         T = res.T_map_base
         p_map = transform_points(T, dets.points_base[[d for d, _ in pairs]])
-        residual = float(np.linalg.norm(p_map - obs.landmark_xy_m, axis=1).sum()) / len(pairs)
+        e = p_map - obs.landmark_xy_m
+        residual = float(np.sqrt((e * e).sum(axis=1)).sum()) / len(pairs)  # mean distance
         g = gdop_from_jacobian(res.J_pose) if res.J_pose is not None else gdop(
             T, obs.T_base_scanner, obs.landmark_xy_m)
         mean_nis = float(res.nis.sum()) / len(res.nis)

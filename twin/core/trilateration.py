@@ -24,11 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.core.geometry import circular_mean, compose, inverse, wrap_angle
+from twin.core.geometry import circular_mean, compose, inverse, wrap_angle, wrap_angle_float
 from twin.core.smallmat import eigvalsh_sym3_min, inv_sym3, solve_sym3
 
 FloatArray = NDArray[np.float64]
-_EPS_EYE3 = 1e-12 * np.eye(3)  # keeps a GN step finite when heading is barely observable
+_STEP_RIDGE = 1e-12  # on H's diagonal: keeps a GN step finite when heading is barely observable
 
 
 @dataclass(frozen=True)
@@ -194,7 +194,8 @@ def _whitener(cov: FloatArray) -> FloatArray:
     c00 = np.sqrt(cov[:, 0, 0])
     c10 = cov[:, 1, 0] / c00
     c11 = np.sqrt(cov[:, 1, 1] - c10 * c10)
-    M = np.zeros_like(cov)
+    M = np.empty_like(cov)
+    M[:, 0, 1] = 0.0
     M[:, 0, 0], M[:, 1, 1] = 1.0 / c00, 1.0 / c11
     M[:, 1, 0] = -c10 / (c00 * c11)
     return M
@@ -336,7 +337,7 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
             singular = True
             break
         T = T + step
-        T[2] = float(wrap_angle(T[2]))
+        T[2] = wrap_angle_float(float(T[2]))
         it += 1
         if float(step @ step) < tol * tol:
             res = res - (Jf @ step).reshape(n, 2)
@@ -355,7 +356,8 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         chi2 = float(e @ W @ e)
     # Observable only if H is well conditioned: relative eigenvalue floor 1e-12 (assumption:
     # ~1e4 above double rounding on H's scale; one reflector seen twice gives ~1e-17).
-    if not np.all(np.isfinite(H)) or eigvalsh_sym3_min(H) <= 1e-12 * float(np.trace(H)):
+    trace = float(H[0, 0] + H[1, 1] + H[2, 2])
+    if not math.isfinite(float(H.sum())) or eigvalsh_sym3_min(H) <= 1e-12 * trace:
         singular = True
     else:
         try:
@@ -382,9 +384,9 @@ def _inv_or_pinv(A: FloatArray) -> FloatArray:
 def _step(H: FloatArray, g: FloatArray) -> FloatArray | None:
     """Gauss-Newton step ``H^-1 g``; the minimum-norm step when ``H`` is singular (the pose
     direction the observations do not fix stays put); None when H or g is not finite."""
-    if not (np.all(np.isfinite(H)) and np.all(np.isfinite(g))):
-        return None
-    try:
-        return solve_sym3(H + _EPS_EYE3, g)
-    except np.linalg.LinAlgError:
+    try:  # the ridge keeps a step finite when heading is barely observable
+        return solve_sym3(H, g, ridge=_STEP_RIDGE)
+    except np.linalg.LinAlgError:  # singular or not finite (rare: checked only then)
+        if not (np.isfinite(H).all() and np.isfinite(g).all()):
+            return None
         return np.asarray(np.linalg.pinv(H) @ g, float)
