@@ -16,6 +16,7 @@ clusters. :func:`detect_reflectors` wraps the batch into :class:`Detection` reco
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -94,67 +95,66 @@ def _empty_batch() -> DetectionBatch:
                           np.zeros((0, 2, 2)), z.copy(), np.zeros(0, dtype=np.intp), z.copy())
 
 
-def _scan_clusters(scan: Scan, cfg: DetectionConfig
-                   ) -> tuple[FloatArray, FloatArray, FloatArray, IntArray] | None:
-    """Flagged beams of one scan in cluster order: (angles, ranges, intensities, cluster starts).
-
-    A cluster ends at a gap of more than ``max_gap_beams`` missing beams or a range jump; the
-    scan's last cluster continues its first one across the seam of the beam order (it is moved
-    to the front) when no more than ``max_gap_beams`` beams lie between them, whatever the
-    angles of that seam (it is bearing 0 in the simulator's order, +-pi in a -pi..pi scan).
-    """
-    idx = (scan.flag > scan.self_hit).nonzero()[0]  # flagged and not the robot itself
-    rr = scan.ranges_m[idx]
-    inside = (rr >= cfg.min_range_m) & (rr <= cfg.max_range_m)  # NaN (no return) is False
-    if not inside.all():
-        idx, rr = idx[inside], rr[inside]
-    m = idx.size
-    if m == 0:
-        return None
-    a, inten = scan.angles_rad[idx], scan.intensity[idx]
-    brk = (((idx[1:] - idx[:-1]) > cfg.max_gap_beams + 1)
-           | (np.abs(rr[1:] - rr[:-1]) > cfg.max_range_jump_m)).nonzero()[0] + 1
-    n_beams = scan.angles_rad.shape[0]
-    if brk.size:
-        # angular gap from the last flagged beam round to the first one: the angles may wrap
-        # anywhere in the beam order (the simulator's at beam n/2, so its last beam is at
-        # -2 pi / n and its first at 0; a -pi..pi scan's at beam 0), so modulo 2 pi
-        gap = float((a[0] - a[-1]) % _TWO_PI) * n_beams / _TWO_PI
-        if gap <= cfg.max_gap_beams + 1.01 and abs(rr[0] - rr[-1]) <= cfg.max_range_jump_m:
-            s_last = int(brk[-1])  # seam: the last cluster goes first and absorbs the first one
-            a, rr, inten = (np.concatenate([v[s_last:], v[:s_last]]) for v in (a, rr, inten))
-            brk = brk[:-1] + (m - s_last)
-    starts = np.empty(brk.size + 1, dtype=np.intp)
-    starts[0] = 0
-    starts[1:] = brk
-    return a, rr, inten, starts
-
-
 def _clusters(scans: Sequence[Scan], cfg: DetectionConfig
               ) -> tuple[IntArray, IntArray, int, FloatArray, FloatArray, FloatArray,
                          FloatArray] | None:
-    """Clusters of all scans (:func:`_scan_clusters`) stacked; a cluster never spans two scans.
+    """Flagged beams of all scans split into clusters in one pass.
 
-    Returns (starts, scan of each cluster, flagged beam count, beam angles, ranges and
+    Returns (cluster starts, scan of each cluster, flagged beam count, beam angles, ranges and
     intensities in cluster order, beam spacing of each cluster), or None without flagged beams.
+    A cluster ends at a gap of more than ``max_gap_beams`` missing beams or a range jump and
+    never spans two scans (their beam numbers are set apart by more than that gap); a scan's
+    last cluster continues its first one across the seam of the beam order (it is moved to the
+    front of its scan) when no more than ``max_gap_beams`` beams lie between them, whatever the
+    angles of that seam (it is bearing 0 in the simulator's order, +-pi in a -pi..pi scan).
     """
-    parts = [(k, c) for k, s in enumerate(scans) if (c := _scan_clusters(s, cfg)) is not None]
-    if not parts:
+    if not scans:
         return None
-    if len(parts) == 1:
-        a, rr, inten, starts = parts[0][1]
+    sel = [(s.flag > s.self_hit).nonzero()[0] for s in scans]  # flagged, not the robot itself
+    sizes = [s.angles_rad.shape[0] for s in scans]
+    edges = [0]  # first beam number of each scan, then one past the last scan's
+    for n in sizes:
+        edges.append(edges[-1] + n + cfg.max_gap_beams + 2)
+    if len(scans) == 1:
+        beam, s0 = sel[0], scans[0]
+        rr, a, inten = s0.ranges_m[beam], s0.angles_rad[beam], s0.intensity[beam]
     else:
-        a, rr, inten = (np.concatenate([c[j] for _, c in parts]) for j in range(3))
-        shifted, offset = [], 0
-        for _, c in parts:
-            shifted.append(c[3] + offset)
-            offset += c[0].size
-        starts = np.concatenate(shifted)
-    n_cl = [c[3].size for _, c in parts]
-    cscan = np.repeat(np.array([k for k, _ in parts], dtype=np.intp), n_cl)
-    spacing = np.repeat(np.array([_TWO_PI / max(2, scans[k].angles_rad.shape[0])
-                                  for k, _ in parts]), n_cl)
-    return starts, cscan, int(a.size), a, rr, inten, spacing
+        rr = np.concatenate([s.ranges_m[i] for s, i in zip(scans, sel, strict=True)])
+        a = np.concatenate([s.angles_rad[i] for s, i in zip(scans, sel, strict=True)])
+        inten = np.concatenate([s.intensity[i] for s, i in zip(scans, sel, strict=True)])
+        beam = np.concatenate([i + e for i, e in zip(sel, edges, strict=False)])
+    inside = (rr >= cfg.min_range_m) & (rr <= cfg.max_range_m)  # NaN (no return) is False
+    if not inside.all():
+        beam, rr, a, inten = beam[inside], rr[inside], a[inside], inten[inside]
+    m = beam.size
+    if m == 0:
+        return None
+    brk = ((((beam[1:] - beam[:-1]) > cfg.max_gap_beams + 1)
+            | (np.abs(rr[1:] - rr[:-1]) > cfg.max_range_jump_m)).nonzero()[0] + 1).tolist()
+    bounds = np.searchsorted(beam, edges).tolist()  # each scan's flagged beams: [lo, hi)
+    perm = None
+    for k, n_beams in enumerate(sizes):
+        lo, hi = bounds[k], bounds[k + 1]
+        j0, j1 = bisect.bisect_right(brk, lo), bisect.bisect_left(brk, hi)
+        if j1 <= j0:  # one cluster or none in this scan
+            continue
+        # angular gap from the scan's last flagged beam round to its first: the angles may wrap
+        # anywhere in the beam order (the simulator's at beam n/2, so its last beam is at
+        # -2 pi / n and its first at 0; a -pi..pi scan's at beam 0), so modulo 2 pi
+        gap = (float(a[lo]) - float(a[hi - 1])) % _TWO_PI * n_beams / _TWO_PI
+        if gap <= cfg.max_gap_beams + 1.01 and \
+                abs(float(rr[lo]) - float(rr[hi - 1])) <= cfg.max_range_jump_m:
+            s_last = brk[j1 - 1]  # seam: the last cluster goes first and absorbs the first one
+            if perm is None:
+                perm = np.arange(m)
+            perm[lo:hi] = np.concatenate([perm[s_last:hi], perm[lo:s_last]])
+            brk[j0:j1] = [b + (hi - s_last) for b in brk[j0:j1 - 1]]
+    if perm is not None:
+        a, rr, inten = a[perm], rr[perm], inten[perm]
+    starts = np.array([0, *brk], dtype=np.intp)
+    cscan = np.searchsorted(np.array(bounds[:-1]), starts, side="right") - 1
+    spacing = np.array([_TWO_PI / max(2, n) for n in sizes])[cscan]
+    return starts, cscan, m, a, rr, inten, spacing
 
 
 def detect_batch(scans: Sequence[Scan], cfg: DetectionConfig) -> DetectionBatch:

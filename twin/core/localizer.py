@@ -111,10 +111,11 @@ class Localizer:
 
     def pair_observations(self, dets: Detections, pairs: Pairs) -> Observations:
         """Range/bearing observations of (detection row, map row) ``pairs``."""
-        di = [d for d, _ in pairs]
-        mi = np.array([m for _, m in pairs], dtype=np.intp)
+        dm = np.array(pairs, dtype=np.intp).reshape(-1, 2)  # one conversion, four gathers
+        di, mi = dm[:, 0], dm[:, 1]
         return Observations(dets.T_base_scanner[di], self.landmarks.xy_m[mi], dets.z[di],
-                            dets.batch.cov_rb[di], mi, tuple(dets.scanner[i] for i in di))
+                            dets.batch.cov_rb[di], mi,
+                            tuple(dets.scanner[d] for d, _ in pairs))
 
     def _refine(self, obs: Observations, T0: FloatArray,
                 prior: tuple[FloatArray, FloatArray] | None) -> RefineResult:
