@@ -28,7 +28,7 @@ def wrap_angle_float(angle_rad: float) -> float:
 
 def rot2(yaw_rad: float) -> FloatArray:
     """2x2 rotation matrix of a planar heading."""
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)  # the same values as np.cos on a float
     return np.array([[c, -s], [s, c]])
 
 

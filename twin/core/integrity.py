@@ -65,12 +65,12 @@ def assess(n_reflectors: int, cov: NDArray[np.float64], gdop: float, mean_nis: f
                        f"tolerance {cfg.print_tolerance_m * 1e3:.1f} mm")
     if n_reflectors < cfg.min_reflectors:
         reasons.append(f"only {n_reflectors} reflectors")
-    if not np.all(np.isfinite(cov)):
+    if not math.isfinite(float(cov.sum())):
         reasons.append("covariance not finite")
     else:
         if math.sqrt(max(eigvalsh_sym2(cov)[1], 0.0)) > cfg.max_pos_sigma_m:
             reasons.append("position covariance above threshold")
-        if np.sqrt(max(float(cov[2, 2]), 0.0)) > cfg.max_yaw_sigma_rad:
+        if math.sqrt(max(float(cov[2, 2]), 0.0)) > cfg.max_yaw_sigma_rad:
             reasons.append("heading covariance above threshold")
     if not gdop <= cfg.max_gdop:
         reasons.append(f"GDOP {gdop:.1f} above {cfg.max_gdop}")

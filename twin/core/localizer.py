@@ -229,8 +229,8 @@ class Localizer:
         ids = self.landmarks.ids
         res, pairs, obs = result
         reasons: list[str] = []
-        excluded = self._rejected(dets, res, pairs, cand)
         pts_map = transform_points(res.T_map_base, dets.points_base)
+        excluded = self._rejected(pts_map, pairs, cand)
         used_rows = set(obs.landmark_index.tolist())
         doubled = [m for m in doubled_reflectors(pts_map, dets.scan_id, self.landmarks.xy_m,
                                                  icfg.decoy_radius_m) if m in used_rows]
@@ -274,24 +274,24 @@ class Localizer:
         return (res, pairs, obs), _Checks(rr.protection_level_m, tuple(excluded), tuple(decoys),
                                           tuple(reasons))
 
-    def _rejected(self, dets: Detections, res: RefineResult, pairs: Pairs, cand: Pairs
-                  ) -> list[str]:
+    def _rejected(self, pts_map: FloatArray, pairs: Pairs, cand: Pairs) -> list[str]:
         """Reflectors associated in ``cand`` but left out by the residual test, and mapped
-        reflectors not in the fix with an unassociated detection near them (moved?)."""
+        reflectors not in the fix with an unassociated detection near them (moved?);
+        ``pts_map`` all detections in the map frame at the fix."""
         ids = self.landmarks.ids
         in_fix = {m for _, m in pairs}
         out = {m for _, m in cand} - in_fix
         used_det = {d for d, _ in pairs}
-        free = [d for d in range(len(dets.batch)) if d not in used_det]
+        free = [d for d in range(pts_map.shape[0]) if d not in used_det]
         r = self.config.integrity.moved_search_m
         if free and r > 0:
-            pts = transform_points(res.T_map_base, dets.points_base[free])
-            dist = np.linalg.norm(pts[:, None, :] - self.landmarks.xy_m[None, :, :], axis=2)
-            near = np.argmin(dist, axis=1)
-            for k, m in enumerate(near.tolist()):
-                gap = float(dist[k, m])
-                if m not in in_fix and self.config.integrity.decoy_radius_m * 0.1 < gap <= r:
-                    out.add(m)
+            diff = pts_map[free][:, None, :] - self.landmarks.xy_m[None, :, :]
+            d2 = (diff * diff).sum(axis=2)
+            near = d2.argmin(axis=1).tolist()
+            gaps = np.sqrt(d2.min(axis=1)).tolist()
+            r_min = self.config.integrity.decoy_radius_m * 0.1
+            out.update(m for m, gap in zip(near, gaps, strict=True)
+                       if m not in in_fix and r_min < gap <= r)
         return [ids[m] for m in sorted(out)]
 
     def observations(self, scans: Sequence[Scan], T_map_base: FloatArray,
