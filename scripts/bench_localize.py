@@ -49,6 +49,10 @@ VISIBLE_M = 20.0
 NOISE_M = 0.005
 
 
+GOAL_UPDATE_S = 0.5e-3  # issue 18: tracking update at most 0.5 ms ...
+MARKER_REF_S = 0.88e-3  # ... on the host whose marker read this (issue 18's 0.604 ms there)
+
+
 def median_time(f: Callable[..., object], n: int, warmup: int = 3,
                 warmup_s: float = 0.0) -> float:
     """Median wall time of ``n`` calls after ``warmup`` calls and at least ``warmup_s`` seconds
@@ -182,10 +186,14 @@ def main() -> int:
     reloc_rows, reloc_s = bench_global_maps([9, 100, 1000], 5 if args.quick else 20, args.quick)
     # host-speed marker: the 1000-reflector relocalization (0.73 ms on a quiet host of this
     # kind, 0.88 ms on the host of issue 18's 0.604 ms) lets figures of two hosts be compared
+    # the goal scaled by the marker: 0.5 ms on the host whose marker read 0.88 ms
+    ratio = float(np.median(t_track)) / reloc_s[1000]
     rows.append(f"| tracking update (2 scans x 3600 beams, 9 reflectors, {n_det} detections) | "
                 f"{np.median(t_track) * 1e3:8.3f} ms | <= 0.5 ms | detection + association + "
                 f"refinement + integrity; host marker (1000-reflector relocalization) "
-                f"{reloc_s[1000] * 1e3:.2f} ms |")
+                f"{reloc_s[1000] * 1e3:.2f} ms, update / marker {ratio:.2f} (the goal on the "
+                f"marker's scale: <= {GOAL_UPDATE_S / MARKER_REF_S:.2f}, i.e. 0.5 ms where the "
+                f"marker reads {MARKER_REF_S * 1e3:.2f} ms) |")
     rows.append(f"| global localization, same scans (no prior) | {np.median(t_glob) * 1e3:8.3f} ms"
                 " | - | triangle matching + refinement + integrity |")
     rows += reloc_rows
