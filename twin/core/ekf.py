@@ -54,31 +54,52 @@ def motion_jacobians(T: FloatArray, v_xy: FloatArray, dt: float) -> tuple[FloatA
     return F, G
 
 
-def predict_step(state: EkfState, v_xy_base: Sequence[float] | FloatArray, wz_rad_s: float,
-                 dt_s: float,
-                 cfg: EkfConfig) -> EkfState:
-    """``P' = F P F^T + G Q G^T`` with the first-order motion model (scalar arithmetic: this
-    runs at the control rate, where numpy's per-call cost on 3-vectors would dominate)."""
-    vx, vy = float(v_xy_base[0]), float(v_xy_base[1])
-    T = state.T_map_base
-    yaw = float(T[2])
+#: The filter in plain floats, for the control-rate path: (x, y, yaw, p00, p01, p02, p11, p12,
+#: p22, t_s), the covariance by its upper triangle (it is symmetric).
+FlatState = tuple[float, float, float, float, float, float, float, float, float, float]
+
+
+def flat_state(state: EkfState) -> FlatState:
+    """``state`` as floats (the lower triangle of the covariance is not read)."""
+    (x, y, yaw), ((p00, p01, p02), (_, p11, p12), (_, _, p22)) = (state.T_map_base.tolist(),
+                                                                  state.cov.tolist())
+    return x, y, yaw, p00, p01, p02, p11, p12, p22, state.t_s
+
+
+def from_flat(f: FlatState) -> EkfState:
+    x, y, yaw, p00, p01, p02, p11, p12, p22, t_s = f
+    return EkfState(np.array([x, y, yaw]),
+                    np.array([[p00, p01, p02], [p01, p11, p12], [p02, p12, p22]]), t_s)
+
+
+def predict_flat(f: FlatState, vx: float, vy: float, wz_rad_s: float, dt_s: float,
+                 cfg: EkfConfig) -> FlatState:
+    """:func:`predict_step` on floats (numpy's per-call cost on 3-vectors would dominate at
+    the control rate; the estimator keeps the state in floats between scans)."""
+    x, y, yaw, p00, p01, p02, p11, p12, p22, t_s = f
     c, s = math.cos(yaw), math.sin(yaw)
     f02 = (-s * vx - c * vy) * dt_s  # F = I + f02 e_02 + f12 e_12
     f12 = (c * vx - s * vy) * dt_s
     sx = abs(vx) * cfg.odom_sigma_frac[0] + cfg.odom_sigma_floor[0]
     sy = abs(vy) * cfg.odom_sigma_frac[1] + cfg.odom_sigma_floor[1]
     qx, qy, qw = (sx * dt_s) ** 2, (sy * dt_s) ** 2, (cfg.gyro_sigma_rad_s * dt_s) ** 2
-    (p00, p01, p02), (_, p11, p12), (_, _, p22) = state.cov.tolist()
     # F P F^T written out for F = I + f02 e_02 + f12 e_12 (P symmetric), plus G Q G^T for
     # G = diag(R(yaw) dt, dt), Q = diag(sx^2, sy^2, sw^2)
     a02, a12 = p02 + f02 * p22, p12 + f12 * p22
     n00 = p00 + 2.0 * f02 * p02 + f02 * f02 * p22 + c * c * qx + s * s * qy
     n01 = p01 + f02 * p12 + f12 * p02 + f02 * f12 * p22 + c * s * (qx - qy)
     n11 = p11 + 2.0 * f12 * p12 + f12 * f12 * p22 + s * s * qx + c * c * qy
-    Pn = np.array([[n00, n01, a02], [n01, n11, a12], [a02, a12, p22 + qw]])
     yaw_n = (yaw + wz_rad_s * dt_s + math.pi) % (2.0 * math.pi) - math.pi
-    Tn = np.array([T[0] + (c * vx - s * vy) * dt_s, T[1] + (s * vx + c * vy) * dt_s, yaw_n])
-    return EkfState(Tn, Pn, state.t_s + dt_s)
+    return (x + (c * vx - s * vy) * dt_s, y + (s * vx + c * vy) * dt_s, yaw_n,
+            n00, n01, a02, n11, a12, p22 + qw, t_s + dt_s)
+
+
+def predict_step(state: EkfState, v_xy_base: Sequence[float] | FloatArray, wz_rad_s: float,
+                 dt_s: float,
+                 cfg: EkfConfig) -> EkfState:
+    """``P' = F P F^T + G Q G^T`` with the first-order motion model."""
+    return from_flat(predict_flat(flat_state(state), float(v_xy_base[0]), float(v_xy_base[1]),
+                                  wz_rad_s, dt_s, cfg))
 
 
 def update_reflectors(state: EkfState, obs: Observations, cfg: EkfConfig, iterations: int = 2,

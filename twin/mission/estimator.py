@@ -22,7 +22,16 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.core.ekf import EkfConfig, EkfState, predict_step, reset, update_reflectors
+from twin.core.ekf import (
+    EkfConfig,
+    EkfState,
+    FlatState,
+    flat_state,
+    from_flat,
+    predict_flat,
+    reset,
+    update_reflectors,
+)
 from twin.core.geometry import transform_points
 from twin.core.integrity import CHI2_GATE_2DOF, IntegrityConfig
 from twin.core.landmarks import LandmarkMap
@@ -90,10 +99,24 @@ class Estimator:
             landmarks = replace(landmarks, cov_xy=self.map_cov)
         self.localizer = Localizer(landmarks, extrinsics, config.localizer)
         self.single = Localizer(landmarks, extrinsics, replace(config.localizer, repeat_count=1))
-        self.state = EkfState(np.zeros(3), np.eye(3))
+        self._state: EkfState | None = EkfState(np.zeros(3), np.eye(3))
+        self._flat: FlatState | None = None  # the state predicted since it was last read
         self.misses = 0
         self.n_updates = 0
         self.n_relocalized = 0
+
+    @property
+    def state(self) -> EkfState:
+        """The EKF state. Predictions run on floats (``ekf.predict_flat``, 50 Hz); the arrays
+        are built when the state is read (scans, the controller, the recorded trajectory)."""
+        if self._state is None:
+            assert self._flat is not None
+            self._state = from_flat(self._flat)
+        return self._state
+
+    @state.setter
+    def state(self, state: EkfState) -> None:
+        self._state, self._flat = state, None
 
     @property
     def pose(self) -> FloatArray:
@@ -104,7 +127,10 @@ class Estimator:
         self.misses = 0
 
     def predict(self, v_xy_base: Sequence[float], wz_rad_s: float, dt_s: float) -> None:
-        self.state = predict_step(self.state, v_xy_base, wz_rad_s, dt_s, self.config.ekf)
+        f = self._flat if self._flat is not None else flat_state(self.state)
+        self._flat = predict_flat(f, float(v_xy_base[0]), float(v_xy_base[1]), wz_rad_s, dt_s,
+                                  self.config.ekf)
+        self._state = None
 
     def update(self, scans: Sequence[Scan], twist_base: Sequence[float] | None = None) -> int:
         """Fuse one set of scans (one per scanner); returns the accepted observations.

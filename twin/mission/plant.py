@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -60,13 +61,39 @@ class PlantCounters:
     scan_wall_s: float = 0.0  # wall time inside the ray casts
 
 
-@dataclass(frozen=True)
-class TickSample:
+class TickSample(NamedTuple):  # a tuple: built every tick, 3x cheaper than a dataclass
     t_s: float
     v_xy_base_m_s: tuple[float, float]  # measured wheel odometry
     wz_rad_s: float  # measured gyro yaw rate
     dt_s: float
     scans: tuple[Scan, ...] | None  # every scanner's scan when one was due, else None
+
+
+def _span(idx: NDArray[np.intp]) -> slice | NDArray[np.intp]:
+    """Contiguous indices as a slice (basic indexing: no index array to walk), else as they
+    are."""
+    i = [int(v) for v in idx]
+    if i and i == list(range(i[0], i[0] + len(i))):
+        return slice(i[0], i[0] + len(i))
+    return np.asarray(idx, np.intp)
+
+
+class _Live:
+    """One mjData's arrays that every tick reads or writes, fetched once (each attribute read
+    of the bindings builds a new array object, ~1 us, and a tick made a dozen), with the
+    robot's indices into them."""
+
+    def __init__(self, sim: Simulation) -> None:
+        d = self.data = sim.data
+        self.qpos, self.qvel, self.ctrl, self.site_xpos = d.qpos, d.qvel, d.ctrl, d.site_xpos
+        self.warn = d.warning.number
+        self.yaw = int(sim.base_qpos[2])
+        self.base_dof = _span(sim.base_dof)
+        self.base_act, self.arm_act = _span(sim.base_actuators), _span(sim.arm_actuators)
+
+    def unstable_count(self) -> int:
+        n = self.warn.tolist()
+        return int(n[_UNSTABLE_IDX[0]] + n[_UNSTABLE_IDX[1]] + n[_UNSTABLE_IDX[2]])
 
 
 class Plant:
@@ -89,8 +116,7 @@ class Plant:
         self._v_last = (0.0, 0.0, 0.0)
         self._v_last_t = -1.0
         self._arm_goal: FloatArray | None = None  # the arm set-point asked for (slowed arm)
-        self._warn_data: mujoco.MjData | None = None
-        self._warn_number = np.zeros(0, np.int32)
+        self._live_data: _Live | None = None
         sim.reset("home")
         self.nozzle_site = sim.model.site("nozzle_site").id
         self._n_warn = self._unstable_count()
@@ -101,23 +127,24 @@ class Plant:
         state = self.__dict__.copy()
         for k in ("hooks", "change_listeners", "stepper", "clock"):
             state.pop(k)
-        for k in ("_warn_data", "_warn_number"):  # views of the live mjData
-            state.pop(k, None)
+        state.pop("_live_data", None)  # views of the live mjData
         return state
 
     def __setstate__(self, state: dict[str, object]) -> None:
         self.__dict__.update(state)
         self.hooks, self.change_listeners = [], []
-        self._warn_data, self._warn_number = None, np.zeros(0, np.int32)
+        self._live_data = None
         self.stepper, self.clock = mj_stepper, time.perf_counter
 
+    def _live(self) -> _Live:
+        """The live arrays of the simulation's current mjData (looked up once per mjData)."""
+        live = self._live_data
+        if live is None or live.data is not self.sim.data:
+            live = self._live_data = _Live(self.sim)
+        return live
+
     def _unstable_count(self) -> int:
-        # the live counter array, looked up once per mjData (the wrappers cost ~10 us a tick)
-        data = self.sim.data
-        if self._warn_data is not data:
-            self._warn_data, self._warn_number = data, data.warning.number
-        n = self._warn_number
-        return int(n[_UNSTABLE_IDX[0]] + n[_UNSTABLE_IDX[1]] + n[_UNSTABLE_IDX[2]])
+        return self._live().unstable_count()
 
     # -- truth (plant side only) --------------------------------------------------------------
     @property
@@ -129,7 +156,7 @@ class Plant:
 
     def nozzle_xyz(self) -> FloatArray:
         """The nozzle's true world position (a live view: read it, do not keep it)."""
-        return self.sim.data.site_xpos[self.nozzle_site]
+        return self._live().site_xpos[self.nozzle_site]
 
     def arm_q(self) -> FloatArray:
         return self.sim.data.qpos[self.sim.arm_qpos].copy()
@@ -185,28 +212,29 @@ class Plant:
     # -- one control tick -------------------------------------------------------------------
     def _body_velocity(self) -> tuple[float, float, float]:
         """True base-frame (vx, vy, wz): the wheel-odometry sensor model's input."""
-        d, sim = self.sim.data, self.sim
-        vx, vy, wz = d.qvel[sim.base_dof].tolist()
-        bx, by = unrotate_xy(float(d.qpos[sim.base_qpos[2]]), vx, vy)
+        live = self._live()
+        vx, vy, wz = live.qvel[live.base_dof].tolist()
+        bx, by = unrotate_xy(live.qpos.item(live.yaw), vx, vy)
         return bx, by, wz
 
     def tick(self, scan_hz: float, twist: FloatArray | None = None,
              arm: tuple[FloatArray, FloatArray] | None = None) -> TickSample:
-        sim, data, k = self.sim, self.sim.data, self.counters
+        sim, k, live = self.sim, self.counters, self._live()
+        data, ctrl = live.data, live.ctrl
         if twist is not None:  # body twist -> world-frame joint velocity targets
-            vx, vy, wz = (float(v) for v in twist)
-            wx, wy = rotate_xy(float(data.qpos[sim.base_qpos[2]]), vx, vy)
-            data.ctrl[sim.base_actuators] = (wx, wy, wz)
+            vx, vy, wz = np.asarray(twist, float).tolist()
+            wx, wy = rotate_xy(live.qpos.item(live.yaw), vx, vy)
+            ctrl[live.base_act] = (wx, wy, wz)
         if arm is not None:
             q, dq = arm
             self._arm_goal = q + SERVO_LEAD_S * dq
             if sim.arm_speed_scale >= 1.0:
-                data.ctrl[sim.arm_actuators] = self._arm_goal
+                ctrl[live.arm_act] = self._arm_goal
         if sim.arm_speed_scale < 1.0 and self._arm_goal is not None:
             # a slowed arm (fault): the set-points slew at the drives' reduced speed
-            c = data.ctrl[sim.arm_actuators]
+            c = ctrl[live.arm_act]
             lim = sim.arm_speed_scale * sim.arm_speed_rad_s * self.dt
-            data.ctrl[sim.arm_actuators] = c + np.clip(self._arm_goal - c, -lim, lim)
+            ctrl[live.arm_act] = c + np.clip(self._arm_goal - c, -lim, lim)
         # the wheels' velocity at the start of this tick is where the last tick left it,
         # unless the base was placed in between (reset, teleport, legs)
         v0 = self._v_last if self._v_last_t == float(data.time) else self._body_velocity()
@@ -216,7 +244,7 @@ class Plant:
         k.n_steps += self.nstep
         k.n_ticks += 1
         t = float(data.time)
-        n_warn = self._unstable_count()
+        n_warn = live.unstable_count()
         if n_warn > self._n_warn:
             raise SimulationUnstable(f"MuJoCo: simulation unstable (bad qacc/qpos/qvel) at "
                                      f"t = {t:.3f} s")

@@ -35,23 +35,26 @@ class OdometrySensor:
         self.rng_odom = rng_odom
         self.rng_gyro = rng_gyro
         self.bias_rad_s = gyro.bias0_rad_s
-        self._odo = np.empty((0, 2))
-        self._gyr = np.empty((0, 2))
+        # the block's deviates as flat lists of floats: no numpy call per tick, and no list per
+        # sample (thousands of small containers would wake the garbage collector)
+        self._odo: list[float] = []
+        self._gyr: list[float] = []
         self._k = 0
         self._v_prev: tuple[float, float] | None = None
 
     def _refill(self) -> None:
-        self._odo = self.rng_odom.standard_normal((self.BLOCK, 2))
-        self._gyr = self.rng_gyro.standard_normal((self.BLOCK, 2))
+        self._odo = self.rng_odom.standard_normal((self.BLOCK, 2)).ravel().tolist()
+        self._gyr = self.rng_gyro.standard_normal((self.BLOCK, 2)).ravel().tolist()
         self._k = 0
 
     def measure(self, v_true_body: Sequence[float], dt_s: float
                 ) -> tuple[tuple[float, float], float]:
         """Measured base-frame (vx, vy) [m/s] and yaw rate [rad/s] for one tick."""
-        if self._k >= self._odo.shape[0]:
+        if self._k >= len(self._odo):
             self._refill()
-        n_odo, n_gyr = self._odo[self._k], self._gyr[self._k]
-        self._k += 1
+        i = self._k
+        o0, o1, g0, g1 = self._odo[i], self._odo[i + 1], self._gyr[i], self._gyr[i + 1]
+        self._k += 2
         o = self.odometry
         vx, vy, wz = float(v_true_body[0]), float(v_true_body[1]), float(v_true_body[2])
         sx, sy = 1.0 + o.scale_error[0], 1.0 + o.scale_error[1]
@@ -60,11 +63,11 @@ class OdometrySensor:
             sy += o.slip_per_m_s2 * abs(vy - self._v_prev[1]) / dt_s
         self._v_prev = (vx, vy)
         mx = (vx * sx + o.drift[0]
-              + float(n_odo[0]) * (abs(vx) * o.sigma_frac[0] + o.sigma_floor[0]))
+              + o0 * (abs(vx) * o.sigma_frac[0] + o.sigma_floor[0]))
         my = (vy * sy + o.drift[1]
-              + float(n_odo[1]) * (abs(vy) * o.sigma_frac[1] + o.sigma_floor[1]))
+              + o1 * (abs(vy) * o.sigma_frac[1] + o.sigma_floor[1]))
         g = self.gyro
         # the yaw-rate scale error (odometry scale, third axis) acts on the gyro
-        w = wz * (1.0 + o.scale_error[2]) + self.bias_rad_s + float(n_gyr[0]) * g.sigma_rad_s
-        self.bias_rad_s += float(n_gyr[1]) * g.bias_rw_rad_s_per_sqrt_s * math.sqrt(dt_s)
+        w = wz * (1.0 + o.scale_error[2]) + self.bias_rad_s + g0 * g.sigma_rad_s
+        self.bias_rad_s += g1 * g.bias_rw_rad_s_per_sqrt_s * math.sqrt(dt_s)
         return (mx, my), w
