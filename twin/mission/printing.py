@@ -60,6 +60,10 @@ def layer_z_m(layer: int, layer_height_m: float) -> float:
 
 
 # -- arm IK -----------------------------------------------------------------------------------
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
+
+
 class ArmIK:
     """Warm-started DLS IK for ``nozzle_site`` (nozzle down) at a fixed base pose."""
 
@@ -79,6 +83,11 @@ class ArmIK:
         self.hi = self.idx.upper - config.joint_margin_rad
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
+        # live views of the private data (the bindings build a new array per attribute read)
+        self._qpos = self.data.qpos
+        self._tip = self.data.site_xpos[self.site_id]
+        self._z = self.data.site_xmat[self.site_id].reshape(3, 3)[:, 2]  # the site's z axis
+        self._J = np.empty((6, len(self.idx.dof_adr)))  # [jacp; w * projected jacr]
 
     def first(self, target: FloatArray, q_init: FloatArray) -> tuple[FloatArray, bool, float]:
         """Cold start through ``solve_ik`` (with its nullspace posture term)."""
@@ -86,15 +95,14 @@ class ArmIK:
         return r.q, r.converged, r.pos_error_m
 
     def solve(self, target: FloatArray, q0: FloatArray) -> tuple[FloatArray, bool, float]:
-        cfg, d, m = self.config, self.data, self.model
+        cfg, d, m, z, J = self.config, self.data, self.model, self._z, self._J
         q = np.clip(np.asarray(q0, float), self.lo, self.hi)
         err = math.inf
         dx, dy, dz = DOWN.tolist()
         for _ in range(cfg.max_iters):
-            d.qpos[self.idx.qpos_adr] = q
+            self._qpos[self.idx.qpos_adr] = q
             mujoco.mj_kinematics(m, d)
-            e_pos = target - d.site_xpos[self.site_id]
-            z = d.site_xmat[self.site_id].reshape(3, 3)[:, 2]
+            e_pos = target - self._tip
             zx, zy, zz = z.tolist()
             cross = np.array([zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx])  # z x DOWN
             s = math.sqrt(float(cross @ cross))
@@ -105,9 +113,9 @@ class ArmIK:
                 return q, True, err
             mujoco.mj_comPos(m, d)  # cdof for the Jacobian
             mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
-            jp = self._jacp[:, self.idx.dof_adr]
-            jr = (np.eye(3) - np.outer(z, z)) @ self._jacr[:, self.idx.dof_adr]
-            J = np.vstack([jp, cfg.rot_weight * jr])
+            J[:3] = self._jacp[:, self.idx.dof_adr]
+            jr = (_EYE3 - np.outer(z, z)) @ self._jacr[:, self.idx.dof_adr]
+            np.multiply(cfg.rot_weight, jr, out=J[3:])
             e = np.concatenate([e_pos, cfg.rot_weight * e_rot])
             q = np.clip(q + dls_step(J, e, cfg.damping, cfg.max_step_rad), self.lo, self.hi)
         return q, False, err

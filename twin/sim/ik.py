@@ -25,6 +25,7 @@ values in ``data``. ``data`` itself is never modified. Units: metres and radians
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import mujoco
 import numpy as np
@@ -155,6 +156,14 @@ def site_jacobian(
     return jacp[:, dof_adr], jacr[:, dof_adr]
 
 
+@lru_cache(maxsize=8)
+def _damped_eye(n: int, damping: float) -> np.ndarray:
+    """``damping * I`` (n x n), read-only: built once, not per IK iteration."""
+    out = damping * np.eye(n)
+    out.setflags(write=False)
+    return out
+
+
 def dls_step(jac: np.ndarray, err: np.ndarray, damping: float, max_step_rad: float,
              extra: np.ndarray | None = None) -> np.ndarray:
     """One damped-least-squares step ``dq = J^T (J J^T + damping I)^-1 e`` (+ ``extra``, e.g. a
@@ -163,10 +172,10 @@ def dls_step(jac: np.ndarray, err: np.ndarray, damping: float, max_step_rad: flo
     The one IK step of the package: :func:`solve_ik` and the printer's warm-started
     ``ArmIK.solve`` both take it.
     """
-    dq = jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(jac.shape[0]), err)
+    dq = jac.T @ np.linalg.solve(jac @ jac.T + _damped_eye(jac.shape[0], damping), err)
     if extra is not None:
         dq += extra
-    step = float(np.max(np.abs(dq)))
+    step = float(np.abs(dq).max())
     if step > max_step_rad:
         dq *= max_step_rad / step
     return np.asarray(dq)
