@@ -24,6 +24,17 @@ from numpy.typing import NDArray
 from twin.core.scan import Scan
 
 
+def _v_coefficients(th: NDArray[np.float64], c: NDArray[np.float64], s: NDArray[np.float64]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``sin th / th`` and ``(1 - cos th) / th`` (1 and 0 where th is ~0); the masked form only
+    when some th is that small (rare: no turn, or the beam at the stamp)."""
+    small = np.abs(th) < 1e-9
+    if not small.any():
+        return s / th, (1.0 - c) / th
+    ths = np.where(small, 1.0, th)
+    return np.where(small, 1.0, s / ths), np.where(small, 0.0, (1.0 - c) / ths)
+
+
 def deskew(scan: Scan, twist_base: Sequence[float], T_base_scanner: Sequence[float],
            time_offset_s: float = 0.0, beams: NDArray[np.bool_] | None = None) -> Scan:
     """The scan as if every beam had been taken at ``t_s`` (see the module docstring).
@@ -39,11 +50,8 @@ def deskew(scan: Scan, twist_base: Sequence[float], T_base_scanner: Sequence[flo
     tau = (np.zeros_like(r) if scan.beam_time_s is None
            else np.asarray(scan.beam_time_s, float)[sel]) - time_offset_s
     th = wz * tau
-    small = np.abs(th) < 1e-9
-    ths = np.where(small, 1.0, th)
     c, s = np.cos(th), np.sin(th)
-    a = np.where(small, 1.0, s / ths)
-    b = np.where(small, 0.0, (1.0 - c) / ths)
+    a, b = _v_coefficients(th, c, s)
     tx = (a * vx - b * vy) * tau
     ty = (b * vx + a * vy) * tau
     bx, by, byaw = (float(v) for v in T_base_scanner)
