@@ -100,14 +100,15 @@ class Printer:
         sq_sum, n_err = 0.0, 0
         failure: PrintFailure | None = None
         t_k, printing, targets = traj.t_list, traj.printing.tolist(), traj.target_world.tolist()
+        dt, n_k, end_s = loop.dt, len(t_k), traj.duration_s
         while True:
-            t = loop.time_s - t0 + loop.dt
+            t = loop.time_s - t0 + dt
             q, dq, printed, k = traj.sample(t)
             loop.tick(cfg.scan_hz_printing, self.hold_twist(), arm=(q, dq))
-            if 0 < k < len(t_k) and printing[k]:
+            if 0 < k < n_k and printing[k]:
                 a = (t - t_k[k - 1]) / (t_k[k] - t_k[k - 1])
-                p0, p1 = targets[k - 1], targets[k]
-                px, py, pz = (p0[i] + a * (p1[i] - p0[i]) for i in range(3))
+                (x0, y0, z0), (x1, y1, z1) = targets[k - 1], targets[k]
+                px, py, pz = x0 + a * (x1 - x0), y0 + a * (y1 - y0), z0 + a * (z1 - z0)
                 tip = plant.nozzle_xyz().tolist()
                 # the planned path moved as the base stood at the print start
                 ex, ey, ez = tip[0] - (c * px - s_ * py + ox), tip[1] - (s_ * px + c * py + oy), \
@@ -123,12 +124,12 @@ class Printer:
                 else:
                     rec.add(printed, [px, py, pz], tip)
             done = failure is not None
-            if done or printed - printed_shown >= step_m or (t >= traj.duration_s
+            if done or printed - printed_shown >= step_m or (t >= end_s
                                                              and printed > printed_shown):
                 self._lay(rec, uid, printed)
                 plant.set_wall_progress(uid, printed)
                 printed_shown = printed
-            if done or t >= traj.duration_s + 0.5:
+            if done or t >= end_s + 0.5:
                 break
         if failure is None:
             end = self.layers(uid) * L
