@@ -1,6 +1,7 @@
 """The mission's estimator de-skews scans with the odometry twist (issue 11 item 2): an update
 with the twist equals an update on the scans de-skewed beforehand, and differs from one without
-it when the scans carry per-beam times; ideal scans (no per-beam times) are unaffected."""
+it when the scans carry per-beam times; ideal scans (no per-beam times) are unaffected. And its
+control-rate prediction on floats is the ``predict_step`` chain (issue 18)."""
 
 from __future__ import annotations
 
@@ -51,3 +52,29 @@ def test_ideal_scans_are_not_touched() -> None:
     a.update(scans, TWIST)
     b.update(scans)
     np.testing.assert_array_equal(a.pose, b.pose)
+
+
+def test_predictions_on_floats_equal_the_predict_step_chain() -> None:
+    """The estimator predicts on floats and builds the state's arrays only when it is read
+    (twin.core.ekf.predict_flat): whether or not it is read in between, and across a scan
+    update, the state is the chain of ``predict_step`` calls bit for bit."""
+    from twin.core.ekf import predict_step
+
+    rng = np.random.default_rng(3)
+    lazy, eager = _estimator(), _estimator()
+    ref = eager.state
+    scans = _scans(with_times=False)
+    for k in range(120):
+        v, w, dt = rng.normal(0.0, 0.3, 2), float(rng.normal(0.0, 0.2)), 0.02
+        lazy.predict(v, w, dt)
+        ref = predict_step(ref, v, w, dt, lazy.config.ekf)
+        if k % 7 == 0:  # read now and then, as the controller and the recorder do
+            np.testing.assert_array_equal(lazy.pose, ref.T_map_base)
+        if k == 60:  # a scan update in between starts the floats from its state
+            eager.state = ref
+            lazy.update(scans)
+            eager.update(scans)
+            ref = eager.state
+    np.testing.assert_array_equal(lazy.state.T_map_base, ref.T_map_base)
+    np.testing.assert_array_equal(lazy.state.cov, ref.cov)
+    assert lazy.state.t_s == ref.t_s
