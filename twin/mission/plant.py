@@ -119,7 +119,7 @@ class Plant:
         self._live_data: _Live | None = None
         sim.reset("home")
         self.nozzle_site = sim.model.site("nozzle_site").id
-        self._n_warn = self._unstable_count()
+        self._n_warn = self._live().unstable_count()
 
     def __getstate__(self) -> dict[str, object]:
         """Pickled in a mission checkpoint: hooks, listeners, stepper and clock are the
@@ -142,9 +142,6 @@ class Plant:
         if live is None or live.data is not self.sim.data:
             live = self._live_data = _Live(self.sim)
         return live
-
-    def _unstable_count(self) -> int:
-        return self._live().unstable_count()
 
     # -- truth (plant side only) --------------------------------------------------------------
     @property
