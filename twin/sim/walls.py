@@ -303,9 +303,9 @@ class WallState:
         under the nozzle counts), so the arm and the base meet the wall as it really is.
         """
         L, n = self.length_m[unit_id], self.n_layers[unit_id]
-        printed_m = float(np.clip(printed_m, 0.0, L * n))
+        printed_m = min(max(float(printed_m), 0.0), L * n)  # (np.clip: 20 us on a float)
         self._printed_m[unit_id] = printed_m
-        begun = min(n, int(np.ceil(printed_m / L - 1e-9)))
+        begun = min(n, math.ceil(printed_m / L - 1e-9))
         height = begun * self.world.walls.layer_height_m
         for b in self._bind:
             done = printed_m >= b.chunk_done_m[unit_id] - 1e-9
