@@ -212,6 +212,9 @@ def bench_ray(spec: Any, tmp: Path, n: int, repeats: int) -> None:
                 if nodes == 2:
                     second = cluster.add_node(num_cpus=1)
                     cluster.wait_for_nodes()
+                # a standing cluster: the nodes' boot (raylet, prestarted workers, the twin
+                # package unpacked) is done before a sweep comes, not part of it
+                first_result_s(lambda t, k=nodes: ray_results(t, k, cluster.address), 4 * nodes)
                 res = run_sweep(spec, tmp / f"ray{nodes}_{rep}", workers=nodes, backend="ray",
                                 address=cluster.address, progress=False)
                 assert res.failed == 0 and res.done == n
