@@ -45,6 +45,7 @@ from twin.world import load_world
 from twin.world.imperfections import PRESETS_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
+GOAL_OVERHEAD = 1.15  # issue 18: the mission at most this multiple of its bare physics + casts
 KIND = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
@@ -166,7 +167,9 @@ def main() -> int:
     inside = r.physics_wall_s + r.scan_wall_s
     print(f"inside the mission: mj_step {r.physics_wall_s:.2f} s, ray casts {r.scan_wall_s:.2f} s "
           f"= {inside:.2f} s; mission / (its own physics + casts): {wall / inside:.2f}x")
-    print("goals: real-time factor >= 10x; overhead <= 1.3x the bare cost")
+    ratio = wall / bare_s
+    print(f"goals: real-time factor >= 10x; mission / bare <= {GOAL_OVERHEAD}x (issue 18): "
+          f"{'met' if ratio <= GOAL_OVERHEAD else 'NOT met'} ({ratio:.2f}x)")
     st = r.error_stats()
     print(f"mean station error {st['mean_error_m'] * 1e3:.1f} mm, max "
           f"{st['max_error_m'] * 1e3:.1f} mm")
