@@ -262,16 +262,13 @@ def _fit_circles(P: CArray, U: CArray, cid: IntArray,
     [Im b, -Re b]], acts as ``a z + b conj(z)``. Returns (usable mask, centres, covariance of
     (range, bearing) of each centre); a fit is unusable when its normal matrix is
     ill-conditioned, it collapsed behind the arc or it left its start by more than the diameter
-    (then the caller keeps the range model). The iterations stop once every fit has settled
-    (step below ``tol_m``) or left that way: one diverging cluster (e.g. beams that no circle of
-    this radius fits) no longer keeps all the others iterating to ``iters``.
+    (then the caller keeps the range model).
     """
     c = c0.copy()
     X = np.empty((P.size, 3), dtype=complex)
     single = size < 2
     any_single = bool(single.any())
     half_n: FloatArray = 0.5 * size.astype(float)
-    settled = np.zeros(c.size, dtype=bool)
     for _ in range(max(1, iters)):
         d = c[cid] - P
         nrm = np.abs(d)
@@ -293,12 +290,7 @@ def _fit_circles(P: CArray, U: CArray, cid: IntArray,
         if any_single:
             step[single] = 0.0
         c += step
-        settled = np.abs(step) < tol_m
-        if settled.all():
-            break
-        # a fit that left its start by the diameter is unusable (the range model stands in for
-        # it, below): the others need not iterate on for it
-        if (settled | (np.abs(c - c0) >= 2 * radius)).all():
+        if np.abs(step).max() < tol_m:
             break
     # sandwich covariance in the (radial, tangential) frame of each centre: a range error sigma
     # along beam u moves the residual by sigma * (u . J); cov = A^-1 B A^-1 with A = sum J J^T,
