@@ -141,7 +141,7 @@ class ReflectorMonitor:
 def nis_by_reflector(ids: Sequence[str], landmark_index: NDArray[np.intp],
                      nis: FloatArray) -> dict[str, float]:
     """Mean NIS of each reflector's observations of one fix."""
-    li = np.asarray(landmark_index, dtype=np.intp)
-    total = np.bincount(li, weights=nis).tolist()  # one pass instead of a mask per reflector
-    count = np.bincount(li).tolist()
-    return {ids[m]: total[m] / c for m, c in enumerate(count) if c}
+    out: dict[str, float] = {}
+    for m in np.unique(landmark_index).tolist():
+        out[ids[m]] = float(nis[landmark_index == m].mean())
+    return out
