@@ -188,6 +188,22 @@ def test_full_fidelity_mission(tmp_path: Path) -> None:
     assert all(s.nozzle_rms_m < tol for s in r.stations if s.printed)
 
 
+@pytest.mark.slow
+def test_initial_map_mission_reproduces_its_station_errors() -> None:
+    """Golden closed loop: the demo's initial-map mission over S1-S9 (seed 1, full fidelity).
+
+    Recorded on 872ae41 (the README's figures). The initial-map loop amplifies last-bit changes
+    to millimetres (issue 18: two speed-ups that kept the static golden errors bit for bit moved
+    S6 to 51 mm and S8/S9 to 45 mm), so the reference is bit for bit; regenerate it only
+    deliberately, with the README's demo figures."""
+    world = load_world(ROOT / "worlds" / "paper_workshop.yaml")
+    ref = json.loads((ROOT / "tests" / "data" / "initial_map_mission_seed1_s1_s9.json")
+                     .read_text())
+    lmap = landmark_maps(world, survey_map(world, SEED))["initial"]
+    r = run_mission(world, lmap, MissionConfig(station_order=tuple(ref)), SEED, progress=False)
+    assert {s.id: s.pos_error_m for s in r.stations} == ref
+
+
 def test_evo_reads_the_tum_trajectories(missions: dict[str, MissionResult],
                                         tmp_path: Path) -> None:
     """evo (the usual trajectory evaluation tool) reads both files and its APE equals ours."""
