@@ -28,15 +28,22 @@ FloatArray = NDArray[np.float64]
 DECOY_RADIUS_M = 0.5
 
 
+def squared_distances(points_m: FloatArray, landmarks_xy_m: FloatArray) -> FloatArray:
+    """(n, k) squared distance of each point to each landmark (same frame), m^2."""
+    diff = points_m[:, None, :] - landmarks_xy_m[None, :, :]
+    return (diff * diff).sum(axis=2)
+
+
 def doubled_reflectors(points_map_m: FloatArray, scan_id: NDArray[np.intp],
-                       landmarks_xy_m: FloatArray, radius_m: float = DECOY_RADIUS_M
-                       ) -> tuple[int, ...]:
+                       landmarks_xy_m: FloatArray, radius_m: float = DECOY_RADIUS_M,
+                       d2: FloatArray | None = None) -> tuple[int, ...]:
     """Map rows with two or more detections of one scan within ``radius_m`` that are nearer
-    to this reflector than to any other (detections in the map frame at the current fix)."""
+    to this reflector than to any other (detections in the map frame at the current fix).
+    ``d2``: their :func:`squared_distances`, when the caller has them already."""
     if points_map_m.shape[0] < 2 or landmarks_xy_m.shape[0] == 0:
         return ()
-    diff = points_map_m[:, None, :] - landmarks_xy_m[None, :, :]
-    d2 = (diff * diff).sum(axis=2)
+    if d2 is None:
+        d2 = squared_distances(points_map_m, landmarks_xy_m)
     nearest = d2.argmin(axis=1)
     close = d2.min(axis=1) <= radius_m * radius_m
     # (scan, reflector) of every close detection; a pair seen twice is a doubled reflector
@@ -141,7 +148,7 @@ class ReflectorMonitor:
 def nis_by_reflector(ids: Sequence[str], landmark_index: NDArray[np.intp],
                      nis: FloatArray) -> dict[str, float]:
     """Mean NIS of each reflector's observations of one fix."""
-    out: dict[str, float] = {}
-    for m in np.unique(landmark_index).tolist():
-        out[ids[m]] = float(nis[landmark_index == m].mean())
-    return out
+    li = np.asarray(landmark_index, dtype=np.intp)
+    total = np.bincount(li, weights=nis).tolist()  # one pass instead of a mask per reflector
+    count = np.bincount(li).tolist()
+    return {ids[m]: total[m] / c for m, c in enumerate(count) if c}

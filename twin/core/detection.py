@@ -268,7 +268,7 @@ def _fit_circles(P: CArray, U: CArray, cid: IntArray,
     X = np.empty((P.size, 3), dtype=complex)
     single = size < 2
     any_single = bool(single.any())
-    half_n = 0.5 * size
+    half_n: FloatArray = 0.5 * size.astype(float)
     for _ in range(max(1, iters)):
         d = c[cid] - P
         nrm = np.abs(d)
@@ -306,24 +306,25 @@ def _fit_circles(P: CArray, U: CArray, cid: IntArray,
     X[:, 1] = w
     X[:, 2] = w * JJ
     s = np.add.reduceat(X, st, axis=0)
-    n = size.astype(float)
-    a, b = 0.5 * n, 0.5 * s[:, 0]  # A = a I + M(b), A^-1 = (a I - M(b)) / (a^2 - |b|^2)
+    a = half_n  # A = a I + M(b), A^-1 = (a I - M(b)) / (a^2 - |b|^2)
+    b = 0.5 * s[:, 0]
     ab = np.abs(b)
-    det = a * a - ab * ab
+    ab2 = ab * ab
+    det = a * a - ab2
     ok = (size >= 2) & (a - ab > 1e-8 * (a + ab))  # cond(J^T J) = (a + |b|) / (a - |b|) < 1e8
-    Ai = np.empty((c.size, 2, 2))  # det * A^-1
-    Ai[:, 0, 0], Ai[:, 1, 1] = a - b.real, a + b.real
-    Ai[:, 0, 1] = Ai[:, 1, 0] = -b.imag
-    B = np.empty((c.size, 2, 2))
+    # det^2 cov = (a I - M(b)) (b0 I + M(b1)) (a I - M(b)) = c I + M(z) in closed form, with
+    # M(u) M(v) acting as multiplication by u conj(v): c = b0 (a^2 + |b|^2) - 2 a Re(b conj(b1)),
+    # z = a^2 b1 - 2 a b0 b + b^2 conj(b1) (tests/test_detection.py checks it against matrices)
     b0, b1 = 0.5 * s[:, 1].real, 0.5 * s[:, 2]
-    B[:, 0, 0], B[:, 1, 1] = b0 + b1.real, b0 - b1.real
-    B[:, 0, 1] = B[:, 1, 0] = b1.imag
-    cov = Ai @ B @ Ai  # (radial, tangential) m^2, times det^2
-    scale = np.empty((c.size, 2, 2))  # 1 / det^2, tangential m -> bearing rad
-    scale[:, 0, 0] = 1.0 / np.where(ok, det, 1.0) ** 2
-    scale[:, 0, 1] = scale[:, 1, 0] = scale[:, 0, 0] / rng
-    scale[:, 1, 1] = scale[:, 0, 1] / rng
-    cov *= scale
+    bb1 = b * b1.conj()
+    cc = b0 * (a * a + ab2) - 2.0 * a * bb1.real
+    z = a * a * b1 - 2.0 * a * b0 * b + b * bb1
+    k = 1.0 / np.where(ok, det, 1.0) ** 2  # 1 / det^2
+    kt = k / rng  # tangential m -> bearing rad
+    cov = np.empty((c.size, 2, 2))  # (range, bearing)
+    cov[:, 0, 0] = (cc + z.real) * k
+    cov[:, 0, 1] = cov[:, 1, 0] = z.imag * kt
+    cov[:, 1, 1] = (cc - z.real) * kt / rng
     # a centre behind the arc (fit collapsed onto the wrong side) is not plausible
     use = ok & (rng >= min_range) & (np.abs(c - c0) < 2 * radius) & np.isfinite(rng)
     return use, c, cov

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.bias import consider_cov
-from twin.core.consistency import doubled_reflectors, nis_by_reflector
+from twin.core.consistency import doubled_reflectors, nis_by_reflector, squared_distances
 from twin.core.crlb import gdop, gdop_from_jacobian
 from twin.core.deskew import deskew
 from twin.core.detection import detect_batch
@@ -42,6 +42,7 @@ class _Checks:
     excluded: tuple[str, ...]
     decoys: tuple[str, ...]
     reasons: tuple[str, ...]  # unresolved faults: the status cannot be "ok"
+    d2_m2: FloatArray  # (n, k) squared distance of each detection to each reflector at the fix
 
 
 class Localizer:
@@ -202,9 +203,9 @@ class Localizer:
         ids = self.landmarks.ids
         used = tuple(sorted({ids[m] for m in obs.landmark_index.tolist()}))
         T = res.T_map_base
-        p_map = transform_points(T, dets.points_base[[d for d, _ in pairs]])
-        e = p_map - obs.landmark_xy_m
-        residual = float(np.sqrt((e * e).sum(axis=1)).sum()) / len(pairs)  # mean distance
+        d_pair = np.array(pairs, dtype=np.intp).reshape(-1, 2)
+        # mean distance of the paired detections to their reflectors
+        residual = float(np.sqrt(checks.d2_m2[d_pair[:, 0], d_pair[:, 1]]).sum()) / len(pairs)
         g = gdop_from_jacobian(res.J_pose) if res.J_pose is not None else gdop(
             T, obs.T_base_scanner, obs.landmark_xy_m)
         mean_nis = float(res.nis.sum()) / len(res.nis)
@@ -229,11 +230,13 @@ class Localizer:
         ids = self.landmarks.ids
         res, pairs, obs = result
         reasons: list[str] = []
-        pts_map = transform_points(res.T_map_base, dets.points_base)
-        excluded = self._rejected(pts_map, pairs, cand)
+        T_fix = res.T_map_base
+        pts_map = transform_points(T_fix, dets.points_base)
+        d2 = squared_distances(pts_map, self.landmarks.xy_m)
+        excluded = self._rejected(d2, pairs, cand)
         used_rows = set(obs.landmark_index.tolist())
         doubled = [m for m in doubled_reflectors(pts_map, dets.scan_id, self.landmarks.xy_m,
-                                                 icfg.decoy_radius_m) if m in used_rows]
+                                                 icfg.decoy_radius_m, d2) if m in used_rows]
         decoys: list[str] = []
         if doubled:
             kept = [p for p in pairs if p[1] not in doubled]
@@ -248,7 +251,7 @@ class Localizer:
             reasons.append("singular geometry: the reflectors do not fix the pose")
         if not icfg.raim:
             return (res, pairs, obs), _Checks(float("nan"), tuple(excluded), tuple(decoys),
-                                              tuple(reasons))
+                                              tuple(reasons), self._at(res, T_fix, d2, dets))
 
         def solve(o: Observations, T0: FloatArray) -> RefineResult:
             return self._refine(o, T0, prior)
@@ -272,21 +275,29 @@ class Localizer:
             res, pairs, obs = self._solve(dets, pairs, res.T_map_base, prior)
         # excluded reflectors are named in PoseEstimate.excluded; the fix without them may be ok
         return (res, pairs, obs), _Checks(rr.protection_level_m, tuple(excluded), tuple(decoys),
-                                          tuple(reasons))
+                                          tuple(reasons), self._at(res, T_fix, d2, dets))
 
-    def _rejected(self, pts_map: FloatArray, pairs: Pairs, cand: Pairs) -> list[str]:
+    def _at(self, res: RefineResult, T: FloatArray, d2: FloatArray, dets: Detections
+            ) -> FloatArray:
+        """``d2`` (detections to reflectors at ``T``) at the final fix ``res``: the same
+        unless the fix was solved again without a decoy or an excluded reflector."""
+        if res.T_map_base is T:
+            return d2
+        return squared_distances(transform_points(res.T_map_base, dets.points_base),
+                                 self.landmarks.xy_m)
+
+    def _rejected(self, d2_m2: FloatArray, pairs: Pairs, cand: Pairs) -> list[str]:
         """Reflectors associated in ``cand`` but left out by the residual test, and mapped
         reflectors not in the fix with an unassociated detection near them (moved?);
-        ``pts_map`` all detections in the map frame at the fix."""
+        ``d2_m2`` (n, k) squared distances of all detections to the reflectors at the fix."""
         ids = self.landmarks.ids
         in_fix = {m for _, m in pairs}
         out = {m for _, m in cand} - in_fix
         used_det = {d for d, _ in pairs}
-        free = [d for d in range(pts_map.shape[0]) if d not in used_det]
+        free = [d for d in range(d2_m2.shape[0]) if d not in used_det]
         r = self.config.integrity.moved_search_m
         if free and r > 0:
-            diff = pts_map[free][:, None, :] - self.landmarks.xy_m[None, :, :]
-            d2 = (diff * diff).sum(axis=2)
+            d2 = d2_m2[free]
             near = d2.argmin(axis=1).tolist()
             gaps = np.sqrt(d2.min(axis=1)).tolist()
             r_min = self.config.integrity.decoy_radius_m * 0.1

@@ -30,9 +30,21 @@ def inv_sym3(A: FloatArray) -> FloatArray:
                      [c02 * k, c12 * k, c22 * k]])
 
 
-def solve_sym3(A: FloatArray, b: FloatArray) -> FloatArray:
-    """``A x = b`` for a symmetric 3x3 ``A`` (via :func:`inv_sym3`)."""
-    return inv_sym3(A) @ b
+def solve_sym3(A: FloatArray, b: FloatArray, ridge: float = 0.0) -> FloatArray:
+    """``(A + ridge I) x = b`` for a symmetric 3x3 ``A`` by its adjugate, on Python floats;
+    ``LinAlgError`` when singular or not finite."""
+    (a, b01, c), (_, d, e), (_, _, f) = A.tolist()
+    a, d, f = a + ridge, d + ridge, f + ridge
+    c00, c01, c02 = d * f - e * e, c * e - b01 * f, b01 * e - c * d
+    det = a * c00 + b01 * c01 + c * c02
+    g0, g1, g2 = b.tolist()
+    if det == 0.0 or not math.isfinite(det + g0 + g1 + g2):
+        raise np.linalg.LinAlgError("singular or non-finite 3x3 system")
+    c11, c12, c22 = a * f - c * c, b01 * c - a * e, a * d - b01 * b01
+    k = 1.0 / det
+    return np.array([(c00 * g0 + c01 * g1 + c02 * g2) * k,
+                     (c01 * g0 + c11 * g1 + c12 * g2) * k,
+                     (c02 * g0 + c12 * g1 + c22 * g2) * k])
 
 
 def eigvalsh_sym2(A: FloatArray) -> tuple[float, float]:

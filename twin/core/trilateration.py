@@ -28,7 +28,7 @@ from twin.core.geometry import circular_mean, compose, inverse, wrap_angle, wrap
 from twin.core.smallmat import eigvalsh_sym3_min, inv_sym3, solve_sym3
 
 FloatArray = NDArray[np.float64]
-_EPS_EYE3 = 1e-12 * np.eye(3)  # keeps a GN step finite when heading is barely observable
+_STEP_RIDGE = 1e-12  # on H's diagonal: keeps a GN step finite when heading is barely observable
 
 
 @dataclass(frozen=True)
@@ -384,9 +384,9 @@ def _inv_or_pinv(A: FloatArray) -> FloatArray:
 def _step(H: FloatArray, g: FloatArray) -> FloatArray | None:
     """Gauss-Newton step ``H^-1 g``; the minimum-norm step when ``H`` is singular (the pose
     direction the observations do not fix stays put); None when H or g is not finite."""
-    if not math.isfinite(float(H.sum()) + float(g.sum())):
-        return None
-    try:
-        return solve_sym3(H + _EPS_EYE3, g)
-    except np.linalg.LinAlgError:
+    try:  # the ridge keeps a step finite when heading is barely observable
+        return solve_sym3(H, g, ridge=_STEP_RIDGE)
+    except np.linalg.LinAlgError:  # singular or not finite (rare: checked only then)
+        if not (np.isfinite(H).all() and np.isfinite(g).all()):
+            return None
         return np.asarray(np.linalg.pinv(H) @ g, float)
