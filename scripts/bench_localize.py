@@ -25,6 +25,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -90,11 +91,36 @@ def synth_detections(xy: np.ndarray, T: np.ndarray,
     return pts, hits
 
 
-def bench_global_maps(sizes: list[int], n_poses: int,
-                      quick: bool) -> tuple[list[str], dict[int, float]]:
-    """Table rows and the median relocalization time [s] per map size."""
+Call = Callable[[], object]
+
+
+def interleaved_medians(a: list[Call], b: list[Call], n: int,
+                        warmup_s: float = 0.3) -> tuple[float, float]:
+    """Median wall times of the calls in ``a`` and in ``b``, taken in turns (one of ``a``, one of
+    ``b``, ``n`` times each, cycling through each list): both medians come from the same minutes
+    of this shared machine, whose speed drifts by 30-60 % within minutes, so their ratio does
+    not drift with it."""
+    t_end = time.perf_counter() + warmup_s
+    while time.perf_counter() < t_end:
+        for f in (*a, *b):
+            f()
+    ta: list[float] = []
+    tb: list[float] = []
+    for i in range(n):
+        for f, ts in ((a[i % len(a)], ta), (b[i % len(b)], tb)):
+            t0 = time.perf_counter()
+            f()
+            ts.append(time.perf_counter() - t0)
+    return float(np.median(ta)), float(np.median(tb))
+
+
+def bench_global_maps(sizes: list[int], n_poses: int, quick: bool
+                      ) -> tuple[list[str], dict[int, float], dict[int, list[Call]]]:
+    """Table rows, the median relocalization time [s] per map size and its calls (one per pose)."""
     cfg = MatchingConfig()
-    rows, times = [], {}
+    rows: list[str] = []
+    times: dict[int, float] = {}
+    calls: dict[int, list[Call]] = {}
     for k in sizes:
         rng = np.random.default_rng(1000 + k)
         xy = random_map(k, rng)
@@ -115,6 +141,7 @@ def bench_global_maps(sizes: list[int], n_poses: int,
             fast.append(median_time(lambda p=pts, h=hits, ix=index: match_global(p, ix, quality=h),
                                     5, 1))
         t_fast = times[k] = float(np.median(fast))
+        calls[k] = [partial(match_global, p, index, quality=h) for _, p, h in cases]
         # brute force: all C(k, 3) map triangles (or a uniform sample, extrapolated linearly)
         n_all = math.comb(k, 3)
         limit = 60_000 if quick else 300_000
@@ -136,7 +163,7 @@ def bench_global_maps(sizes: list[int], n_poses: int,
                     f"{' (goal >= 100x)' if k == 1000 else ''}; correct {ok}/{n_poses}, "
                     f"{np.median(n_det):.0f} detections, {np.median(n_tri):.0f} triangles tried, "
                     f"index {len(index.tri)} triangles built in {t_build:.2f} s |")
-    return rows, times
+    return rows, times, calls
 
 
 def true_map(world) -> LandmarkMap:
@@ -168,7 +195,8 @@ def main() -> int:
             "| what | measured | goal | notes |", "|---|---|---|---|"]
 
     # 1. tracking update and global localization on sim scans (station S1 and S9)
-    t_track, t_glob = [], []
+    t_glob: list[float] = []
+    updates: list[Call] = []
     for sid in ("S1", "S9"):
         st = world.station(sid)
         T = np.array([st.xy[0], st.xy[1], st.yaw_rad])
@@ -177,23 +205,26 @@ def main() -> int:
         prior = (T + [0.03, -0.02, 0.005], np.diag([0.1**2, 0.1**2, np.deg2rad(2.0) ** 2]))
         assert loc.localize(scans, prior=prior).method == "tracking"
         assert loc.localize(scans).method == "global"
-        t_track.append(median_time(lambda s=scans, p=prior: loc.localize(s, prior=p), reps,
-                                      warmup_s=0.3))
+        updates.append(partial(loc.localize, scans, prior=prior))
         t_glob.append(median_time(lambda s=scans: loc.localize(s), reps // 2, warmup_s=0.3))
     n_det = loc.localize(scans).n_detections
 
     # 2. global relocalization on random maps against brute force
-    reloc_rows, reloc_s = bench_global_maps([9, 100, 1000], 5 if args.quick else 20, args.quick)
+    reloc_rows, _, reloc_calls = bench_global_maps([9, 100, 1000], 5 if args.quick else 20,
+                                                   args.quick)
     # host-speed marker: the 1000-reflector relocalization (0.73 ms on a quiet host of this
-    # kind, 0.88 ms on the host of issue 18's 0.604 ms) lets figures of two hosts be compared
-    # the goal scaled by the marker: 0.5 ms on the host whose marker read 0.88 ms
-    ratio = float(np.median(t_track)) / reloc_s[1000]
+    # kind, 0.88 ms on the host of issue 18's 0.604 ms) lets figures of two hosts be compared;
+    # the goal scaled by the marker: 0.5 ms on the host whose marker read 0.88 ms. Update and
+    # marker are timed in turns, so the ratio is from the same minutes of machine time.
+    t_track, t_marker = interleaved_medians(updates, reloc_calls[1000], reps)
+    ratio = t_track / t_marker
+    goal = GOAL_UPDATE_S / MARKER_REF_S
     rows.append(f"| tracking update (2 scans x 3600 beams, 9 reflectors, {n_det} detections) | "
-                f"{np.median(t_track) * 1e3:8.3f} ms | <= 0.5 ms | detection + association + "
-                f"refinement + integrity; host marker (1000-reflector relocalization) "
-                f"{reloc_s[1000] * 1e3:.2f} ms, update / marker {ratio:.2f} (the goal on the "
-                f"marker's scale: <= {GOAL_UPDATE_S / MARKER_REF_S:.2f}, i.e. 0.5 ms where the "
-                f"marker reads {MARKER_REF_S * 1e3:.2f} ms) |")
+                f"{t_track * 1e3:8.3f} ms | <= 0.5 ms | detection + association + "
+                f"refinement + integrity (S1 and S9); host marker (1000-reflector relocalization, "
+                f"timed in turns with the update) {t_marker * 1e3:.2f} ms, update / marker "
+                f"{ratio:.2f}: goal on the marker's scale <= {goal:.2f} (0.5 ms where the marker "
+                f"reads {MARKER_REF_S * 1e3:.2f} ms) {'met' if ratio <= goal else 'NOT met'} |")
     rows.append(f"| global localization, same scans (no prior) | {np.median(t_glob) * 1e3:8.3f} ms"
                 " | - | triangle matching + refinement + integrity |")
     rows += reloc_rows
