@@ -192,10 +192,12 @@ def test_full_fidelity_mission(tmp_path: Path) -> None:
 def test_initial_map_mission_reproduces_its_station_errors() -> None:
     """Golden closed loop: the demo's initial-map mission over S1-S9 (seed 1, full fidelity).
 
-    Recorded on 872ae41 (the README's figures). The initial-map loop amplifies last-bit changes
-    to millimetres (issue 18: two speed-ups that kept the static golden errors bit for bit moved
-    S6 to 51 mm and S8/S9 to 45 mm), so the reference is bit for bit; regenerate it only
-    deliberately, with the README's demo figures."""
+    Recorded on de5ea83 (the README's figures). The loop amplifies any last-bit change to
+    millimetres: the robot drives on its estimate, so where it stops, which walls stand when it
+    scans and which reflectors a fix uses all move (``scripts/mission_spread.py``: the same code
+    with the map moved by 1 nm gives S6 51 mm or S8/S9 45 mm, both skipped). So this checks
+    reproducibility on the lock, bit for bit, not accuracy; regenerate it deliberately, with the
+    README's demo figures, whenever a change moves the last bits."""
     world = load_world(ROOT / "worlds" / "paper_workshop.yaml")
     ref = json.loads((ROOT / "tests" / "data" / "initial_map_mission_seed1_s1_s9.json")
                      .read_text())
