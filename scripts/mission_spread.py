@@ -50,6 +50,11 @@ def main() -> int:
     world = load_world(args.world)
     order = (tuple(s.strip() for s in args.stations.split(",") if s.strip())
              or tuple(s.id for s in world.stations))
+    unknown = sorted(set(order) - {s.id for s in world.stations})
+    if unknown:
+        print(f"mission_spread: --stations: no station {', '.join(unknown)} in {args.world}",
+              file=sys.stderr)
+        return 2
     base = landmark_maps(world, survey_map(world, args.seed))[args.map]
     means, maxes, printed = [], [], []
     for k in range(args.samples):
