@@ -40,15 +40,29 @@ osmesa:
 
 # The main job: survey -> initial and optimized map -> the full-fidelity closed-loop mission
 # with each map (2 x 3600 beams at 50 Hz, real arm printing) -> tables, plots, MP4, stills.
+# Then the spread: 8 independent draws (seeds 0-7: survey, noise, robot) of the compare at
+# REDUCED settings (fast printing, 720 beams at 10 Hz; full fidelity x 8 would take hours),
+# each draw under renders/demo-runs/run_<i>/, means with 95 % t intervals in its summary.json;
+# then the same draws with online map refinement (--refine-map, docs/slam.md) and `twin regress`
+# of the two (exit 1 if refinement made an error or the printed count worse; the initial map's
+# reduction by the optimized one is left out: refinement brings both maps to the same place).
 demo: venv osmesa
 	$(TWIN) render --world $(WORLD) --camera perspective --printed none --out renders/overview.png
 	$(TWIN) render --world $(WORLD) --camera top --printed all --out renders/top_all_printed.png
 	$(TWIN) compare --world $(WORLD) --seed 1 --video --stills S1,S8,S15 --out renders/demo
+	$(TWIN) compare --world $(WORLD) --seed 0 --runs 8 --fast --samples 720 --scan-rate 10 \
+		--out renders/demo-runs
+	$(TWIN) compare --world $(WORLD) --seed 0 --runs 8 --fast --samples 720 --scan-rate 10 \
+		--refine-map --out renders/demo-runs-refined
+	$(TWIN) regress renders/demo-runs renders/demo-runs-refined \
+		--metric mean_error_m,max_error_m,n_printed,map_error_m
 
-# A quick look (about a minute): reduced scans, whole layers at once.
+# A quick look: reduced scans, whole layers at once, the video at 10 frames per second (OSMesa
+# rendering is most of the wall time; at the default 25 fps it was 40 % of this target).
+# Timings: README, "make demo-fast".
 demo-fast: venv osmesa
 	$(TWIN) compare --world $(WORLD) --seed 1 --fast --samples 720 --scan-rate 10 --video \
-		--out renders/demo-fast
+		--fps 10 --out renders/demo-fast
 
 # The flagship: the FZK-Haus ground floor (shared/data/ifc, found through TWIN_SHARED or the
 # parent directories) imported, print planned, reflectors placed (default ring + inside; the
@@ -69,10 +83,15 @@ demo-house: venv osmesa
 		--map-source optimized --seed 1 $(HOUSE_RUN) --video --camera top --stills S5,S19 \
 		--out $(HOUSE_DIR)/run
 
+# The suite, then its numeric part (goldens, determinism, replay: marker `numeric`) again as on
+# another host: numpy's kernels above its baseline disabled (scripts/npy_other_host.py names
+# them, on x86-64 and arm64 alike). OPENBLAS_CORETYPE is never set: the tolerances cover BLAS.
 test: venv osmesa
 	$(VENV)/bin/ruff check twin tests scripts
 	$(VENV)/bin/mypy
 	$(VENV)/bin/pytest -q
+	NPY_DISABLE_CPU_FEATURES="$$($(PY) scripts/npy_other_host.py)" \
+		$(VENV)/bin/pytest -q -m "numeric and not slow"
 
 bench: venv osmesa
 	for s in scripts/bench_*.py; do $(PY) $$s || exit 1; done

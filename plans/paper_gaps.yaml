@@ -1,5 +1,6 @@
 # Where to put the reflectors on the paper's workshop (issue 13): only outside the plan and in
-# the gaps of the walls, the survey gauge l1, l2 kept, >= 3 visible at every station and phase.
+# the gaps of the walls, the survey gauge l1, l2 kept, >= 4 visible at every station and phase
+# with any one removed (one-out), and every station through the print gate.
 #
 # Band: 0.3 .. 2.5 m outside the plan (assumption: a site fence 2.5 m out; reflectors closer
 # than 0.3 m to the plan edge would stand where formwork and the print bead overhang).
@@ -7,7 +8,7 @@
 # and U12 (y = 11.57), the west line x = 1.2 between U5 / U8 / U10, the east line x = 5.6
 # between U15 / U7 / U13, the south line y = 1.49 either side of U4.
 name: paper_gaps
-description: Reflectors outside the plan and in the wall gaps, gauge kept, k = 3, GDOP <= 6.
+description: Reflectors outside the plan and in the wall gaps, gauge kept, k = 4 with one-out, GDOP <= 6, the print gate (predicted protection level within the DIN 18202 tolerance).
 base_world: ../worlds/paper_workshop.yaml
 candidates:
   regions:
@@ -27,7 +28,8 @@ keep_out:
   corridors: true
 fixed: [l1, l2]
 requirements:
-  k: 3
+  k: 4
+  one_out: true
   phases: all
   max_gdop: 6.0
   min_spacing_m: 1.0

@@ -3,7 +3,8 @@ temporary directory from the paper workshop with faults the repo's tests do not 
 beside real reflectors, a reflector moved and one removed, a scanner dead), run as reduced
 missions (fast printing, small scans, one layer). Prints one row per station and checks:
 
-* no wall printed with a placement error above the print tolerance while the station says ok;
+* no wall printed with a placement error above the station's print tolerance (DIN 18202) while
+  the station says ok;
 * the moved / removed reflector and the dead scanner are named in the report;
 * no crash (a failed mission is a row with its reason).
 
@@ -77,7 +78,6 @@ def main(argv: list[str] | None = None) -> int:
             lm = landmark_maps(world, survey_map(world, a.seed))["optimized"]
             cfg = MissionConfig(fast_print=True, layers=1, station_order=tuple(
                 a.stations.split(",")))
-            tol = cfg.estimator.localizer.integrity.print_tolerance_m
             try:
                 res = run_mission(world, lm, cfg, a.seed, progress=False)
             except MissionFailed as exc:
@@ -89,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
                 named = "; ".join((*s.monitor, *(f"excluded {e}" for e in s.excluded),
                                    *(f"silent {x}" for x in s.silent_scanners)))
                 text += named + " "
-                wrong = s.printed and s.status == "ok" and s.placement_error_m > tol
+                wrong = (s.printed and s.status == "ok"
+                         and s.placement_error_m > s.print_tolerance_m)
                 bad += wrong
                 print(f"{case:<14}{s.id:<5}{s.status:<10}{'yes' if s.printed else 'no':<8}"
                       f"{s.pos_error_m * 1e3:>7.1f}{s.protection_level_m * 1e3:>7.1f}"

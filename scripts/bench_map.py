@@ -28,9 +28,10 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial import cKDTree
 
+from twin.core.distance_graph import DistanceGraph
 from twin.core.initial_map import initial_map
 from twin.core.map_covariance import marginal_covariances
-from twin.core.mapping import DistanceGraph, SolverConfig, optimize_map
+from twin.core.mapping import SolverConfig, optimize_map
 from twin.core.survey import Survey, simulate_survey
 
 DENSITY_M2 = 37.5

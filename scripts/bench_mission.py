@@ -12,8 +12,8 @@ second Simulation, timing only those calls ("bare cost"):
 * during the mission every control tick's integration state (``mj_getState``) is recorded
   before its ``mj_step`` (the mission's injectable stepper), with the tick of every scan (an
   observer) and of every change the mission makes to the model (wall progress and offsets,
-  support legs: the plant's change listeners); nothing is monkeypatched;
-* after each station (``station_hook``) the replay catches up: per tick it applies the model
+  support legs: the observers' ``on_model_change``); nothing is monkeypatched;
+* after each station (``on_station_end``) the replay catches up: per tick it applies the model
   changes due, restores the state (untimed) and times ``mj_step`` with the same ``nstep``, and
   times the scans cast after that tick. The physics is bit-identical to the mission's and the
   casts see the same robot and walls.
@@ -39,7 +39,7 @@ from twin.core.scan import Scan
 from twin.mission.config import MissionConfig
 from twin.mission.loop import mission_world, run_mission
 from twin.mission.maps import landmark_maps, survey_map
-from twin.mission.observer import MissionObserver
+from twin.robot.observer import MissionObserver
 from twin.sim.simulation import Simulation
 from twin.world import load_world
 from twin.world.imperfections import PRESETS_NAMES
@@ -71,7 +71,7 @@ class Recorder(MissionObserver):
         self.record_s += time.perf_counter() - t0
         mujoco.mj_step(m, d, nstep=nstep)
 
-    def changed(self, change: Callable[[Simulation], None]) -> None:
+    def on_model_change(self, change: Callable[[Simulation], None]) -> None:
         self.events.append((self.n_ticks, change))
 
     def on_scans(self, t_s: float, scans: Sequence[Scan]) -> None:
@@ -140,15 +140,14 @@ def main() -> int:
         replay = Replay(bare, rec)
         hook_s = [0.0]
 
-        def hook(_s: Simulation, _sid: str) -> object:
-            t0 = time.perf_counter()
-            replay.catch_up()
-            hook_s[0] += time.perf_counter() - t0
-            return None
+        class CatchUp(MissionObserver):
+            def on_station_end(self, t_s: float, station: str) -> None:
+                t0 = time.perf_counter()
+                replay.catch_up()
+                hook_s[0] += time.perf_counter() - t0
 
         r = run_mission(world, maps["optimized"], cfg, args.seed, progress=True, sim=sim,
-                        station_hook=hook, observers=[rec], stepper=rec.step,
-                        change_listeners=[rec.changed])
+                        observers=[rec, CatchUp()], stepper=rec.step)
         replay.catch_up()  # whatever came after the last station
     assert replay.n_steps == r.n_physics_steps and replay.n_scan == r.n_scans
     wall = r.wall_s - hook_s[0] - rec.record_s

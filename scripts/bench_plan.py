@@ -22,7 +22,8 @@ from pathlib import Path
 from twin.plan.candidates import build_candidates
 from twin.plan.optimize import optimize
 from twin.plan.pipeline import problem
-from twin.plan.spec import PlanSpec, load_plan_spec
+from twin.plan.spec import load_plan_spec
+from twin.plan.spec_types import PlanSpec
 from twin.plan.visibility import compute_visibility, eval_poses
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -66,7 +66,7 @@ from twin.core.localizer import Localizer
 from twin.sim.simulation import Simulation
 from twin.tools.validate import Node
 from twin.world import World, load_world
-from twin.world.imperfections import parse_imperfections
+from twin.world.imperfections_file import parse_imperfections
 from twin.world.localization import localizer_config
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -26,8 +26,12 @@ SCAN_SEED = 11
 
 
 def scan_digest(s: Scan) -> str:
+    """SHA-256 of the scan's wire-format fields: whole-millimetre ranges, integer amplitudes
+    and the flags. Those bits cannot depend on the host (its float kernels differ in the last
+    bits, ~1e-16 relative, and a value would have to lie that close to a rounding edge);
+    ``pose_world`` (MuJoCo's kinematics, unrounded) is checked by geometry in the test."""
     h = hashlib.sha256()
-    for a in (s.ranges_m, s.intensity, s.flag, s.self_hit, s.pose_world):
+    for a in (s.ranges_m, s.intensity, s.flag, s.self_hit):
         h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()
 

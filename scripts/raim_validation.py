@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                     loc_cfg = localizer_config(world, lm, rc, replace(
                         cfg.estimator.localizer, integrity=IntegrityConfig(raim=True),
                         use_map_joint_cov=a.joint))
-                    from twin.mission.estimator import Estimator
+                    from twin.robot.estimator import Estimator
                     est = Estimator(lm, sim.extrinsics(), replace(cfg.estimator,
                                                                   localizer=loc_cfg))
                     loc: Localizer = est.localizer

@@ -58,3 +58,31 @@ def paper_sim(paper_world):
     sim = Simulation(paper_world)
     yield sim
     sim.close()
+
+
+def print_anyway(cfg):  # type: ignore[no-untyped-def]
+    """``cfg`` (a MissionConfig) with both protection-level gates (the station's DIN 18202
+    tolerance and the localizer's 50 mm) opened to 0.1 m: for tests of printing, walls, turns
+    and seams that need a wall standing, not of the gate (tests/test_station_policy.py and
+    tests/test_mission.py test the gate). Issue 27's fault modes put the protection level of
+    a station with 4-5 reflectors in view at 15-80 mm, above its 12-20 mm tolerance."""
+    import dataclasses
+
+    from twin.mission.config import with_overrides
+
+    return with_overrides(dataclasses.replace(cfg, print_tolerance_m=0.1),
+                          {"estimator.localizer.integrity.print_tolerance_m": 0.1})
+
+
+def reduced_paper_site(seed: int) -> tuple[Any, Any]:
+    """The paper world with 720-beam scans at 10 Hz and its optimized map from survey ``seed``:
+    the bag tests' site (small bags, the same map everywhere)."""
+    import dataclasses
+
+    from twin.mission.maps import landmark_maps, survey_map
+    from twin.world import load_world
+
+    world = load_world(PAPER_WORLD)
+    world = dataclasses.replace(world, scanner=dataclasses.replace(world.scanner, samples=720,
+                                                                   rate_hz=10))
+    return world, landmark_maps(world, survey_map(world, seed))["optimized"]

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from conftest import print_anyway
 
 from twin.core.geometry import compose, inverse, transform_points
 from twin.core.landmarks import LandmarkMap
@@ -40,7 +41,9 @@ from twin.world.units import unit_geometry
 ROOT = Path(__file__).resolve().parents[1]
 SEED = 1
 TOL = MissionConfig().nozzle_tolerance_m
-S15 = MissionConfig(station_order=("S15",), start_at_home=False, layers=2)
+# the PL gate is not under test here (conftest.print_anyway): S15's protection level is above
+# its unit's DIN 18202 tolerance
+S15 = print_anyway(MissionConfig(station_order=("S15",), start_at_home=False, layers=2))
 
 
 def _reduced(w: World) -> World:
@@ -77,6 +80,10 @@ def test_asbuilt_agrees_with_the_stations_placement_error(world: World, optimize
     assert r.asbuilt is not None
     (row,) = r.asbuilt.units
     assert (row.unit, row.station, row.n_layers) == ("U15", "S15", 2)
+    # judged against the unit's DIN 18202 deviation, not the mission's gate
+    assert row.tolerance_m == world.unit_tolerance_m("U15") == 0.02
+    assert row.within_tolerance == (row.max_disp_m <= row.tolerance_m)
+    assert row.max_disp_m >= row.mean_disp_m
     # laid per chunk, not rigidly: the chunks' transforms differ (tracking, base motion)
     Ts = np.array([c.T for c in r.asbuilt.chunks])
     assert len(Ts) == 4 and np.ptp(Ts[:, :2], axis=0).max() > 0.0

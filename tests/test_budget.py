@@ -47,10 +47,17 @@ def ideal(paper_world):
     return station_errors(quiet(paper_world), seed=1)
 
 
+@pytest.mark.numeric
 def test_ideal_reproduces_todays_station_errors(today) -> None:
     """Golden static errors (scripts/golden_ideal.py; seed 1, optimized map): first recorded
     with the code before imperfections (commit b215c3e), regenerated once, deliberately, for
-    the R2000 wire format (whole millimetres, integer amplitudes)."""
+    the R2000 wire format (whole millimetres, integer amplitudes).
+
+    Not bit for bit: the solve goes through numpy's SIMD kernels and LAPACK, which differ per
+    CPU in the last bits (~1e-16 relative, 1e-15 m on 10 m coordinates, a few times that after
+    the Gauss-Newton iterations; two hosts gave 3.6e-16 m apart). 1 nm is far above that and
+    far below what a change of the computation gives (a detection or an observation gated
+    differently moves a station by micrometres or more)."""
     ideal = today
     ref = json.loads((DATA / "ideal_static_errors_seed1.json").read_text())
     assert ideal.station == tuple(ref)
@@ -59,13 +66,34 @@ def test_ideal_reproduces_todays_station_errors(today) -> None:
         if ref[sid] is None:
             assert not ideal.estimated[k]
         else:
-            assert got[k] == ref[sid]  # bit for bit
+            assert ideal.estimated[k]
+            np.testing.assert_allclose(got[k], ref[sid], rtol=0, atol=1e-9, err_msg=sid)
+
+
+@pytest.fixture(scope="module")
+def marginal_map(paper_world):
+    """The optimized map without its joint covariance: the fix weights each reflector's own
+    block only (the weighting before issue 27). The mount physics is what is tested; with the
+    joint weighting (the default) every reflector's weight depends on the pose through the
+    map's correlations and the same detections move the fix by up to 1.2 mm more, which the
+    0.5 mm bound (re-weighting under the block weights) is not about."""
+    from twin.budget.evaluate import maps_for
+
+    return replace(maps_for(paper_world, 1)["optimized"], cov_joint=None)
+
+
+@pytest.fixture(scope="module")
+def ideal_marginal(paper_world, marginal_map):
+    return station_errors(quiet(paper_world), seed=1, landmarks=marginal_map)
 
 
 @pytest.mark.parametrize("d", [(0.02, 0.0), (0.0, -0.03), (0.015, 0.015)])
-def test_mount_offset_moves_every_station_by_it(paper_world, ideal, d) -> None:
+def test_mount_offset_moves_every_station_by_it(paper_world, ideal_marginal, marginal_map,
+                                                d) -> None:
     """Both scanners truly stand at nominal + d: the localizer puts the base at truth + R d."""
-    e = station_errors(with_terms(paper_world, mount_error=(*d, 0.0)), seed=1)
+    ideal = ideal_marginal
+    e = station_errors(with_terms(paper_world, mount_error=(*d, 0.0)), seed=1,
+                       landmarks=marginal_map)
     ok = e.estimated & ideal.estimated
     assert ok.sum() >= 12
     miss = [float(np.linalg.norm(e.est[k, :2] - ideal.est[k, :2]
@@ -107,7 +135,9 @@ def test_bias_moves_stations_as_the_linear_model_predicts(paper_world, kind, val
     # difference is geometry (range offsets keep the beams: the same noise cancels)
     base = paper_world if kind == "range_offset_m" else quiet(paper_world)
     w = replace(base, imperfections=Imperfections(scanners=tuple((n, t) for n in scanners)))
-    lm = maps_for(base, 1)["optimized"]
+    # the marginal weighting, as for the mount offsets above (the prediction solves with the
+    # same weights: both see the map without its joint covariance)
+    lm = replace(maps_for(base, 1)["optimized"], cov_joint=None)
     col = 1 if kind == "range_offset_m" else 5
     stations = (0, 3, 4, 8, 9)  # S1, S4, S5, S9, S10
     runs = []

@@ -33,8 +33,8 @@ def test_a_free_wall_is_split_into_pieces_each_in_reach(length_m):
     for p, st in zip(site.pieces, site.stations, strict=True):
         rmin, rmax = _reach(site, p, st)
         assert rmin >= lo + REACH_MARGIN_M - 1e-9 and rmax <= hi - REACH_MARGIN_M + 1e-9
-    # the door and the bead overhang at its edges are the only length not printed
-    np.testing.assert_allclose(sum(p.length_m for p in site.pieces), length_m - 1.2 - 0.2)
+    # the door is the only length not printed (units end flush at its edges)
+    np.testing.assert_allclose(sum(p.length_m for p in site.pieces), length_m - 1.2)
 
 
 def test_walls_packed_closer_than_the_robot_is_wide_are_reported():
@@ -66,6 +66,44 @@ def test_a_round_wall_becomes_arc_units_and_its_door_is_the_way_out(tmp_path, do
     if not door_m:
         return
     assert {u.type for u in world.units} == {"arc"}
-    # 5 deg polyline chords: 1 - sinc(2.5 deg) = 3e-4 short; door + bead overhang not printed
+    # 5 deg polyline chords: 1 - sinc(2.5 deg) = 3e-4 short; only the door not printed
     np.testing.assert_allclose(sum(u.geometry.length_m for u in world.units),
-                               2 * math.pi * 5.0 - door_m - 0.2, rtol=2e-3)
+                               2 * math.pi * 5.0 - door_m, rtol=2e-3)
+
+
+@pytest.mark.parametrize("doors", [(), ((2.0, 4.0), (6.0, 7.5))])
+def test_arm_contacts_with_units_printed_before_are_joints(tmp_path, doors):
+    """A 9 m wall split into touching pieces: the arm printing a piece next to one standing
+    meets it at their joint (the wrist beside a flush wall), reported as a joint contact; the
+    same wall cut by 2 m and 1.5 m doors into pieces far apart: no contact at all."""
+    from twin.building.contacts import standing_contacts
+    from twin.building.worldfile import write_world
+
+    ops = tuple(Opening(f"d{k}", "door", a, b, 0.0, 2.0) for k, (a, b) in enumerate(doors))
+    w = Wall("w", "w", (0.0, 0.0), (9.0, 0.0), 0.2, 2.0, ops)
+    site = plan_site(Building("b", (w,)), seed=1)
+    world = write_world(site, tmp_path / "w.yaml")
+    contacts = standing_contacts(world)
+    if doors:
+        assert contacts == []
+        return
+    assert len(world.units) >= 2 and contacts
+    assert all(c.joint for c in contacts)
+    assert world.stations[0].id not in {c.station for c in contacts}
+
+
+def test_a_cold_joint_lets_the_arm_clear_the_unit_printed_before(tmp_path):
+    """The 9 m wall of the test above: with a 0.35 m cold joint (wrist 0.12 m + the standing
+    unit's half thickness 0.1 m + the link model's 0.02 m clearance, with 0.11 m to spare for
+    the links behind the wrist) no contact is left, and the gap is reported as not covered."""
+    from twin.building.contacts import standing_contacts
+    from twin.building.coverage import site_coverage
+    from twin.building.worldfile import write_world
+
+    w = Wall("w", "w", (0.0, 0.0), (9.0, 0.0), 0.2, 2.0)
+    site = plan_site(Building("b", (w,)), seed=1, cold_joint_m=0.35)
+    world = write_world(site, tmp_path / "w.yaml")
+    assert len(world.units) >= 2 and standing_contacts(world) == []
+    (cov,) = site_coverage(site.walls, site.pieces, site.uncovered)
+    assert sum(b - a for a, b, _ in cov.holes) == pytest.approx(0.35 * (len(world.units) - 1))
+    assert all("cold joint" in why for _, _, why in cov.holes)

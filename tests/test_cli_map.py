@@ -102,3 +102,23 @@ def test_missing_world_and_output_directory(tmp_path: Path,
            capsys, "none.yaml")
     _fails(["map", "--world", str(PAPER_WORLD), "--out", str(tmp_path / "x" / "m.yaml")], capsys,
            "existing directory")
+
+
+def test_twin_map_is_the_map_compare_builds_under_every_preset(tmp_path: Path) -> None:
+    """One map of a world: `twin map --seed S` writes what `twin compare --seed S` surveys,
+    with the `paper` preset's survey error growing with distance too (twin map left it out)."""
+    import yaml
+
+    from twin.mission.maps import survey_map
+
+    doc = yaml.safe_load(PAPER_WORLD.read_text())
+    doc["robot"]["model"] = str(ROOT / "models" / "robot" / "robot.xml")
+    doc["imperfections"] = {"preset": "paper"}
+    world_file = tmp_path / "world.yaml"
+    world_file.write_text(yaml.safe_dump(doc, sort_keys=False))
+    world = load_world(world_file)
+    assert world.imperfections.site.survey_sigma_rel > 0
+    out = tmp_path / "map.yaml"
+    assert main(["map", "--world", str(world_file), "--seed", "3", "--out", str(out)]) == 0
+    np.testing.assert_array_equal(load_map_file(out).optimized_xy_m,  # one process: same bits
+                                  survey_map(world, 3).optimized_xy_m)

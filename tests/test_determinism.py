@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 from conftest import PAPER_WORLD
 
 from twin.cli.main import main
@@ -36,6 +37,7 @@ def _outputs(d: Path) -> dict[str, bytes]:
     return out
 
 
+@pytest.mark.numeric
 def test_three_runs_write_the_same_bytes(tmp_path: Path) -> None:
     world = str(PAPER_WORLD)
     assert main(["map", "--world", world, "--seed", "2", "--out", str(tmp_path / "m.yaml")]) == 0

@@ -8,11 +8,12 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 from synthetic import EXTRINSICS, paper_map, paper_world, synth_robot_scans
 
 from twin.core.deskew import deskew
 from twin.core.localizer import PoseEstimate
-from twin.mission.estimator import Estimator, EstimatorConfig
+from twin.robot.estimator import Estimator, EstimatorConfig
 
 T_TRUE = np.array([3.35, 3.86, 1.5708])
 TWIST = (0.5, 0.0, 0.3)  # base frame while scanning: the mission's driving limits (m/s, rad/s)
@@ -46,6 +47,7 @@ def test_update_with_the_twist_equals_update_on_deskewed_scans() -> None:
     assert float(np.abs(a.pose - c.pose).max()) > 1e-5
 
 
+@pytest.mark.numeric
 def test_ideal_scans_are_not_touched() -> None:
     scans = _scans(with_times=False)
     a, b = _estimator(), _estimator()
@@ -54,6 +56,7 @@ def test_ideal_scans_are_not_touched() -> None:
     np.testing.assert_array_equal(a.pose, b.pose)
 
 
+@pytest.mark.numeric
 def test_predictions_on_floats_equal_the_predict_step_chain() -> None:
     """The estimator predicts on floats and builds the state's arrays only when it is read
     (twin.core.ekf.predict_flat): whether or not it is read in between, and across a scan

@@ -237,3 +237,41 @@ def test_servo_tracks_slow_cartesian_path(model: mujoco.MjModel) -> None:
     assert err.max() < 2e-3, err.max()
     assert err.max() > 1e-5  # sanity: the servos are not ideal, so the lag must show up
     np.testing.assert_allclose(d.site_xpos[nozzle], start + direction * length, atol=5e-4)
+
+
+def test_printer_ik_reaches_nozzle_down_targets_like_solve_ik(model: mujoco.MjModel) -> None:
+    """The printer's warm-started ArmIK (twin.sim.arm_ik) on the robot at a moved base: cold
+    start through solve_ik, then warm steps along a path; every pose within the solver's
+    tolerances (1e-4 m, 1e-3 rad nozzle tilt) of a reachable target."""
+    from twin.sim.arm_ik import ArmIK, keyframe_arm_q
+
+    base_adr = np.array([model.joint(j).qposadr[0] for j in
+                         ("base_x_joint", "base_y_joint", "base_yaw_joint")])
+    arm_adr = arm_index(model).qpos_adr
+    q_ready = keyframe_arm_q(model, arm_adr, "print_ready")
+    np.testing.assert_array_equal(q_ready, model.key("print_ready").qpos[arm_adr])
+    T = np.array([1.0, -0.5, 0.4])
+    ik = ArmIK(model, base_adr, T, q_ready)
+    c, s = np.cos(T[2]), np.sin(T[2])
+    # a 0.4 m line 2.2 m in front of A1 at a nozzle height of 0.3 m (inside the reach band)
+    pts = [T[:2] + np.array([[c, -s], [s, c]]) @ (A1_AXIS_XY + np.array([2.2, y]))
+           for y in np.linspace(-0.2, 0.2, 9)]
+    targets = [np.array([p[0], p[1], 0.3]) for p in pts]
+    q, ok, err = ik.first(targets[0], q_ready)
+    assert ok and err <= 1e-4
+    for tgt in targets[1:]:
+        q, ok, err = ik.solve(tgt, q)
+        assert ok, (tgt, err)
+        qpos = ik.data.qpos.copy()
+        qpos[arm_adr] = q
+        p, R = _site_pose(model, qpos, "nozzle_site")
+        assert np.linalg.norm(p - tgt) <= 1e-4
+        assert np.degrees(np.arccos(np.clip(R[:, 2] @ DOWN, -1, 1))) <= np.degrees(1e-3) + 1e-9
+    # the same target from the same start: the general solver lands within both tolerances
+    d = mujoco.MjData(model)
+    d.qpos[:] = ik.data.qpos
+    ref = solve_ik(model, d, "nozzle_site", targets[-1], DOWN, q)
+    assert ref.converged
+    qpos = ik.data.qpos.copy()
+    qpos[arm_adr] = ref.q
+    np.testing.assert_allclose(_site_pose(model, qpos, "nozzle_site")[0], targets[-1], atol=1e-4)

@@ -19,23 +19,37 @@ from twin.sim.simulation import Simulation
 from twin.world.imperfections import Imperfections, ScannerModel, ScannerTerms, SiteTerms
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-from golden_ideal import ideal_scan_digests  # noqa: E402
+from golden_ideal import SCAN_CASES, SCAN_SEED, ideal_scan_digests  # noqa: E402
 
 DATA = Path(__file__).resolve().parent / "data"
 FL, RR = "scanner_front_left", "scanner_rear_right"
 DET = DetectionConfig()
 
 
+@pytest.mark.numeric
 def test_ideal_scans_bit_identical_to_golden(paper_world) -> None:
     """Golden digests (scripts/golden_ideal.py, seed 11). They were first recorded with the
     code before imperfections (commit b215c3e) and held bit for bit through the imperfection
     model; regenerated once, deliberately, when both scanner paths began to output the R2000's
-    wire format (whole millimetres, integer amplitudes: twin/sim/r2000_output.py)."""
+    wire format (whole millimetres, integer amplitudes: twin/sim/r2000_output.py), and once
+    when the digest dropped the unrounded truth pose (host-dependent last bits: checked here by
+    geometry instead). The rounded fields hold bit for bit on any host."""
     ref = json.loads((DATA / "ideal_scan_sha256.json").read_text())
     got = ideal_scan_digests(paper_world)
     assert got == ref
     with Simulation(paper_world, threads=False) as sim:
-        assert all(s.beam_time_s is None for s in sim.scan(np.random.default_rng(11)))
+        mounts = {e.name: e.T_base_scanner for e in sim.extrinsics()}
+        for sid, printed in SCAN_CASES:
+            st = paper_world.station(sid)
+            sim.set_base_pose((*st.xy, st.yaw_rad))
+            sim.walls.set_all(printed)
+            for s in sim.scan(np.random.default_rng(SCAN_SEED)):
+                assert s.beam_time_s is None
+                # the scanner's truth pose is the base pose composed with its mount: MuJoCo's
+                # kinematics, exact up to rounding (1e-15 m on 10 m; 1e-9 is far above it)
+                want = compose((*st.xy, st.yaw_rad), mounts[s.scanner])
+                np.testing.assert_allclose(s.pose_world[:2], want[:2], rtol=0, atol=1e-9)
+                assert abs(math.remainder(s.pose_world[2] - want[2], 2 * math.pi)) < 1e-9
 
 
 def scans_with(world, imp: Imperfections, sid: str = "S1", seed: int = 3,

@@ -15,6 +15,7 @@ pytest.importorskip("ifcopenshell")
 pytest.importorskip("ezdxf")
 import ezdxf  # noqa: E402
 import ifcopenshell.api  # noqa: E402
+from ifc_build import arc_wall, new_file  # noqa: E402
 
 from twin.building.dxf import DxfOptions, parse_layers, read_dxf, write_dxf  # noqa: E402
 from twin.building.ifc import read_ifc  # noqa: E402
@@ -33,14 +34,7 @@ def _placement(x: float, y: float, yaw_rad: float) -> np.ndarray:
 
 def _write_ifc(path):
     run = ifcopenshell.api.run
-    f = run("project.create_file", version="IFC4")
-    project = run("root.create_entity", f, ifc_class="IfcProject", name="p")
-    run("unit.assign_unit", f)  # millimetres: the reader must scale
-    model = run("context.add_context", f, context_type="Model")
-    body = run("context.add_context", f, context_type="Model", context_identifier="Body",
-               target_view="MODEL_VIEW", parent=model)
-    axis = run("context.add_context", f, context_type="Plan", context_identifier="Axis",
-               target_view="GRAPH_VIEW", parent=model)
+    f, project, body, axis = new_file(run)
     site = run("root.create_entity", f, ifc_class="IfcSite")
     building = run("root.create_entity", f, ifc_class="IfcBuilding")
     ground = run("root.create_entity", f, ifc_class="IfcBuildingStorey", name="EG")
@@ -224,36 +218,11 @@ def test_ifc_curved_wall_becomes_an_arc(tmp_path):
     """A wall whose Axis is a trimmed IfcCircle (centre (2, 3) m, r 4 m, 10..80 deg) with an
     annular-sector body 0.2 m thick, in millimetres, placed at OFFSET."""
     run = ifcopenshell.api.run
-    f = run("project.create_file", version="IFC4")
-    project = run("root.create_entity", f, ifc_class="IfcProject")
-    run("unit.assign_unit", f)
-    model = run("context.add_context", f, context_type="Model")
-    body = run("context.add_context", f, context_type="Model", context_identifier="Body",
-               target_view="MODEL_VIEW", parent=model)
-    axis = run("context.add_context", f, context_type="Plan", context_identifier="Axis",
-               target_view="GRAPH_VIEW", parent=model)
+    f, project, body, axis = new_file(run)
     storey = run("root.create_entity", f, ifc_class="IfcBuildingStorey", name="EG")
     run("aggregate.assign_object", f, products=[storey], relating_object=project)
-    w = run("root.create_entity", f, ifc_class="IfcWall", name="round")
-    run("geometry.edit_object_placement", f, product=w, matrix=_placement(0.0, 0.0, 0.0))
-    run("spatial.assign_container", f, products=[w], relating_structure=storey)
-    cx, cy, r, t = 2000.0, 3000.0, 4000.0, 200.0
-    ang = np.radians(np.linspace(10.0, 80.0, 71))
-    ring = [(cx + (r + t / 2) * math.cos(a), cy + (r + t / 2) * math.sin(a)) for a in ang]
-    ring += [(cx + (r - t / 2) * math.cos(a), cy + (r - t / 2) * math.sin(a)) for a in ang[::-1]]
-    pts = [f.createIfcCartesianPoint(p) for p in [*ring, ring[0]]]
-    profile = f.createIfcArbitraryClosedProfileDef("AREA", None, f.createIfcPolyline(pts))
-    solid = f.createIfcExtrudedAreaSolid(
-        profile, f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0))),
-        f.createIfcDirection((0.0, 0.0, 1.0)), 2500.0)
-    circle = f.createIfcCircle(f.createIfcAxis2Placement2D(
-        f.createIfcCartesianPoint((cx, cy))), r)
-    curve = f.createIfcTrimmedCurve(circle, [f.create_entity("IfcParameterValue", 10.0)],
-                                    [f.create_entity("IfcParameterValue", 80.0)], True,
-                                    "PARAMETER")
-    w.Representation = f.createIfcProductDefinitionShape(None, None, [
-        f.createIfcShapeRepresentation(body, "Body", "SweptSolid", [solid]),
-        f.createIfcShapeRepresentation(axis, "Axis", "Curve2D", [curve])])
+    arc_wall(run, f, body, axis, storey, _placement(0.0, 0.0, 0.0), (2000.0, 3000.0), 4000.0,
+             200.0, (10.0, 80.0), 71)
     p = tmp_path / "round.ifc"
     f.write(str(p))
     (wall,) = read_ifc(p).walls

@@ -16,6 +16,7 @@ from twin.tools.shared import shared_data_dir
 pytest.importorskip("ifcopenshell")
 pytest.importorskip("ezdxf")
 
+from twin.building.coverage import COVER_TOL_M  # noqa: E402
 from twin.building.dxf import write_dxf  # noqa: E402
 from twin.building.ifc import read_ifc  # noqa: E402
 from twin.building.order import OrderItem, check_order  # noqa: E402
@@ -40,25 +41,74 @@ def _wall_units(world, wall):
     return [u for u in world.units if u.source is not None and u.source.entity == wall.entity]
 
 
-def test_units_are_the_walls_minus_the_openings(house):
+def _fillings_m(f, wall, cls):
+    """Each door or window (``cls``) of the wall: its centre and its width along the wall, from
+    ifcopenshell's own geometry of the IfcDoor / IfcWindow (not the importer's opening)."""
+    import ifcopenshell.geom
+
+    st = ifcopenshell.geom.settings()
+    st.set("use-world-coords", True)
+    d = np.subtract(wall.end, wall.start) / wall.length_m
+    out = []
+    for rel in f.by_guid(wall.entity).HasOpenings:
+        for fill in rel.RelatedOpeningElement.HasFillings:
+            el = fill.RelatedBuildingElement
+            if el.is_a(cls):
+                v = np.asarray(ifcopenshell.geom.create_shape(st, el).geometry.verts)
+                s = (v.reshape(-1, 3)[:, :2] - wall.start) @ d
+                out.append((0.5 * (s.min() + s.max()), float(np.ptp(s))))
+    return out
+
+
+def test_units_cover_the_walls_minus_the_doors(house):
+    """The issue's check: the units' total length is the BaseQuantities' wall length minus the
+    doors' widths, each door is a gap as wide as the door and each window's sill spans the
+    window (ifcopenshell's geometry of every IfcDoor and IfcWindow), within the importer's
+    few-mm coverage tolerance."""
+    import ifcopenshell
+    import ifcopenshell.util.element as ue
+
     b, site, world, _ = house
     assert not site.uncovered
-    for w in b.walls:
+    f = ifcopenshell.open(str(FZK))
+    walls_m = sum((ue.get_psets(f.by_guid(w.entity), qtos_only=True).get("BaseQuantities")
+                   or {}).get("Length", 0.0) for w in b.walls)
+    doors_m = sum(float(fill.RelatedBuildingElement.OverallWidth) for w in b.walls
+                  for rel in f.by_guid(w.entity).HasOpenings
+                  for fill in rel.RelatedOpeningElement.HasFillings
+                  if fill.RelatedBuildingElement.is_a("IfcDoor"))
+    total = sum(u.geometry.length_m for u in world.units)
+    assert walls_m == pytest.approx(66.86, abs=0.01) and doors_m == pytest.approx(5.675)
+    assert total == pytest.approx(walls_m - doors_m, abs=COVER_TOL_M * len(b.walls))
+    n_doors = n_windows = 0
+    for w in (w for w in site.walls if not w.is_arc):
         units = _wall_units(world, w)
-        assert units, w.name
-        assert all(u.type == "straight" and u.thickness_m == pytest.approx(w.thickness_m)
-                   for u in units)
-        doors = [o for o in w.openings if o.kind == "door"]
-        # full-height length = wall length - opening widths - the bead overhang at each edge
-        full = sum(u.geometry.length_m for u in units if u.height_m is None)
-        expected = w.length_m - sum(o.width_m + w.thickness_m for o in w.openings)
-        np.testing.assert_allclose(full, expected, atol=1e-3, err_msg=w.name)
-        # no unit (with its bead overhang of t/2) intrudes into a door opening
-        for o in doors:
-            centre = w.point_at(0.5 * (o.s0_m + o.s1_m))
-            for u in units:
-                gap = np.linalg.norm(u.geometry.points(0.01) - centre, axis=1).min()
-                assert gap >= 0.5 * o.width_m + 0.5 * w.thickness_m - 2e-3, (w.name, o.entity)
+        d = np.subtract(w.end, w.start) / w.length_m
+        spans = sorted(tuple(sorted(((u.geometry.polylines[0] - w.start) @ d).tolist()))
+                       for u in units)
+        for centre, width in _fillings_m(f, w, "IfcDoor"):
+            left = max(e for s, e in spans if e <= centre)
+            right = min(s for s, e in spans if s >= centre)
+            assert right - left == pytest.approx(width, abs=COVER_TOL_M), (w.name, centre)
+            n_doors += 1
+        for centre, width in _fillings_m(f, w, "IfcWindow"):
+            # the sill spans the window exactly, the full-height units stop at its edges
+            (sill,) = [(s, e) for s, e in spans if s < centre < e]
+            np.testing.assert_allclose(sill, [centre - width / 2, centre + width / 2],
+                                       atol=COVER_TOL_M, err_msg=w.name)
+            n_windows += 1
+    assert (n_doors, n_windows) == (5, 9)
+
+
+def test_units_rise_to_their_own_walls_height(house):
+    b, _, world, _ = house
+    heights = {w.entity: w.height_m for w in b.walls}
+    assert world.walls.height_m == pytest.approx(2.7)
+    for u in world.units:
+        h = u.wall_height_m(world.walls)
+        assert h <= heights[u.source.entity] + 1e-9, u.id
+        if u.source.entity in {w.entity for w in b.walls if w.name.startswith("Wand-Int")}:
+            assert h == pytest.approx(2.5) and u.n_layers(world.walls) == 50, u.id
 
 
 def _ifc_sill_m(f, opening_gid, wall_gid):
@@ -84,11 +134,11 @@ def test_every_window_is_a_gap_with_a_sill_piece_below(house):
         mid = w.point_at(0.5 * (o.s0_m + o.s1_m))
         half = 0.5 * o.width_m
         near = [u for u in units
-                if np.linalg.norm(u.geometry.points(0.01) - mid, axis=1).min() < half]
+                if np.linalg.norm(u.geometry.points(0.01) - mid, axis=1).min() < half - 1e-3]
         # a gap in the full-height pieces: only the sill stands in the opening's span
         assert len(near) == 1 and near[0].height_m is not None, (w.name, o.entity)
         sill = near[0]
-        np.testing.assert_allclose(sill.geometry.length_m, o.width_m - w.thickness_m, atol=1e-3)
+        np.testing.assert_allclose(sill.geometry.length_m, o.width_m, atol=1e-3)
         sill_ifc = _ifc_sill_m(f, o.entity, w.entity)
         assert sill.height_m == pytest.approx(sill_ifc, abs=0.01), (w.name, o.entity)
         assert sill.n_layers(world.walls) == round(sill_ifc / world.walls.layer_height_m)
@@ -144,7 +194,9 @@ def test_import_cli_errors_are_one_line_exit_2(tmp_path, capsys):
     out = tmp_path / "w.yaml"
     assert main(["import", "--ifc", str(bad), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith(f"twin import: error: {bad}: <file>: an IFC") and "\n" not in err
+    # (a file without its END-ISO-10303-21; is refused as cut short before it is parsed)
+    assert err.startswith(f"twin import: error: {bad}: <file>: a complete IFC file") \
+        and "\n" not in err
     assert main(["import", "--ifc", str(FZK), "--storey", "Keller", "--out", str(out)]) == 2
     assert "--storey: one of the storeys" in capsys.readouterr().err
     assert not out.exists()

@@ -62,8 +62,17 @@ def test_bad_prior_falls_back_to_global() -> None:
     assert _err(est, T)[0] < 0.02
 
 
-def _never_confidently_wrong(est: PoseEstimate, T: np.ndarray) -> bool:
-    return not (est.status == "ok" and _err(est, T)[0] > 0.10)
+def _right_without(est: PoseEstimate, T: np.ndarray, left_out: str | None = None) -> None:
+    """The fix is ok and right (the paper's other reflectors suffice here): a localizer that
+    gives up (lost, degraded) fails as well as one confidently wrong; ``left_out`` must not be
+    among the reflectors used."""
+    dp, dyaw = _err(est, T)
+    assert est.status == "ok", (est.status, est.reasons)
+    # 2 cm / 0.2 deg: the accuracy of the clean stations above (test_stations_global)
+    assert dp < 0.02 and dyaw < np.deg2rad(0.2)
+    assert len(est.used) >= 3
+    if left_out is not None:
+        assert left_out not in est.used
 
 
 @pytest.mark.parametrize("station", STATIONS[::2], ids=lambda s: s[0])
@@ -79,8 +88,7 @@ def test_spurious_reflective_targets(station: tuple) -> None:
         patches.append([c - d, c + d])
     world = dataclasses.replace(WORLD, patches=np.array(patches))
     est = LOC.localize(synth_robot_scans(world, T, rng))
-    assert _never_confidently_wrong(est, T)
-    assert est.status != "ok" or _err(est, T)[1] < np.deg2rad(0.2)
+    _right_without(est, T)
 
 
 @pytest.mark.parametrize("moved", range(9))
@@ -91,14 +99,12 @@ def test_moved_reflector_is_not_trusted(moved: int, with_prior: bool) -> None:
     a = rng.uniform(-np.pi, np.pi)
     xy[moved] += 0.5 * np.array([np.cos(a), np.sin(a)])
     world = dataclasses.replace(WORLD, reflectors_xy=xy)
-    for name, x, y in STATIONS[::4]:
+    for _name, x, y in STATIONS[::4]:
         T = np.array([x, y, rng.uniform(-np.pi, np.pi)])
         P = np.diag([0.05**2, 0.05**2, 0.02**2])
         prior = (T + [0.03, 0.03, 0.01], P) if with_prior else None
         est = LOC.localize(synth_robot_scans(world, T, rng), prior)
-        assert _never_confidently_wrong(est, T), name
-        if est.status == "ok":
-            assert LMAP.ids[moved] not in est.used
+        _right_without(est, T, LMAP.ids[moved])
 
 
 @pytest.mark.parametrize("n_visible", [0, 1, 2])

@@ -239,7 +239,13 @@ def _snapshot(root: Path) -> dict[str, bytes]:
 @pytest.mark.parametrize("name", list(CASES))
 def test_malformed_input_is_one_line_exit_2(name: str, tmp_path: Path,
                                             capsys: pytest.CaptureFixture[str]) -> None:
-    files, argv, words = CASES[name]
+    check_case(CASES[name], tmp_path, capsys)
+
+
+def check_case(case: Case, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Write the case's files under tmp_path/in, run it: exit 2, one line with its words,
+    nothing written."""
+    files, argv, words = case
     src, out = tmp_path / "in", tmp_path / "out"
     for rel, content in files.items():
         p = src / rel
@@ -258,7 +264,9 @@ def test_malformed_input_is_one_line_exit_2(name: str, tmp_path: Path,
     err = capsys.readouterr().err
     lines = err.strip().splitlines()
     assert rc == 2, err
-    assert len(lines) == 1, err
+    # one line; a YAML syntax error adds the line at fault with a caret (issue 31)
+    assert len(lines) == 1 or (len(lines) == 3 and lines[1].lstrip()[0].isdigit()
+                               and lines[2].rstrip().endswith("^")), err
     assert "Traceback" not in err
     for w in words:
         assert w in lines[0], (w, lines[0])

@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 import yaml
 
+from twin.core.distance_graph import DistanceGraph
 from twin.core.landmarks import LandmarkMap
-from twin.core.mapping import DistanceGraph, MapResult, SolverConfig, build_map
+from twin.core.mapping import MapResult, SolverConfig, build_map
 from twin.core.survey import simulate_survey
 from twin.errors import InputError
-from twin.tools.mapfile import load_map, load_map_file, write_map
+from twin.tools.mapfile import load_map, load_map_file, refined_map_file, write_map
 
 IDS = ("l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8", "l9")
 XY = np.array([[0.0, 0.0], [2.676, 0.0], [6.249, 1.135], [6.630, 7.979], [6.986, 9.956],
@@ -140,3 +141,66 @@ def test_write_is_atomic(tmp_path: Path, written: tuple[Path, MapResult],
     assert sorted(x.name for x in tmp_path.iterdir()) == ["map.yaml"]  # temp removed
     with pytest.raises(InputError, match="writable"):
         write_map(tmp_path / "no" / "dir.yaml", res, 0.08)
+
+
+def _refined(res: MapResult) -> LandmarkMap:
+    """A refined map as the SLAM back end hands it out: the survey's rows moved a little, a
+    learned reflector appended, a joint covariance with cross terms (gauge rows zero)."""
+    rng = np.random.default_rng(4)
+    k = len(res.ids) + 1
+    A = rng.normal(0.0, 1e-3, (2 * k, 2 * k))
+    joint = A @ A.T
+    for g in (0, 1):  # the gauge: l1, l2
+        joint[2 * g:2 * g + 2, :] = 0.0
+        joint[:, 2 * g:2 * g + 2] = 0.0
+    xy = np.vstack([res.optimized_xy_m + rng.normal(0.0, 0.003, res.optimized_xy_m.shape),
+                    [[8.8, 5.0]]])
+    xy[:2] = res.optimized_xy_m[:2]
+    cov = np.stack([joint[2 * i:2 * i + 2, 2 * i:2 * i + 2] for i in range(k)])
+    return LandmarkMap((*res.ids, "new1"), xy, np.full(k, 0.08), cov, joint)
+
+
+def test_a_refined_map_round_trips_with_its_learned_reflector_and_joint_cov(
+        tmp_path: Path) -> None:
+    res = _result()
+    ref = _refined(res)
+    p = tmp_path / "map_final.yaml"
+    write_map(p, refined_map_file(res, ref, {"new1": "S12"}, 321), 0.08)
+    mf = load_map_file(p)
+    assert mf.learned == {"new1": "S12"} and mf.refine_updates == 321
+    np.testing.assert_array_equal(mf.optimized_xy_m, ref.xy_m)  # written with repr: exact
+    lm = load_map(p)
+    assert lm.ids == ref.ids and lm.cov_joint is not None
+    np.testing.assert_array_equal(lm.cov_joint, ref.cov_joint)  # stored, not re-derived
+    # the learned reflector is not part of the survey: the survey is the original one
+    sv = mf.survey()
+    assert "new1" not in sv.ids and sv.measurements == res.measurements
+    # and a file written from the loaded one is the same file
+    q = tmp_path / "again.yaml"
+    write_map(q, mf, 0.08)
+    assert q.read_text() == p.read_text()
+
+
+def test_a_plain_map_has_no_refined_section(written: tuple[Path, MapResult]) -> None:
+    p, _ = written
+    doc = yaml.safe_load(p.read_text())
+    assert "refined" not in doc and all("learned" not in r for r in doc["reflectors"])
+    mf = load_map_file(p)
+    assert mf.learned == {} and mf.cov_joint is None
+
+
+@pytest.mark.parametrize("change, expected", [
+    (lambda d: d["refined"].update(cov_joint=[[0.0]]), "list of rows"),
+    (lambda d: d["refined"]["cov_joint"][3].__setitem__(0, 1.0), "positive semi-definite"),
+    (lambda d: d["reflectors"][9].update(learned="yes"), "true or false"),
+])
+def test_bad_refined_sections_are_explained(tmp_path: Path, change, expected: str  # type: ignore[no-untyped-def]
+                                            ) -> None:
+    res = _result()
+    p = tmp_path / "map_final.yaml"
+    write_map(p, refined_map_file(res, _refined(res), {"new1": "S12"}, 5), 0.08)
+    doc = yaml.safe_load(p.read_text())
+    change(doc)
+    p.write_text(yaml.safe_dump(doc))
+    with pytest.raises(InputError, match=expected):
+        load_map_file(p)

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from twin.core.distance_graph import DistanceGraph
 from twin.core.initial_map import initial_map
 from twin.core.map_covariance import marginal_covariances
-from twin.core.mapping import DistanceGraph, SolverConfig, build_map, optimize_map
+from twin.core.mapping import SolverConfig, build_map, optimize_map
 from twin.core.survey import MapError, simulate_survey
 
 IDS = ("l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8", "l9")

@@ -11,10 +11,10 @@ from twin.core.integrity import CHI2_GATE_2DOF
 from twin.core.matching import (
     MatchingConfig,
     TriangleIndex,
-    associate_tracking,
     map_triangles,
     match_global,
 )
+from twin.core.tracker import associate_tracking
 
 LMAP = paper_map()
 CFG = MatchingConfig()

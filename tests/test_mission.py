@@ -32,8 +32,8 @@ from twin.core.landmarks import LandmarkMap
 from twin.mission import MissionConfig, MissionResult
 from twin.mission.loop import run_mission
 from twin.mission.maps import landmark_maps, survey_map
-from twin.mission.policy import arrival_limits
 from twin.mission.report import STATION_COLUMNS, write_mission
+from twin.robot.policy import arrival_limits
 from twin.world import World, load_world
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,13 +78,15 @@ def test_station_errors_within_bounds(missions: dict[str, MissionResult], world:
                 assert s.pos_error_m <= map_err.max() + 3.0 * s.pos_sigma_m, s.id
         # measured mean: initial 9.5 mm (map 19.5 mm), optimized 2.9 mm (map 5.0 mm)
         assert r.error_stats()["mean_error_m"] <= map_err.mean(), name
-        # the print rule (issue 16): printed exactly when ok, and ok needs the protection
-        # level within the print tolerance; a printed station's error is within its PL
-        tol = MissionConfig().estimator.localizer.integrity.print_tolerance_m
+        # the print rule (issues 16, 27): printed exactly when ok with the protection level
+        # within the station's print tolerance (its unit's DIN 18202 deviation); a printed
+        # station's error is within its PL
         for s in r.stations:
-            assert s.printed == (s.status == "ok"), s.id
+            assert s.print_tolerance_m == world.unit_tolerance_m(s.unit), s.id
+            gate = s.status == "ok" and s.protection_level_m <= s.print_tolerance_m
+            assert s.printed == gate, s.id
             if s.printed:
-                assert s.protection_level_m <= tol and s.pos_error_m <= s.protection_level_m
+                assert s.pos_error_m <= s.protection_level_m
     ini, opt = missions["initial"].error_stats(), missions["optimized"].error_stats()
     # the paper's result: the optimized map reduces the mean station error by >= 21 %
     assert opt["mean_error_m"] < (1.0 - 0.21) * ini["mean_error_m"]
@@ -116,7 +118,8 @@ def test_printed_stations_keep_the_arrival_contract(missions: dict[str, MissionR
             assert d_true <= d_est + s.pos_error_m + 1e-9
             # a rigid misplacement by the pose error, lever arm at most the reach (2.7 m)
             assert s.placement_error_m <= s.pos_error_m + 2.7 * abs(s.yaw_error_rad) + 1e-6
-        ok = {s.id for s in r.stations if s.status == "ok"}
+        ok = {s.id for s in r.stations
+              if s.status == "ok" and s.protection_level_m <= s.print_tolerance_m}
         assert {s.id for s in r.stations if s.printed} == ok
     assert missions["optimized"].n_collisions == 0
 
@@ -189,21 +192,26 @@ def test_full_fidelity_mission(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_initial_map_mission_reproduces_its_station_errors() -> None:
-    """Golden closed loop: the demo's initial-map mission over S1-S9 (seed 1, full fidelity).
-
-    Recorded on de5ea83 (the README's figures). The loop amplifies any last-bit change to
-    millimetres: the robot drives on its estimate, so where it stops, which walls stand when it
-    scans and which reflectors a fix uses all move (``scripts/mission_spread.py``: the same code
-    with the map moved by 1 nm gives S6 51 mm or S8/S9 45 mm, both skipped). So this checks
-    reproducibility on the lock, bit for bit, not accuracy; regenerate it deliberately, with the
-    README's demo figures, whenever a change moves the last bits."""
+def test_initial_map_mission_keeps_the_print_rule() -> None:
+    """The demo's initial-map mission over S1-S9 (seed 1, full fidelity), judged by the module
+    docstring's reasons. It used to be a golden of its station errors, bit for bit; the loop
+    amplifies any last-bit change to millimetres (the robot drives on its estimate, so where it
+    stops, which walls stand when it scans and which reflectors a fix uses all move:
+    ``scripts/mission_spread.py``, the map moved by 1 nm gives S6 51 mm or S8/S9 45 mm, both
+    skipped), and the last bits come from the host's float kernels: one trajectory is not
+    portable. Regressions of the station errors are judged over paired draws instead."""
     world = load_world(ROOT / "worlds" / "paper_workshop.yaml")
-    ref = json.loads((ROOT / "tests" / "data" / "initial_map_mission_seed1_s1_s9.json")
-                     .read_text())
     lmap = landmark_maps(world, survey_map(world, SEED))["initial"]
-    r = run_mission(world, lmap, MissionConfig(station_order=tuple(ref)), SEED, progress=False)
-    assert {s.id: s.pos_error_m for s in r.stations} == ref
+    order = tuple(f"S{k}" for k in range(1, 10))
+    r = run_mission(world, lmap, MissionConfig(station_order=order), SEED, progress=False)
+    assert tuple(s.id for s in r.stations) == order
+    assert all(s.print_status in ("printed", "skipped", "print failed") for s in r.stations)
+    assert r.error_stats()["mean_error_m"] <= _map_errors_m(world, lmap).mean()
+    tol = MissionConfig().estimator.localizer.integrity.print_tolerance_m
+    for s in r.stations:
+        assert s.printed <= (s.status == "ok"), s.id  # a print failure counts as not printed
+        if s.printed:
+            assert s.protection_level_m <= tol and s.pos_error_m <= s.protection_level_m
 
 
 def test_evo_reads_the_tum_trajectories(missions: dict[str, MissionResult],
@@ -220,8 +228,9 @@ def test_evo_reads_the_tum_trajectories(missions: dict[str, MissionResult],
     ape = metrics.APE(metrics.PoseRelation.translation_part)
     ape.process_data((ref, est))
     ours = np.hypot(*(np.asarray(r.traj_est)[:, 1:3] - np.asarray(r.traj_truth)[:, 1:3]).T)
+    # the files hold whole micrometres: each error moves by at most 2 x sqrt(2) x 0.5 um
     np.testing.assert_allclose(ape.get_statistic(metrics.StatisticsType.rmse),
-                               np.sqrt(np.mean(ours**2)), rtol=1e-6)
+                               np.sqrt(np.mean(ours**2)), rtol=0, atol=np.sqrt(2) * 1e-6)
 
 
 def test_paper_style_plots(missions: dict[str, MissionResult], world: World,

@@ -44,7 +44,10 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[MissionResult, Path]:
     world = load_world(d / "w.yaml")
     lm = landmark_maps(world, survey_map(world, 1))["optimized"]
     cfg = MissionConfig(fast_print=True, station_order=("S1", "S2", "S3"))
-    result = run_mission(world, lm, cfg, 1, progress=False)
+    # with a checkpoint: a mission on a site with faults must be resumable (its fault schedule
+    # is part of the checkpoint; a bound-method callback in it made the first save fail)
+    (d / "out").mkdir()
+    result = run_mission(world, lm, cfg, 1, progress=False, checkpoint_dir=d / "out")
     write_mission(result, d / "out")
     return result, d / "out"
 
@@ -80,3 +83,12 @@ def test_no_station_is_ok_beyond_the_print_tolerance(run: tuple[MissionResult, P
     for s in run[0].stations:
         if s.status == "ok":
             assert s.pos_error_m <= tol, (s.id, s.pos_error_m)
+
+
+def test_a_mission_with_faults_is_checkpointed(run: tuple[MissionResult, Path]) -> None:
+    from twin.mission.checkpoint import load_checkpoint
+
+    resumed = load_checkpoint(run[1])
+    assert resumed.faults is not None and resumed.faults.events is resumed.loop
+    assert resumed.faults.sim is resumed.plant.sim  # one simulation, shared as in the run
+    assert resumed.next_station == ""  # written after the last station

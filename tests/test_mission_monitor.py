@@ -13,9 +13,9 @@ from twin.mission import MissionConfig
 from twin.mission.drive import site_obstacles
 from twin.mission.loop import run_mission
 from twin.mission.maps import landmark_maps, survey_map
-from twin.mission.monitor import MissionMonitor, blocked, body_blocked, sight_units
-from twin.mission.planner import Obstacle
 from twin.mission.plots import _est
+from twin.robot.monitor import MissionMonitor, blocked, body_blocked, sight_units
+from twin.robot.occupancy import Obstacle
 from twin.world import load_world
 
 IDS = ("a", "b", "c", "d")
@@ -148,3 +148,63 @@ def test_a_mission_names_the_removed_reflector_and_no_other(tmp_path) -> None:
     res = run_mission(world, lm, cfg, 3, progress=False)
     missing = {n.split()[1] for s in res.stations for n in s.monitor if "missing" in n}
     assert missing == {"l2"}, [s.monitor for s in res.stations]
+
+
+# -- the cause with evidence (issue 32, item 2) ------------------------------------------------
+
+def _fix(used: tuple[str, ...], nis: float = 1.0, **kw: object) -> PoseEstimate:
+    return PoseEstimate(0.0, 0.0, 0.0, np.eye(3) * 1e-6, "ok", used, 0.001, 8,
+                        reflector_nis=tuple((u, nis if u == "d" else 1.0) for u in used),
+                        **kw)  # type: ignore[arg-type]
+
+
+def test_a_dead_scanner_explains_the_reflector_only_it_saw() -> None:
+    """d was seen while both scanners returned data; once "rear" is silent d is not seen:
+    the dead scanner explains it (the live one's prediction is no evidence it was removed)."""
+    mon = MissionMonitor(LandmarkMap(IDS, XY, np.full(4, 0.08)),
+                         [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)], 0.2, ["front", "rear"])
+    mon.observe(_fix(("a", "b", "c", "d")), [], None)
+    for _ in range(4):
+        named = mon.observe(_fix(("a", "b", "c")), [], None, silent=("rear",))
+    assert not any("missing" in n for n in named), named
+    assert any(n.startswith("reflector d unseen since scanner rear went silent")
+               for n in named), named
+    # seen again (the scanner is back): the explanation goes, nothing is named
+    assert mon.observe(_fix(("a", "b", "c", "d")), [], None) == ()
+    # a reflector last seen with only "front" live is missing when not seen: no excuse
+    mon.observe(_fix(("a", "b", "c", "d")), [], None, silent=("rear",))
+    for _ in range(3):
+        named = mon.observe(_fix(("a", "b", "c")), [], None, silent=("rear",))
+    assert "reflector d missing (not seen where it must be visible)" in named, named
+
+
+def test_a_decoy_beside_a_reflector_is_named_decoy_not_moved() -> None:
+    """A second target beside d doubles it at one fix; at the next ones the two merge into one
+    detection off d (high NIS): the cause with evidence is the decoy, not a moved d."""
+    mon = MissionMonitor(LandmarkMap(IDS, XY, np.full(4, 0.08)), [(0.0, 0.0, 0.0)], 0.2)
+    mon.observe(_fix(("a", "b", "c"), decoys=("d",), excluded=("d",)), [], None)
+    for _ in range(3):
+        named = mon.observe(_fix(("a", "b", "c", "d"), nis=50.0), [], None)
+    assert not any("moved" in n for n in named), named
+    assert any(n.startswith("reflector d: decoy beside it") for n in named), named
+    # without the decoy, the same innovations name d moved
+    mon = MissionMonitor(LandmarkMap(IDS, XY, np.full(4, 0.08)), [(0.0, 0.0, 0.0)], 0.2)
+    for _ in range(3):
+        named = mon.observe(_fix(("a", "b", "c", "d"), nis=50.0), [], None)
+    assert any(n.startswith("reflector d moved (innovations") for n in named), named
+
+
+def test_a_reflector_moved_beyond_the_gate_is_moved_not_missing() -> None:
+    """d moved 0.3 m: its detection is too far to be associated, so d is not seen at its place
+    and an unmapped target keeps appearing 0.3 m from it: moved, with the distance."""
+    mon = MissionMonitor(LandmarkMap(IDS, XY, np.full(4, 0.08)), [(0.0, 0.0, 0.0)], 0.2)
+    for _ in range(3):
+        named = mon.observe(_fix(("a", "b", "c")), [], np.array([[0.3, -3.0]]))
+    assert not any("missing" in n or "unmapped" in n for n in named), named
+    assert any(n.startswith("reflector d moved 0.30 m") for n in named), named
+    # a target 3 m away from any reflector is a new target, and d (not seen) is missing
+    mon = MissionMonitor(LandmarkMap(IDS, XY, np.full(4, 0.08)), [(0.0, 0.0, 0.0)], 0.2)
+    for _ in range(3):
+        named = mon.observe(_fix(("a", "b", "c")), [], np.array([[1.5, 1.5]]))
+    assert "reflector d missing (not seen where it must be visible)" in named, named
+    assert any(n.startswith("unmapped reflective target at (1.50, 1.50)") for n in named)

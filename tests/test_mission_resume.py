@@ -58,7 +58,12 @@ def test_failed_mission_writes_what_it_has_and_resumes_to_the_same_bytes(
     assert doc["status"] == "failed" and "injected by the test" in doc["reason"]
     with open(cut / "stations.csv") as fh:
         assert [r["station"] for r in csv.DictReader(fh)] == ["S1", "S2"]
-    assert (cut / "traj_est.tum").stat().st_size > 0
+    # the trajectory so far: the whole run's up to where the cut one stopped (the failure ticked
+    # the simulation on from the S2 checkpoint, so its last rows may differ)
+    cut_rows = (cut / "traj_est.tum").read_text().splitlines()
+    whole_rows = (whole / "traj_est.tum").read_text().splitlines()
+    assert 10 < len(cut_rows) < len(whole_rows)
+    assert cut_rows[:-5] == whole_rows[:len(cut_rows) - 5]
     assert "ZeroDivisionError" in (cut / "error.log").read_text()
     assert (cut / CHECKPOINT_NAME).is_file()
 
@@ -92,3 +97,22 @@ def test_resume_rejects_a_directory_without_checkpoint(tmp_path: Path,
     (tmp_path / CHECKPOINT_NAME).write_bytes(b"garbage")
     assert main(["run", "--resume", str(tmp_path)]) == 2
     assert main(["run", "--resume", str(tmp_path), "--seed", "3", "--fast"]) == 2
+
+
+def test_a_refining_run_resumes_to_the_same_refined_map(
+        map_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``--refine-map``: the refiner's state is in the checkpoint, and the resumed run writes
+    the refined map a run never stopped writes (same process: same bits)."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert main(["run", *REDUCED, "--refine-map", "--map", str(map_file),
+                 "--out", str(whole)]) == 0
+    with monkeypatch.context() as m:
+        _fail_at(m, "S3", ZeroDivisionError("injected by the test"))
+        assert main(["run", *REDUCED, "--refine-map", "--map", str(map_file),
+                     "--out", str(cut)]) == 1
+    assert not (cut / "map_final.yaml").exists()
+    assert main(["run", "--resume", str(cut), "--no-progress"]) == 0
+    assert (cut / "map_final.yaml").read_text() == (whole / "map_final.yaml").read_text()
+    a = json.loads((whole / "summary.json").read_text())
+    b = json.loads((cut / "summary.json").read_text())
+    assert b["map_error_after_m"] == a["map_error_after_m"] and "learned_reflectors" in b

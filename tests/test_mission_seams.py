@@ -10,17 +10,18 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from conftest import print_anyway
 
 from twin.core.landmarks import LandmarkMap
 from twin.mission import MissionConfig, MissionResult
 from twin.mission.loop import run_mission
 from twin.mission.maps import landmark_maps, survey_map
-from twin.mission.observer import MissionObserver
+from twin.robot.observer import MissionObserver
 from twin.world import World, load_world
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = 1
-SHORT = MissionConfig(fast_print=True, station_order=("S1", "S2"))
+SHORT = print_anyway(MissionConfig(fast_print=True, station_order=("S1", "S2")))
 
 
 @pytest.fixture(scope="module")
@@ -39,11 +40,29 @@ class Log(MissionObserver):
     def __init__(self) -> None:
         self.calls: list[tuple[str, float]] = []
         self.events: list[tuple[str, str, str]] = []
-        self.n_odometry = self.n_truth = self.n_scans = self.n_estimates = 0
+        self.n_odometry = self.n_truth = self.n_scans = self.n_estimates = self.n_ticks = 0
+        self.stations: list[tuple[str, str]] = []  # (start | end, station)
+        self.n_changes = 0
 
-    def on_start(self, t_s, landmarks, extrinsics) -> None:  # type: ignore[no-untyped-def]
+    def on_mission_start(self, t_s, landmarks, extrinsics) -> None:  # type: ignore[no-untyped-def]
         self.calls.append(("start", t_s))
         assert len(landmarks) > 3 and len(extrinsics) == 2
+
+    def on_tick(self, t_s) -> None:  # type: ignore[no-untyped-def]
+        self.n_ticks += 1
+        self.calls.append(("tick", t_s))
+
+    def on_station_start(self, t_s, station) -> None:  # type: ignore[no-untyped-def]
+        self.stations.append(("start", station))
+        self.calls.append(("station start", t_s))
+
+    def on_station_end(self, t_s, station) -> None:  # type: ignore[no-untyped-def]
+        self.stations.append(("end", station))
+        self.calls.append(("station end", t_s))
+
+    def on_model_change(self, change) -> None:  # type: ignore[no-untyped-def]
+        assert callable(change)
+        self.n_changes += 1
 
     def on_odometry(self, t_s, v_xy_base_m_s, wz_rad_s, dt_s) -> None:  # type: ignore[no-untyped-def]
         self.n_odometry += 1
@@ -66,7 +85,7 @@ class Log(MissionObserver):
         self.events.append((station, kind, detail))
         self.calls.append(("event", t_s))
 
-    def on_finish(self, t_s) -> None:  # type: ignore[no-untyped-def]
+    def on_mission_end(self, t_s) -> None:  # type: ignore[no-untyped-def]
         self.calls.append(("finish", t_s))
 
 
@@ -90,6 +109,7 @@ def observed(world: World, optimized: LandmarkMap) -> tuple[MissionResult, Log, 
     return r, log, steps
 
 
+@pytest.mark.numeric
 def test_one_seed_gives_identical_station_reports(world: World, optimized: LandmarkMap,
                                                   observed) -> None:
     again = run_mission(world, optimized, SHORT, SEED, progress=False)
@@ -102,20 +122,33 @@ def test_one_seed_gives_identical_station_reports(world: World, optimized: Landm
     assert other.stations[0].est != first.stations[0].est  # the seed matters
 
 
+@pytest.mark.numeric
 def test_observers_hear_the_run_in_time_order(observed) -> None:
     r, log, steps = observed
     assert log.calls[0][0] == "start" and log.calls[-1][0] == "finish"
     t = [c[1] for c in log.calls]
     assert all(b >= a for a, b in zip(t, t[1:], strict=False))
     assert log.n_odometry == log.n_truth == r.n_control_ticks  # every tick, measured odometry
+    assert log.n_ticks == r.n_control_ticks  # the lifecycle tick (faults, video frames)
+    # each station heard as start then end, in the mission's order
+    assert log.stations == [(e, s) for s in SHORT.station_order for e in ("start", "end")]
+    # a printed station lowers and raises the legs (two model changes) and grows its wall
+    n_printed = sum(s.printed for s in r.stations)
+    assert log.n_changes >= 3 * n_printed
     assert log.n_scans == r.n_scans
-    # one estimate per fused scan set, plus the initial fix and every station measurement,
-    # plus one per filter reset (after the initial fix, before every re-approach and print)
-    n_measure = 1 + sum(s.n_approaches for s in r.stations)
+    # one estimate per fused scan set plus one per filter reset (after the initial fix, before
+    # every re-approach and print); a measurement the filter is not reset to is no estimate
     n_resets = 1 + sum(s.n_approaches - 1 + int(s.printed) for s in r.stations)
-    assert log.n_estimates == r.n_scans + n_measure + n_resets
+    assert log.n_estimates == r.n_scans + n_resets
+    # which station prints and after how many approaches is an outcome of the chaotic closed
+    # loop (it changes with the host's float kernels): asserted as properties. Each station,
+    # in the mission's order, is heard as "arrived" and then exactly one terminal event, the
+    # one its report gives.
+    terminal = {"printed", "skipped", "print failed"}
     kinds = [(s, k) for s, k, _ in log.events if k != "reset"]
-    assert kinds == [("S1", "arrived"), ("S1", "printed"), ("S2", "arrived"), ("S2", "printed")]
+    assert kinds == [e for st in r.stations for e in ((st.id, "arrived"), (st.id, st.print_status))]
+    assert [st.id for st in r.stations] == list(SHORT.station_order)
+    assert all(st.print_status in terminal for st in r.stations)
     resets = [(s, d.split()[0]) for s, k, d in log.events if k == "reset"]
     assert len(resets) == n_resets and resets[0] == ("", "global")
     assert all(how == "prior" for _, how in resets[1:])
@@ -136,7 +169,7 @@ def test_full_fidelity_printed_layer(world: World, optimized: LandmarkMap) -> No
     Nozzle RMS bound: the 10 mm arrival tolerance (``arrival.pos_tol_m``): tracking must never
     misplace the wall more than localization may (measured 1.4 mm).
     """
-    cfg = MissionConfig(station_order=("S15",), start_at_home=False, layers=1)
+    cfg = print_anyway(MissionConfig(station_order=("S15",), start_at_home=False, layers=1))
     r = run_mission(world, optimized, cfg, SEED, progress=False)
     st = r.stations[0]
     assert st.printed, st.skip_reason

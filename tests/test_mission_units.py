@@ -6,15 +6,16 @@ import numpy as np
 import pytest
 
 from twin.core.geometry import compose
-from twin.mission.controller import BaseController, ControllerConfig
-from twin.mission.planner import GridPlanner, PlanningError, dilate, polyline_obstacle, rect_kernel
 from twin.mission.printing import base_frame_paths, placement_error_m, print_offset
+from twin.robot.controller import BaseController, ControllerConfig
+from twin.robot.occupancy import dilate, polyline_obstacle, rect_kernel
+from twin.robot.path_planner import GridPathPlanner, PlanningError
 from twin.world.units import distance_to_footprint
 
 FOOT = (2.4, 1.4)
 
 
-def _wall_planner(gap: bool) -> tuple[GridPlanner, np.ndarray]:
+def _wall_planner(gap: bool) -> tuple[GridPathPlanner, np.ndarray]:
     """A wall across the field at x = 5 (y 0..10), with a 2.5 m door at y 4..6.5 if gap."""
     if gap:
         polys = [np.array([[5.0, 0.0], [5.0, 4.0]]), np.array([[5.0, 6.5], [5.0, 10.0]])]
@@ -22,7 +23,7 @@ def _wall_planner(gap: bool) -> tuple[GridPlanner, np.ndarray]:
         polys = [np.array([[5.0, 0.0], [5.0, 10.0]])]
     obs = [polyline_obstacle(p, 0.06, 0.025) for p in polys]
     pts = np.concatenate([o.points_xy for o in obs])
-    return GridPlanner((0.0, 0.0, 10.0, 10.0), obs, FOOT, 0.05), pts
+    return GridPathPlanner((0.0, 0.0, 10.0, 10.0), obs, FOOT, 0.05), pts
 
 
 def test_planner_path_avoids_walls_with_footprint() -> None:
@@ -155,7 +156,7 @@ def test_turn_without_room_is_refused() -> None:
     """A 1.8 m corridor: the 2.4 x 1.4 m robot drives it at 90 deg but cannot turn in it."""
     polys = [np.array([[4.1, 0.0], [4.1, 10.0]]), np.array([[5.9, 0.0], [5.9, 10.0]])]
     obs = [polyline_obstacle(p, 0.06, 0.025) for p in polys]
-    planner = GridPlanner((0.0, 0.0, 10.0, 10.0), obs, FOOT, 0.05)
+    planner = GridPathPlanner((0.0, 0.0, 10.0, 10.0), obs, FOOT, 0.05)
     planner.plan((5.0, 3.0), (5.0, 7.0), np.pi / 2, (0.05,))
     with pytest.raises(PlanningError, match="no room to turn"):
         planner.plan_turn((5.0, 3.0), (5.0, 7.0), np.pi / 2, 0.0, (0.05, 0.0))

@@ -45,6 +45,26 @@ def test_wheel_odometry_noise_slip_and_drift() -> None:
     np.testing.assert_array_equal(a, b)
 
 
+def test_wheel_slip_is_one_model_per_tick_and_per_batch() -> None:
+    """The batch odometry (calibration) and the per-tick sensor (mission) read the same slip:
+    noise off, the same accelerating velocities give the same readings."""
+    from twin.mission.sensors import OdometrySensor
+
+    dt = 0.02
+    t = np.arange(200) * dt
+    v = np.stack([0.4 * np.sin(2.0 * t), 0.1 * t, 0.05 * np.cos(t)], axis=1)
+    noise = OdometryNoise(sigma_frac=(0.0, 0.0, 0.0), sigma_floor=(0.0, 0.0, 0.0),
+                          scale_error=(0.01, -0.02, 0.0), slip_per_m_s2=0.05)
+    batch = simulate_wheel_odometry(v, noise, np.random.default_rng(0), dt)
+    sensor = OdometrySensor(noise, GyroNoise(), np.random.default_rng(1),
+                            np.random.default_rng(2))
+    tick = np.array([sensor.measure(row, dt)[0] for row in v])
+    # same arithmetic in the same order: equal to the last bit (a missing slip term moves the
+    # readings by slip * |a| * v, 1e-4 m/s here)
+    np.testing.assert_array_equal(batch[:, :2], tick)
+    assert np.abs(batch[1:, 0] - 1.01 * v[1:, 0]).max() > 1e-5  # the slip acts
+
+
 def test_gyro_bias_random_walk_grows_with_time() -> None:
     noise = GyroNoise(sigma_rad_s=0.002, bias_rw_rad_s_per_sqrt_s=1e-3, bias0_rad_s=0.01)
     biases = np.array([simulate_gyro(np.zeros(1001), 0.01, noise, np.random.default_rng(s))[1]

@@ -121,7 +121,8 @@ candidates:
 keep_out:
   areas: [{{name: gate, polygon: [[6.5, 6.0], [8.0, 6.0], [8.0, 8.0], [6.5, 8.0]]}}]
 fixed: [l1, l2]
-requirements: {{k: 3, phases: arrival, max_gdop: 6.0, min_spacing_m: 1.0}}
+requirements: {{k: 3, one_out: false, pl_gate: false, phases: arrival, max_gdop: 6.0,
+               min_spacing_m: 1.0}}
 optimizer: {{time_limit_s: 20}}
 """)
     return p
@@ -199,8 +200,21 @@ def test_plan_layout_contract(small_spec: Path, tmp_path: Path) -> None:
     assert ver["planned"]["rows_ambiguous"] == 0
     reloc = rep["verification"]["relocalization"]
     assert reloc["n_ambiguous"] == 0 and reloc["n_wrong"] == 0
-    assert (tmp_path / "plots" / "site.png").stat().st_size > 0
-    assert (tmp_path / "plots" / "visible.png").stat().st_size > 0
+    for name in ("site.png", "visible.png"):
+        _assert_drawn(tmp_path / "plots" / name)
+
+
+def _assert_drawn(path: Path) -> None:
+    """A decodable PNG with something drawn on it: an empty figure (all background) or a
+    truncated file fails, which ``st_size > 0`` let pass."""
+    import imageio.v3 as iio
+
+    img = np.asarray(iio.imread(path))[..., :3].astype(int)
+    assert img.shape[0] >= 300 and img.shape[1] >= 300, img.shape  # 130 dpi, >= 5 in figures
+    ink = np.any(np.abs(img - img[0, 0]) > 30, axis=-1)  # differs from the corner background
+    # assumption: plan, walls, footprints, markers and labels cover well over 2 % of the page
+    assert ink.mean() > 0.02, (path.name, ink.mean())
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 20  # more than axes in one colour
 
 
 def test_visibility_on_the_executor_equals_in_process() -> None:

@@ -6,7 +6,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+import yaml
 
 from twin.errors import InputError
 from twin.plan.spec import load_plan_spec
@@ -71,9 +73,33 @@ def test_missing_base_world(tmp_path: Path) -> None:
 
 
 def test_examples_load() -> None:
-    for p in sorted((ROOT / "plans").glob("*.yaml")):
+    """Every example spec loads to what its file says: every candidate entry kept with its
+    spacing and points, the base world resolved beside the file, fixed and requirements read
+    (not left at the defaults)."""
+    paths = sorted((ROOT / "plans").glob("*.yaml"))
+    assert paths
+    for p in paths:
+        raw = yaml.safe_load(p.read_text())
         spec = load_plan_spec(p)
-        assert spec.regions or spec.lines or spec.points
+        assert spec.name == raw["name"]
+        assert Path(spec.base_world) == (p.parent / raw["base_world"]).resolve()
+        cand = raw["candidates"]
+        assert len(spec.regions) == len(cand.get("regions", []))
+        assert len(spec.lines) == len(cand.get("lines", []))
+        assert len(spec.points) == len(cand.get("points", []))
+        for got, want in zip(spec.regions, cand.get("regions", []), strict=True):
+            assert got.polygon.name == want["name"] and got.spacing_m == want["spacing_m"]
+            np.testing.assert_allclose(got.polygon.xy, want["polygon"],
+                                       atol=0.0)  # copied numbers, exactly
+        for got_l, want_l in zip(spec.lines, cand.get("lines", []), strict=True):
+            assert got_l.name == want_l["name"] and got_l.spacing_m == want_l["spacing_m"]
+            assert got_l.in_plan == want_l.get("in_plan", False)
+            np.testing.assert_allclose(got_l.points, want_l["points"], atol=0.0)
+        assert spec.fixed == tuple(raw.get("fixed", ()))
+        req = raw.get("requirements", {})
+        for key in ("k", "phases", "max_gdop", "min_spacing_m"):
+            if key in req:
+                assert getattr(spec.requirements, key) == req[key], key
 
 
 def test_cli_one_line_error_exit_2(tmp_path: Path) -> None:

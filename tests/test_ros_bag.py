@@ -18,19 +18,20 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import reduced_paper_site
 
 pytest.importorskip("rosbags")
 
 from twin.core.landmarks import LandmarkMap  # noqa: E402
 from twin.core.scan import Scan, ScannerExtrinsics  # noqa: E402
-from twin.mission import MissionConfig  # noqa: E402
+from twin.mission import MissionConfig, MissionResult  # noqa: E402
+from twin.mission.bag import mission_recorder  # noqa: E402
 from twin.mission.loop import mission_world, run_mission  # noqa: E402
-from twin.mission.maps import landmark_maps, survey_map  # noqa: E402
-from twin.mission.observer import MissionObserver  # noqa: E402
+from twin.mission.maps import survey_map  # noqa: E402
+from twin.robot.observer import MissionObserver  # noqa: E402
 from twin.ros import conventions as C  # noqa: E402
-from twin.ros.recorder import mission_recorder  # noqa: E402
 from twin.ros.replay_files import SCAN_COLUMNS, replay_bag  # noqa: E402
-from twin.world import World, load_world  # noqa: E402
+from twin.world import World  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = 1
@@ -46,8 +47,9 @@ class Capture(MissionObserver):
         self.estimates: list[tuple[float, np.ndarray]] = []
         self.events: list[tuple[float, str, str]] = []
         self.extrinsics: list[ScannerExtrinsics] = []
+        self.fixed = False
 
-    def on_start(self, t_s: float, landmarks: LandmarkMap,
+    def on_mission_start(self, t_s: float, landmarks: LandmarkMap,
                  extrinsics: Any) -> None:
         self.extrinsics = list(extrinsics)
 
@@ -58,6 +60,10 @@ class Capture(MissionObserver):
         self.scans.append((t_s, list(scans)))
 
     def on_estimate(self, t_s: float, pose: Any, cov: Any, status: str) -> None:
+        # what the bag holds: fixes and the filter after the first one (the recorder's rule)
+        if status in ("lost", "ambiguous") or (status == "tracking" and not self.fixed):
+            return
+        self.fixed = True
         self.estimates.append((t_s, np.array(pose, float)))
 
     def on_event(self, t_s: float, station: str, kind: str, detail: str) -> None:
@@ -71,20 +77,18 @@ class Recorded:
     bag: Path
     live: Capture
     cfg: MissionConfig
+    result: MissionResult
 
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
-    world = load_world(ROOT / "worlds" / "paper_workshop.yaml")
-    world = dataclasses.replace(world, scanner=dataclasses.replace(world.scanner, samples=720,
-                                                                   rate_hz=10))
-    lm = landmark_maps(world, survey_map(world, SEED))["optimized"]
+    world, lm = reduced_paper_site(SEED)
     cfg = MissionConfig(fast_print=True, station_order=STATIONS)
     bag = tmp_path_factory.mktemp("bag") / "mission"
     rec = mission_recorder(bag, mission_world(world, cfg), cfg)
     live = Capture()
-    run_mission(world, lm, cfg, SEED, progress=False, observers=[live, rec])
-    return Recorded(world, lm, bag, live, cfg)
+    result = run_mission(world, lm, cfg, SEED, progress=False, observers=[live, rec])
+    return Recorded(world, lm, bag, live, cfg, result)
 
 
 @pytest.fixture(scope="module")
@@ -125,13 +129,14 @@ def test_second_library_decodes_every_topic(recorded: Recorded) -> None:
         "/ground_truth/pose": "geometry_msgs/msg/PoseStamped",
         "/reflectors": "visualization_msgs/msg/MarkerArray",
         "/detections": "visualization_msgs/msg/MarkerArray",
-        "/walls": "visualization_msgs/msg/MarkerArray", "/events": "std_msgs/msg/String"}
+        "/walls": "visualization_msgs/msg/MarkerArray", "/events": "std_msgs/msg/String",
+        "/clock": "rosgraph_msgs/msg/Clock"}
     assert types == expected
     counts = Counter(t for t, _, _, _ in msgs)
     n_ticks, n_inst = len(live.odom), len(live.scans)
     for n in names:
         assert counts[C.scan_topic(n)] == n_inst
-    for t in ("/odom", "/imu", "/tf", "/ground_truth/pose"):
+    for t in ("/odom", "/imu", "/tf", "/ground_truth/pose", "/clock"):
         assert counts[t] == n_ticks
     assert counts["/pose_estimate"] == len(live.estimates)
     assert counts["/events"] == len(live.events)
@@ -198,6 +203,7 @@ def test_laser_scans_carry_the_live_scans(recorded: Recorded) -> None:
         np.testing.assert_allclose(np.exp(1j * a), np.exp(1j * s.angles_rad), atol=1e-5)
 
 
+@pytest.mark.numeric
 def test_replay_reproduces_the_live_estimates(recorded: Recorded, base_replay: Any) -> None:
     res, doc, out = base_replay
     assert res.followed_resets
@@ -208,7 +214,11 @@ def test_replay_reproduces_the_live_estimates(recorded: Recorded, base_replay: A
     assert keys and set(keys) <= set(got)
     d = np.array([np.asarray(got[k]) - live[k] for k in keys])
     d[:, 2] = np.angle(np.exp(1j * d[:, 2]))
-    assert np.max(np.hypot(d[:, 0], d[:, 1])) <= 1e-9  # the issue's reproduction tolerance
+    # the replay is the live estimator: the same code on the same inputs in the same process,
+    # so only rounding could part them (none is expected; 1e-9 m is a million times below the
+    # map's millimetres, and a different decision anywhere, e.g. a station measurement taken
+    # for the estimate, shows as 1e-4 m or more)
+    assert np.max(np.hypot(d[:, 0], d[:, 1])) <= 1e-9
     assert np.max(np.abs(d[:, 2])) <= 1e-9
     assert doc["max_difference_to_recorded_m"] <= 1e-9
     tum = np.loadtxt(out / "traj_est.tum")
@@ -220,6 +230,32 @@ def test_replay_reproduces_the_live_estimates(recorded: Recorded, base_replay: A
     # the replay's own errors against the bag's truth, while driving and measuring: the
     # station tolerance of the paper's application (1 cm, MissionConfig.arrival.pos_tol_m) x 3
     assert doc["mean_error_m"] < 3 * recorded.cfg.arrival.pos_tol_m
+
+
+@pytest.mark.numeric
+def test_live_and_replayed_tum_write_the_same_estimate(recorded: Recorded, base_replay: Any,
+                                                       tmp_path: Path) -> None:
+    """The estimate of an instant is the filter's last one (after a reset at that instant):
+    the live traj_est.tum (decimated to traj_hz) and the replay's hold the same line at every
+    instant they share, the filter-reset instants included."""
+    from twin.mission.report import write_mission
+
+    write_mission(recorded.result, tmp_path / "live")
+    res, _, out = base_replay
+
+    def lines(p: Path) -> dict[int, str]:
+        return {round(float(t) * 1e9): rest
+                for t, rest in (ln.split(" ", 1) for ln in p.read_text().splitlines())}
+
+    live, rep = lines(tmp_path / "live" / "traj_est.tum"), lines(out / "traj_est.tum")
+    first_fix = min(C.stamp_ns(t) for t, _, k in recorded.live.events if k == "reset")
+    shared = sorted(k for k in rep if k >= first_fix)
+    resets = {C.stamp_ns(t) for t, _, k in recorded.live.events if k == "reset"}
+    # scans at 10 Hz driving and 2 Hz printing fall on the 10 Hz trajectory samples
+    assert set(shared) <= set(live)
+    assert resets & set(shared), "no filter reset on the trajectory's samples"
+    # the same process runs both: the same bits, so the same text (full precision)
+    assert [live[k] for k in shared] == [rep[k] for k in shared]
 
 
 def test_evo_reads_the_bag(recorded: Recorded, tmp_path: Path) -> None:
@@ -314,6 +350,7 @@ def test_dropped_scanner_degrades_and_recovers(recorded: Recorded, base_replay: 
     assert max(err) < 3 * recorded.cfg.arrival.pos_tol_m
 
 
+@pytest.mark.numeric
 def test_replay_reads_ros1(recorded: Recorded, base_replay: Any, tmp_path: Path) -> None:
     """The same recording converted to a ROS 1 bag (rosbags' converter; the metadata with the
     odometry period is a rosbag2 feature and is lost, so dt comes from the stamps)."""
@@ -426,6 +463,7 @@ def _write_map(recorded: Recorded, path: Path) -> None:
     write_map(path, survey_map(w, SEED), {r.id: r.diameter_m for r in w.reflectors})
 
 
+@pytest.mark.numeric
 def test_replay_cli(recorded: Recorded, tmp_path: Path,
                     capsys: pytest.CaptureFixture[str]) -> None:
     from twin.cli.main import main

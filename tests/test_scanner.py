@@ -136,4 +136,6 @@ def test_intensity_falls_with_incidence(paper_sim):
     g = max(clusters(sc.flag), key=len)
     amp = sc.intensity[g]
     mid = amp[len(amp) // 3: 2 * len(amp) // 3 + 1].mean()
-    assert mid >= amp[[0, -1]].mean()
+    # the edge beams meet the film at grazing incidence: about 1.6x weaker here (seed 2);
+    # 1.3x leaves room for the noise and still fails a flat (or rising) intensity
+    assert mid > 1.3 * amp[[0, -1]].mean()

@@ -12,9 +12,7 @@ import pytest
 from twin.core.geometry import transform_points
 from twin.core.integrity import IntegrityConfig
 from twin.core.localizer import PoseEstimate
-from twin.mission.config import ArrivalConfig
-from twin.mission.policy import ArrivalLimits, StationPolicy, arrival_limits
-from twin.world.reach import reach_margin_m, unit_distances_m
+from twin.robot.policy import ArrivalConfig, ArrivalLimits, StationPolicy, arrival_limits
 
 TARGET = (3.0, 4.0, math.pi / 2)
 LIMITS = ArrivalLimits(pos_tol_m=0.01, yaw_tol_rad=0.005, max_reapproaches=2,
@@ -87,14 +85,28 @@ def test_default_limits_split_the_reach_margin(paper_world, sid: str) -> None:
     farthest point; an offset inside both keeps every unit point inside the reach ring."""
     st = paper_world.station(sid)
     lim = arrival_limits(ArrivalConfig(), paper_world, st)
-    margin = reach_margin_m(paper_world, st)
-    _, rho = unit_distances_m(paper_world, st)
-    assert margin > 0
-    np.testing.assert_allclose(lim.max_offset_m, 0.5 * margin, rtol=1e-12)
-    np.testing.assert_allclose(lim.max_yaw_rad * rho.max(), 0.5 * margin, rtol=1e-12)
-    # worst case: the base shifted by the limit and turned by the limit, every point reached
+    # the margin from the raw geometry (not from twin.world.reach, whose numbers the policy
+    # reads): the unit's centreline points against the reach ring around A1 at the target
     lo, hi = paper_world.robot.reach_m
     pts = paper_world.unit(st.unit).geometry.points(0.05)
+    T = (st.xy[0], st.xy[1], st.yaw_rad)
+    r0 = np.linalg.norm(pts - transform_points(T, [paper_world.robot.arm_base_xy_m])[0], axis=1)
+    margin = float(min(r0.min() - lo, hi - r0.max()))
+    rho_max = float(np.linalg.norm(pts - np.asarray(st.xy), axis=1).max())
+    assert margin > 0.05  # these stations have centimetres to spare (else the test says little)
+    # same points, same sums: equal to rounding (1e-9 m)
+    np.testing.assert_allclose(lim.max_offset_m, 0.5 * margin, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lim.max_yaw_rad * rho_max, 0.5 * margin, rtol=0, atol=1e-9)
+    # the two budgets spend the whole margin: shifted by twice the offset limit straight away
+    # from the binding side (toward the ring's edge nearest the unit), a point leaves the ring
+    r_lo_side = r0.min() - lo < hi - r0.max()
+    nearest = pts[np.argmin(r0)] if r_lo_side else pts[np.argmax(r0)]
+    a1 = transform_points(T, [paper_world.robot.arm_base_xy_m])[0]
+    away = (nearest - a1) / np.linalg.norm(nearest - a1) * (1.0 if r_lo_side else -1.0)
+    a1_far = a1 + 2.2 * lim.max_offset_m * away
+    r_far = np.linalg.norm(pts - a1_far, axis=1)
+    assert r_far.min() < lo or r_far.max() > hi
+    # worst case: the base shifted by the limit and turned by the limit, every point reached
     for sx, sy, sgn in [(1, 0, 1), (0, 1, -1), (-0.7071, 0.7071, 1), (0, -1, -1)]:
         yaw = st.yaw_rad + sgn * lim.max_yaw_rad
         xy = np.array(st.xy) + lim.max_offset_m * np.array([sx, sy])

@@ -6,7 +6,7 @@ import dataclasses
 import math
 from pathlib import Path
 
-from conftest import mutated_paper_world
+from conftest import mutated_paper_world, print_anyway
 
 from twin.mission import MissionConfig
 from twin.mission.loop import run_mission
@@ -48,8 +48,8 @@ def test_turn_beside_a_printed_wall_is_planned_around(tmp_path: Path) -> None:
     w = load_world(_world(tmp_path, _old_u4_auto))
     w = dataclasses.replace(w, scanner=dataclasses.replace(w.scanner, samples=720, rate_hz=10))
     lmap = landmark_maps(w, survey_map(w, 1))["optimized"]
-    cfg = MissionConfig(fast_print=True, station_order=("S4",), preprinted_units=("U1",),
-                        layers=4)
+    cfg = print_anyway(MissionConfig(fast_print=True, station_order=("S4",),
+                                     preprinted_units=("U1",), layers=4))
     r = run_mission(w, lmap, cfg, 1, progress=False)
     st = r.stations[0]
     assert st.printed, st.skip_reason

@@ -54,7 +54,7 @@ def test_height_m_out_of_range_is_one_line_error(tmp_path, bad):
 
 def test_walls_of_a_lower_unit_stop_at_its_height(tmp_path):
     from twin.sim.simulation import Simulation
-    from twin.sim.walls import chunk_name
+    from twin.sim.wall_chunks import chunk_name
 
     w = _world_with(tmp_path, 0.42)
     u, other = w.units[UNIT], w.units[0]
@@ -75,15 +75,26 @@ def test_walls_of_a_lower_unit_stop_at_its_height(tmp_path):
         assert sim.walls.printed_layers(u.id) == pytest.approx(n)
 
 
-@pytest.mark.parametrize(("cap", "expected"), [(None, 8), (30, 8), (5, 5)])
+@pytest.mark.parametrize(("cap", "expected"), [(None, 8), (5, 5)])
 def test_printer_prints_the_units_own_layers(tmp_path, cap, expected):
-    from types import SimpleNamespace
-
+    """A real mission (fast printing) over the two units' stations: the 0.42 m unit stands
+    with its own 8 layers (or the --layers cap), the other with the world's (or the cap).
+    Read off the simulation's walls, not from the printer's own arithmetic."""
     from twin.mission.config import MissionConfig
-    from twin.mission.printer import Printer
+    from twin.mission.loop import mission_world, run_mission
+    from twin.mission.maps import landmark_maps, survey_map
+    from twin.sim.simulation import Simulation
 
     w = _world_with(tmp_path, 0.42)
-    me = SimpleNamespace(world=w, cfg=MissionConfig(layers=cap))
-    assert Printer.layers(me, w.units[UNIT].id) == expected  # type: ignore[arg-type]
-    full = w.walls.n_layers if cap is None else min(cap, w.walls.n_layers)
-    assert Printer.layers(me, w.units[0].id) == full  # type: ignore[arg-type]
+    low, other = w.units[UNIT], w.units[0]
+    order = tuple(next(s.id for s in w.stations if s.unit == u.id) for u in (other, low))
+    seed = 2  # a seed whose two stations both localize well enough to print (checked below)
+    lmap = landmark_maps(w, survey_map(w, seed))["optimized"]
+    cfg = MissionConfig(fast_print=True, scan_hz_driving=10.0, layers=cap, station_order=order)
+    with Simulation(mission_world(w, cfg)) as sim:
+        res = run_mission(w, lmap, cfg, seed, progress=False, sim=sim)
+        assert [s.printed for s in res.stations] == [True, True], \
+            [s.skip_reason for s in res.stations]
+        assert sim.walls.printed_layers(low.id) == pytest.approx(expected)
+        full = w.walls.n_layers if cap is None else min(cap, w.walls.n_layers)
+        assert sim.walls.printed_layers(other.id) == pytest.approx(full)

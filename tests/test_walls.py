@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from twin.sim.simulation import Simulation
-from twin.sim.walls import layer_chunks
+from twin.sim.wall_chunks import layer_chunks
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +125,7 @@ def test_chunk_mesh_equals_trimesh_boxes(paper_world) -> None:
     """The numpy-built chunk solid is exactly trimesh's boxes concatenated (outward faces)."""
     import trimesh
 
-    from twin.sim.walls import chunk_mesh, chunk_pieces
+    from twin.sim.wall_chunks import chunk_mesh, chunk_pieces
 
     for unit in paper_world.units[:6]:
         for ch in layer_chunks(unit, 2, 0.25)[::3]:
@@ -193,3 +193,28 @@ def test_view_built_late_shows_what_one_built_first_shows(tmp_path):
                                           getattr(early.view_model, f), err_msg=f)
         np.testing.assert_allclose(b.geom_xpos, a.geom_xpos, rtol=0, atol=1e-12)
         assert late.view_model.geom_rgba[late.view_model.geom("reflector_l2").id, 3] == 0
+
+
+@pytest.mark.parametrize("flush", [False, True])
+def test_flush_ends_stop_the_solid_at_the_path_ends(paper_world, flush):
+    """Every chunk's boxes (and the collision boxes) span the path plus half the thickness at
+    both ends, or, for a ``flush_ends`` unit, exactly the path at its two ends."""
+    from twin.sim.wall_chunks import chunk_pieces
+
+    unit = replace(paper_world.units[0], flush_ends=flush)
+    t = unit.wall_thickness_m(paper_world.walls)
+    (poly,) = unit.geometry.polylines
+    d = (poly[-1] - poly[0]) / np.linalg.norm(poly[-1] - poly[0])
+    ext = []
+    for ch in layer_chunks(unit, 1, 0.4):
+        for centre, _yaw, length in chunk_pieces(unit, ch, t):
+            s = float((centre - poly[0]) @ d)
+            ext.append((s - 0.5 * length, s + 0.5 * length))
+    lo, hi = min(e[0] for e in ext), max(e[1] for e in ext)
+    over = 0.0 if flush else 0.5 * t
+    np.testing.assert_allclose([lo, hi], [-over, unit.geometry.length_m + over], atol=1e-9)
+    world = replace(paper_world, units=(unit, *paper_world.units[1:]))
+    with Simulation(world, threads=False) as sim:
+        m = sim.model
+        g = m.geom(f"wallcol_{unit.id}_00")
+        np.testing.assert_allclose(2 * g.size[0], unit.geometry.length_m + 2 * over, atol=1e-9)

@@ -19,7 +19,7 @@ class InputError(Exception):
 class RunFailed(Exception):
     """A run that started and then failed (a mission that stopped early): the CLI prints
     ``str(err)`` as one line and exits with ``exit_code`` (1; 130 when interrupted). What the
-    run had is written by then (see ``twin.cli.run.mission_report``)."""
+    run had is written by then (see ``twin.experiment.mission.mission_report``)."""
 
     def __init__(self, message: str, exit_code: int = 1) -> None:
         super().__init__(message)

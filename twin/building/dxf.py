@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from twin.building.model import Building, Opening, Wall
+from twin.building.source_checks import check_extent, check_import_file
 from twin.errors import InputError
 
 ROLES = ("walls", "doors", "windows", "reflectors")
@@ -43,6 +44,7 @@ class DxfOptions:
     height_m: float = 2.7  # assumption: one storey's wall height when none is drawn
     door_height_m: float = 2.0  # assumption: a door line without DXF thickness
     reflector_diameter_m: float = 0.08  # as worlds/paper_workshop.yaml's reflector_defaults
+    units_m: float | None = None  # metres per drawing unit (None: from $INSUNITS)
 
     def with_thickness(self, t: float) -> DxfOptions:
         if not 0.01 <= t <= 1.0:
@@ -53,6 +55,10 @@ class DxfOptions:
         if not 0.1 <= h <= 5.0:
             raise InputError("--height", str(h), "a wall height in [0.1, 5.0] m")
         return replace(self, height_m=h)
+
+
+#: ``--units`` names: metres per drawing unit.
+UNIT_NAMES = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
 
 
 def parse_layers(text: str | None) -> dict[str, str]:
@@ -74,20 +80,45 @@ def _ezdxf() -> Any:
     return ezdxf
 
 
+#: What ezdxf raises, besides its DXFError, on a malformed file or entity (found by fuzzing:
+#: tests/test_fuzz_files.py): each becomes the one-line error naming the file.
+_MALFORMED = (ValueError, TypeError, KeyError, IndexError, AttributeError, ArithmeticError,
+              StopIteration, UnicodeError, EOFError, RecursionError)
+
+
 def read_dxf(path: str | Path, options: DxfOptions = DxfOptions()) -> Building:  # noqa: B008
     ezdxf = _ezdxf()
     src = str(path)
+    check_import_file(path, "--dxf")
     try:
         doc = ezdxf.readfile(src)
     except OSError:
         raise InputError(src, "<file>", "a readable DXF file") from None
-    except ezdxf.DXFError as exc:
-        raise InputError(src, "<file>", f"a DXF file ({exc})") from None
-    units = int(doc.header.get("$INSUNITS", 0))
+    except (ezdxf.DXFError, *_MALFORMED) as exc:
+        raise InputError(src, "<file>", f"a DXF file ({_first_line(exc)})") from None
+    try:
+        return _building(src, doc, options)
+    except InputError:
+        raise
+    except (ezdxf.DXFError, *_MALFORMED) as exc:
+        raise InputError(src, "<file>", f"a well-formed DXF plan ({_first_line(exc)})"
+                         ) from None
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).splitlines()
+    return f"{type(exc).__name__}: {lines[0][:120]}" if lines else type(exc).__name__
+
+
+def _building(src: str, doc: Any, options: DxfOptions) -> Building:
+    try:
+        units = int(doc.header.get("$INSUNITS", 0))
+    except (TypeError, ValueError):
+        units = -1
     if units not in INSUNITS_M:
         raise InputError(src, "$INSUNITS", f"one of {sorted(INSUNITS_M)} (in, ft, mm, cm, m, "
-                         f"dm), got {units}")
-    k = INSUNITS_M[units]
+                         f"dm), got {doc.header.get('$INSUNITS')!r:.40}")
+    k = options.units_m if options.units_m is not None else INSUNITS_M[units]
     msp = doc.modelspace()
     by_layer: dict[str, list[Any]] = {r: [] for r in ROLES}
     names = {v.upper(): r for r, v in options.layers.items()}
@@ -114,6 +145,10 @@ def read_dxf(path: str | Path, options: DxfOptions = DxfOptions()) -> Building: 
         else:
             raise InputError(src, _key(e), "a CIRCLE or POINT on the reflectors layer")
         refl.append((str(e.dxf.handle), float(c[0]) * k, float(c[1]) * k, float(d)))
+    hint = ("" if options.units_m is not None or units != 0 else
+            ": the drawing has no $INSUNITS and is read in metres; a drawing in millimetres "
+            "needs $INSUNITS = 4 or --units mm")
+    check_extent(src, walls, refl, hint)
     return Building(src, tuple(walls), (), tuple(refl))
 
 

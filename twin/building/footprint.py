@@ -76,3 +76,28 @@ def polar(points_xy: FloatArray, center: FloatArray) -> tuple[FloatArray, FloatA
 def unwrap_to(angle_rad: FloatArray, ref_rad: float) -> FloatArray:
     """Angles shifted by multiples of 2 pi into (ref - pi, ref + pi]."""
     return np.asarray(ref_rad + (angle_rad - ref_rad + math.pi) % (2 * math.pi) - math.pi)
+
+
+def axis_span(o_sn: FloatArray, n_line: float) -> tuple[float, float]:
+    """Where the wall's centreline (n = ``n_line``) runs through an opening's plan hull
+    (points in the wall's (s, n) frame): the cut at the axis, exact for an opening skewed to
+    the wall; an opening that does not reach the centreline: its extent along the wall."""
+    try:
+        return line_span(hull_polygon(o_sn), n_line)
+    except ValueError:
+        return float(o_sn[:, 0].min()), float(o_sn[:, 0].max())
+
+
+def arc_span(ov_xy: FloatArray, centre: FloatArray, rc: float, ref: float) -> FloatArray:
+    """Angles (rad, unwrapped to ``ref``) where the centreline circle of radius ``rc`` runs
+    through an opening's plan hull (1 mm steps along the circle); empty if it does not."""
+    _, ang = polar(ov_xy, centre)
+    a = unwrap_to(ang, ref)
+    step = 1e-3 / rc
+    t = np.arange(float(a.min()) - 0.1, float(a.max()) + 0.1 + step, step)
+    pts = centre + rc * np.stack([np.cos(t), np.sin(t)], axis=1)
+    hull = hull_polygon(ov_xy)
+    e = np.roll(hull, -1, axis=0) - hull  # CCW edges: inside is left of every edge
+    rel = pts[:, None, :] - hull[None, :, :]
+    inside = (e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0] >= -1e-12).all(axis=1)
+    return np.asarray(t[inside])

@@ -24,6 +24,8 @@ import numpy as np
 
 from twin.building.footprint import (
     FloatArray,
+    arc_span,
+    axis_span,
     hull_polygon,
     line_span,
     min_area_rectangle,
@@ -32,6 +34,7 @@ from twin.building.footprint import (
     unwrap_to,
 )
 from twin.building.model import FLOOR_TOL_M, Building, Opening, Skipped, Wall
+from twin.building.source_checks import check_extent, check_import_file, check_step_complete
 from twin.errors import InputError
 
 WALL_CLASSES = ("IfcWall", "IfcWallStandardCase", "IfcWallElementedCase")
@@ -60,8 +63,7 @@ def read_ifc(path: str | Path, storey: str | None = None) -> Building:
     """The walls of ``storey`` (default: the lowest storey) with their openings."""
     ios = _ifc()
     src = str(path)
-    if not Path(path).is_file():
-        raise InputError(src, "<file>", "an existing IFC file")
+    check_step_complete(check_import_file(path, "--ifc"))
     try:
         f = ios.open(src)
     except Exception as exc:  # ifcopenshell raises its own and plain errors on bad STEP
@@ -105,6 +107,7 @@ def read_ifc(path: str | Path, storey: str | None = None) -> Building:
         skipped.append(Skipped(entity_key(el), el.is_a(), str(el.Name or ""), reason))
     if not walls:
         raise InputError(src, f"storey {chosen.Name!r}", "at least one IfcWall on the storey")
+    check_extent(src, walls, (), f" in metres, with the file's length unit of {scale:g} m")
     return Building(src, tuple(walls), tuple(skipped), storey=str(chosen.Name or ""))
 
 
@@ -161,7 +164,8 @@ def _wall(ios: Any, src: str, el: Any, settings: Any, scale: float,
         return (M @ np.array([q[0], q[1], q[2] if len(q) > 2 else 0.0, 1.0]))[:2]
 
     if item is not None and item.is_a("IfcTrimmedCurve") and item.BasisCurve.is_a("IfcCircle"):
-        return [_arc_wall(ios, src, el, item, M, scale, v, openings, z0, common)]
+        return [_arc_wall(ios, src, el, item, M, scale, v=v, openings=openings, z0=z0,
+                          common=common)]
     if item is not None and item.is_a("IfcPolyline"):
         pts = [place(p) for p in item.Points]
     elif item is not None and item.is_a("IfcIndexedPolyCurve") and not any(
@@ -199,7 +203,7 @@ def _wall(ios: Any, src: str, el: Any, settings: Any, scale: float,
         ops = []
         for oid, ov in openings:
             o_sn = to_frame(ov[:, :2], a, b - a)
-            lo, hi = float(o_sn[:, 0].min()) - s0, float(o_sn[:, 0].max()) - s0
+            lo, hi = (v - s0 for v in axis_span(o_sn, nc))
             if hi <= 0 or lo >= s1 - s0 or (len(segs) > 1 and not _within(o_sn, n0, n1)):
                 continue
             ops.append(_classify(oid, max(lo, 0.0), min(hi, s1 - s0), ov, z0))
@@ -234,7 +238,7 @@ def _classify(op: Any, s0: float, s1: float, ov: FloatArray, wall_z0: float) -> 
     return Opening(str(op.GlobalId), kind, s0, s1, max(0.0, oz0 - wall_z0), oz1 - wall_z0)
 
 
-def _arc_wall(ios: Any, src: str, el: Any, item: Any, M: FloatArray, scale: float,
+def _arc_wall(ios: Any, src: str, el: Any, item: Any, M: FloatArray, scale: float, *,
               v: FloatArray, openings: list[tuple[Any, FloatArray]], z0: float,
               common: dict[str, Any]) -> Wall:
     """A curved wall: centreline radius and angles from the body's footprint about the
@@ -264,7 +268,8 @@ def _arc_wall(ios: Any, src: str, el: Any, item: Any, M: FloatArray, scale: floa
                 start_deg, end_deg)
     ops = []
     for op, ov in openings:
-        oa = np.degrees(unwrap_to(polar(ov[:, :2], centre)[1], ref))
+        cut = arc_span(ov[:, :2], centre, rc, ref)
+        oa = np.degrees(cut if len(cut) else unwrap_to(polar(ov[:, :2], centre)[1], ref))
         s = np.abs(oa - start_deg) * math.pi / 180 * rc
         lo, hi = float(s.min()), float(s.max())
         if hi <= 0 or lo >= wall.length_m:

@@ -1,6 +1,6 @@
 """Print order: every station stays reachable as the walls rise, and the robot gets out.
 
-The reachability test is the mission's own planner (``twin.mission.planner.GridPlanner``):
+The reachability test is the mission's own planner (``twin.robot.path_planner.GridPathPlanner``):
 printed units are obstacles with their half thickness, the footprint is dilated at the
 target station's heading with half the world's clearance (the mission's fallback), and two
 poses are connected when they lie in one 4-connected free region of that configuration
@@ -25,9 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
+from tqdm import tqdm
 
 from twin.building.footprint import FloatArray
-from twin.mission.planner import GridPlanner, Obstacle, polyline_obstacle, sweep_free
+from twin.robot.occupancy import Obstacle, polyline_obstacle
+from twin.robot.path_planner import GridPathPlanner, sweep_free
 
 CELL_M = 0.05  # the mission planner's grid (MissionConfig.grid_m)
 #: The mission's planner falls back to half the world's clearance when the full one finds no
@@ -56,14 +58,14 @@ class _Reach:
                  extra: Sequence[Obstacle]) -> None:
         self.items, self.bounds, self.footprint = items, bounds, footprint_m
         self.clearance, self.extra = CLEARANCE_FRACTION * clearance_m, list(extra)
-        self.cache: dict[tuple[frozenset[int], float], tuple[GridPlanner, np.ndarray]] = {}
+        self.cache: dict[tuple[frozenset[int], float], tuple[GridPathPlanner, np.ndarray]] = {}
 
-    def labels(self, printed: frozenset[int], yaw_deg: float) -> tuple[GridPlanner, np.ndarray]:
+    def labels(self, printed: frozenset[int], yaw_deg: float) -> tuple[GridPathPlanner, np.ndarray]:
         key = (printed, round(yaw_deg % 180.0, 6))  # the footprint is symmetric
         if key not in self.cache:
             obs = [polyline_obstacle(self.items[i].polyline, self.items[i].half_thickness_m,
                                      0.5 * CELL_M) for i in sorted(printed)] + self.extra
-            gp = GridPlanner(self.bounds, obs, self.footprint, CELL_M)
+            gp = GridPathPlanner(self.bounds, obs, self.footprint, CELL_M)
             lab, _ = ndimage.label(~gp.cspace(math.radians(yaw_deg), self.clearance))
             self.cache[key] = (gp, lab)
         return self.cache[key]
@@ -103,15 +105,17 @@ def outside_region(pieces_xy: Sequence[tuple[FloatArray, float]], home_xy: Seque
 
 def plan_order(items: Sequence[OrderItem], home_xy: tuple[float, float], home_yaw_deg: float,
                bounds: tuple[float, float, float, float], footprint_m: tuple[float, float],
-               clearance_m: float, inside: Sequence[bool] | None = None,
-               extra: Sequence[Obstacle] = ()) -> Order:
-    """Greedy print order (see the module docstring)."""
+               clearance_m: float, *, inside: Sequence[bool] | None = None,
+               extra: Sequence[Obstacle] = (), progress: bool = False) -> Order:
+    """Greedy print order (see the module docstring; ``progress``: a bar on stderr)."""
     reach = _Reach(items, bounds, footprint_m, clearance_m, extra)
     remaining = set(range(len(items)))
     printed: frozenset[int] = frozenset()
     cur, cur_yaw = home_xy, home_yaw_deg
     seq: list[int] = []
     problems: list[str] = []
+    bar = tqdm(total=len(items), desc="print order", unit="station", disable=not progress,
+               leave=False)
     while remaining:
         near = sorted(remaining, key=lambda i: (not (inside is not None and inside[i]),
                                                 math.dist(cur, items[i].xy)))
@@ -134,6 +138,8 @@ def plan_order(items: Sequence[OrderItem], home_xy: tuple[float, float], home_ya
         remaining.discard(pick)
         printed = printed | {pick}
         cur, cur_yaw = items[pick].xy, items[pick].yaw_deg
+        bar.update()
+    bar.close()
     return Order(tuple(seq), tuple(problems))
 
 

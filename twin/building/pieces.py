@@ -1,11 +1,13 @@
 """Printable pieces of a building's walls: openings cut out, long runs split for reach.
 
 A piece is a path interval [s0, s1] of one wall; it becomes one world unit of an existing
-type (``straight`` or ``arc``). The twin's bead overhangs a unit's ends by half the wall
-thickness (``twin.sim.walls.chunk_pieces``), so a piece next to an opening stops half a
-thickness short of it: the printed faces stand exactly at the opening's edges. A window
-cuts the wall like a door; below it a sill piece as high as the sill spans the opening (the
-lintel zone above the window is not printed: a precast lintel goes there).
+type (``straight`` or ``arc``) whose solid ends flush with its path (``flush_ends``: no bead
+overhang), so a piece next to an opening ends exactly at the opening's edge and two pieces of
+one wall meet end to end. The wall's own ends are where ``twin.building.joints`` put them
+(face to face with the walls it meets). A window cuts the wall like a door; below it a sill
+piece as high as the sill spans the opening (the lintel zone above the window is not
+printed: a precast lintel goes there). A full-height piece rises to its wall's height
+(``height_m`` set where it differs from the world's wall height).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ class Piece:
     wall: Wall
     s0_m: float
     s1_m: float
-    height_m: float | None = None  # None: the wall's full height; a sill piece: the sill's
+    height_m: float | None = None  # None: the world's wall height; a sill piece: the sill's
 
     @property
     def length_m(self) -> float:
@@ -50,32 +52,46 @@ class Piece:
         return np.array([self.wall.point_at(s) for s in np.linspace(self.s0_m, self.s1_m, n)])
 
 
-def _inset(wall: Wall, s0: float, s1: float, height_m: float | None = None) -> Piece | None:
-    """The piece on [s0, s1], ends pulled back by half a thickness where they meet an
-    opening (the bead's overhang); None if less than MIN_PIECE_M is left."""
-    half = 0.5 * wall.thickness_m
-    a = s0 + (half if s0 > 0.0 else 0.0)
-    b = s1 - (half if s1 < wall.length_m else 0.0)
-    return Piece(wall, a, b, height_m) if b - a >= MIN_PIECE_M else None
+def _piece(wall: Wall, s0: float, s1: float, height_m: float | None,
+           dropped: list[tuple[Piece, str]]) -> Piece | None:
+    """The piece on [s0, s1], or None (and listed in ``dropped``) if shorter than
+    MIN_PIECE_M."""
+    p = Piece(wall, s0, s1, height_m)
+    if s1 - s0 >= MIN_PIECE_M:
+        return p
+    dropped.append((p, f"a {s1 - s0:.3f} m stub beside an opening, shorter than "
+                       f"{MIN_PIECE_M} m (not worth a station)"))
+    return None
 
 
-def solid_pieces(wall: Wall) -> list[Piece]:
-    """The wall's full-height runs between its openings (doors and windows)."""
-    pieces = (_inset(wall, s0, s1) for s0, s1 in wall.solid_intervals())
+def solid_pieces(wall: Wall, world_height_m: float | None = None,
+                 dropped: list[tuple[Piece, str]] | None = None) -> list[Piece]:
+    """The wall's full-height runs between its openings (doors and windows); they carry the
+    wall's height unless it is ``world_height_m`` (None: the world's height is the wall's)."""
+    h = None if world_height_m is None or abs(wall.height_m - world_height_m) < 1e-6 \
+        else wall.height_m
+    out = [] if dropped is None else dropped
+    pieces = (_piece(wall, s0, s1, h, out) for s0, s1 in wall.solid_intervals())
     return [p for p in pieces if p is not None]
 
 
-def sill_pieces(wall: Wall, layer_height_m: float = LAYER_HEIGHT_M) -> list[Piece]:
+def sill_pieces(wall: Wall, layer_height_m: float = LAYER_HEIGHT_M,
+                dropped: list[tuple[Piece, str]] | None = None) -> list[Piece]:
     """One piece below each window, across its span, as high as its sill above the wall's
     base; none for a sill lower than one print layer."""
-    pieces = (_inset(wall, max(0.0, o.s0_m), min(wall.length_m, o.s1_m), o.z0_m)
+    out = [] if dropped is None else dropped
+    pieces = (_piece(wall, max(0.0, o.s0_m), min(wall.length_m, o.s1_m), o.z0_m, out)
               for o in wall.openings if o.kind == "window" and o.z0_m >= layer_height_m)
     return [p for p in pieces if p is not None]
 
 
-def wall_pieces(wall: Wall, layer_height_m: float = LAYER_HEIGHT_M) -> list[Piece]:
-    """Every printable piece of a wall: its full-height runs, then its window sills."""
-    return solid_pieces(wall) + sill_pieces(wall, layer_height_m)
+def wall_pieces(wall: Wall, layer_height_m: float = LAYER_HEIGHT_M,
+                world_height_m: float | None = None,
+                dropped: list[tuple[Piece, str]] | None = None) -> list[Piece]:
+    """Every printable piece of a wall: its full-height runs, then its window sills (pieces
+    too short to print are appended to ``dropped`` with the reason)."""
+    return solid_pieces(wall, world_height_m, dropped) + sill_pieces(wall, layer_height_m,
+                                                                     dropped)
 
 
 def split(piece: Piece, n: int) -> list[Piece]:

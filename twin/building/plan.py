@@ -11,14 +11,18 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from tqdm import tqdm
 
+from twin.building.coldjoints import cold_joints
 from twin.building.footprint import FloatArray
-from twin.building.model import Building
+from twin.building.joints import Joint, join_walls
+from twin.building.model import Building, Wall
 from twin.building.order import OrderItem, check_order, outside_region, plan_order
 from twin.building.pieces import LAYER_HEIGHT_M, Piece, wall_pieces
 from twin.building.reflectors import arm_fan, place_reflectors
 from twin.building.stations import RobotGeometry, StationPose, a1_positions, cover
-from twin.mission.planner import Obstacle
+from twin.core.robot_dims import ARM_BASE_XY_M, CLEARANCE_M, FOOTPRINT_M, REACH_M
+from twin.robot.occupancy import Obstacle
 from twin.world.arm import reach_band_m
 
 #: assumption: an outside station's footprint reaches at most ~2.8 m beyond a wall's
@@ -29,8 +33,8 @@ HOME_OFFSET_M = 2.0
 
 #: The robot of models/robot (footprint, A1 position, nozzle-down reach band), as in
 #: worlds/paper_workshop.yaml; the reach band: IK reach 2.78 m at floor level less margin.
-DEFAULT_ROBOT = RobotGeometry(footprint_m=(2.4, 1.4), arm_base_xy_m=(0.2, 0.0),
-                              reach_m=(0.9, 2.7), clearance_m=0.1)
+DEFAULT_ROBOT = RobotGeometry(footprint_m=FOOTPRINT_M, arm_base_xy_m=ARM_BASE_XY_M,
+                              reach_m=REACH_M, clearance_m=CLEARANCE_M)
 
 
 def arm_reach_band(robot: RobotGeometry, wall_height_m: float) -> RobotGeometry:
@@ -59,6 +63,8 @@ class SitePlan:
     reflectors_inside: FloatArray
     reflectors_drawn: FloatArray  # from the plan itself (DXF reflector layer)
     robot: RobotGeometry
+    joints: tuple[Joint, ...] = ()  # wall ends moved face to face (twin.building.joints)
+    walls: tuple[Wall, ...] = ()  # the building's walls after those joints
 
 
 def dominant_yaw_deg(building: Building) -> float:
@@ -78,10 +84,15 @@ def outline(pieces: list[Piece]) -> tuple[FloatArray, FloatArray]:
 
 
 def plan_site(building: Building, robot: RobotGeometry = DEFAULT_ROBOT,
-              with_reflectors: bool = True, seed: int = 0) -> SitePlan:
-    """Pieces, stations, order, home and reflectors (``seed``: the reflector ring's jitter)."""
-    solid = [p for w in building.walls for p in wall_pieces(w)]  # full height and sills
-    height = max(w.height_m for w in building.walls)  # the world's one wall height
+              with_reflectors: bool = True, seed: int = 0, progress: bool = False,
+              cold_joint_m: float = 0.0) -> SitePlan:
+    """Pieces, stations, order, home and reflectors (``seed``: the reflector ring's jitter;
+    ``progress``: bars on stderr for the long steps; ``cold_joint_m`` > 0: units stop that
+    short where they touch one printed before, ``twin.building.coldjoints``)."""
+    joined, joints = join_walls(building.walls)
+    height = max(w.height_m for w in joined)  # the world's wall height (units may be lower)
+    dropped: list[tuple[Piece, str]] = []
+    solid = [p for w in joined for p in wall_pieces(w, LAYER_HEIGHT_M, height, dropped)]
     robot = arm_reach_band(robot, height)
     lo, hi = outline(solid)
     plan_lo, plan_hi = lo - PLAN_MARGIN_M, hi + PLAN_MARGIN_M
@@ -95,11 +106,12 @@ def plan_site(building: Building, robot: RobotGeometry = DEFAULT_ROBOT,
               float(plan_hi[1] + m))
     pieces_xy = [(p.points(0.05), 0.5 * p.wall.thickness_m) for p in solid]
     outside = outside_region(pieces_xy, home[:2], yaw0, bounds, fp, cl)
-    cov = cover(solid, robot, plan_lo, plan_hi, yaws, outside=outside, wall_height_m=height)
+    cov = cover(solid, robot, plan_lo, plan_hi, yaws, outside=outside, wall_height_m=height,
+                progress=progress)
     items = [OrderItem(st.xy, st.yaw_deg, p.points(0.05), 0.5 * p.wall.thickness_m)
              for p, st in zip(cov.pieces, cov.stations, strict=True)]
     inside = list(~outside(np.array([s.xy for s in cov.stations]).reshape(-1, 2)))
-    order = plan_order(items, home[:2], yaw0, bounds, fp, cl, inside)
+    order = plan_order(items, home[:2], yaw0, bounds, fp, cl, inside=inside, progress=progress)
     drawn = np.array([[x, y] for _, x, y, _ in building.reflectors]).reshape(-1, 2)
     ring = ins = np.zeros((0, 2))
     if with_reflectors:
@@ -109,18 +121,25 @@ def plan_site(building: Building, robot: RobotGeometry = DEFAULT_ROBOT,
         fans = [arm_fan(a1_positions(np.array([st.xy]), math.radians(st.yaw_deg),
                                         robot.arm_base_xy_m)[0], p.points(0.2))
                 for p, st in zip(cov.pieces, cov.stations, strict=True)]
-        ring, ins = place_reflectors(walls, [(s.xy, s.yaw_deg) for s in cov.stations], home, fp,
-                                     plan_lo, plan_hi, lo, hi, doors, np.random.default_rng(seed),
-                                     fans)
+        ring, ins = place_reflectors(walls, [(s.xy, s.yaw_deg) for s in cov.stations], home,
+                                     footprint_m=fp, plan_lo=plan_lo, plan_hi=plan_hi,
+                                     outline_lo=lo, outline_hi=hi, doors=doors,
+                                     rng=np.random.default_rng(seed), fans=fans)
         # drop inside reflectors that would block a leg of the order (the last picked, the
         # least needed for the spread, first)
+        bar = tqdm(desc="reflectors out of the way", unit="check", disable=not progress,
+                   leave=False)
         while len(ins):
+            bar.update()
             obs = [Obstacle(np.concatenate([ring, ins, drawn]), 0.04)]
             bad = check_order(items, order.sequence, home[:2], yaw0, bounds, fp, cl, obs)
             if not bad:
                 break
             ins = ins[:-1]
+        bar.close()
     seq = order.sequence
-    return SitePlan(building, tuple(cov.pieces[i] for i in seq),
-                    tuple(cov.stations[i] for i in seq), cov.uncovered, order.problems, home,
-                    plan_lo, plan_hi, ring, ins, drawn, robot)
+    printed, gaps = cold_joints([cov.pieces[i] for i in seq], cold_joint_m)
+    return SitePlan(building, tuple(printed), tuple(cov.stations[i] for i in seq),
+                    tuple(dropped) + cov.uncovered + tuple(gaps),
+                    order.problems, home, plan_lo, plan_hi, ring, ins, drawn, robot, joints,
+                    joined)

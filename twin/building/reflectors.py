@@ -103,7 +103,7 @@ def farthest_points(cands: FloatArray, k: int, min_gap_m: float) -> FloatArray:
 
 def place_reflectors(walls: Sequence[tuple[FloatArray, float]],
                      stations: Sequence[tuple[tuple[float, float], float]],
-                     home: tuple[float, float, float], footprint_m: tuple[float, float],
+                     home: tuple[float, float, float], *, footprint_m: tuple[float, float],
                      plan_lo: FloatArray, plan_hi: FloatArray, outline_lo: FloatArray,
                      outline_hi: FloatArray, doors: Sequence[tuple[FloatArray, float]],
                      rng: np.random.Generator, fans: Sequence[FloatArray] = ()

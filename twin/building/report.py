@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from twin.building.contacts import standing_contacts
+from twin.building.coverage import site_coverage
 from twin.building.plan import SitePlan
 from twin.world import World
 
@@ -23,9 +25,27 @@ def site_report(site: SitePlan, world: World, out: Path) -> str:
     for w in b.walls:
         lines.append(f"{w.name[:29]:29s} {w.entity:27s} {w.length_m:8.3f}  {w.thickness_m:11.3f}"
                      f"  {w.height_m:8.3f}")
-    for p, why in site.uncovered:
-        lines.append(f"NOT COVERED {p.wall.name} ({p.wall.entity}) s {p.s0_m:.2f}..{p.s1_m:.2f} m"
-                     f": {why}")
+    cov = site_coverage(site.walls, site.pieces, site.uncovered)
+    walls_m = sum(c.wall.length_m for c in cov)
+    lines.append(f"coverage: units {sum(c.covered_m for c in cov):.3f} m of "
+                 f"{sum(c.target_m for c in cov):.3f} m (walls {walls_m:.3f} m after joints - "
+                 "doors); units end flush at openings and joints")
+    for c in cov:
+        for s0, s1, why in c.holes:
+            lines.append(f"NOT COVERED {c.wall.name} ({c.wall.entity}) s {s0:.3f}..{s1:.3f} m: "
+                         f"{why}")
+        for s0, s1 in c.overlaps:
+            lines.append(f"COVERED TWICE {c.wall.name} ({c.wall.entity}) s {s0:.3f}..{s1:.3f} m")
+    contacts = standing_contacts(world)
+    n_joint = sum(c.joint for c in contacts)
+    lines.append(f"arm vs walls printed before: {len(contacts)} of {len(world.stations)} stations "
+                 f"meet one ({n_joint} at a joint: the wrist cannot reach down beside a wall "
+                 "standing flush against the path, see twin/building/contacts.py)")
+    for k in contacts:
+        lines.append(f"ARM {k.station} ({k.unit}): the {k.link} meets {k.other} "
+                     f"({'joint' if k.joint else 'not at a joint'}) reaching for "
+                     f"({k.target_xy[0]:.2f}, {k.target_xy[1]:.2f}) at nozzle height "
+                     f"{k.nozzle_z_m:.2f} m, gap {k.gap_m:+.3f} m")
     for prob in site.order_problems:
         lines.append(f"ORDER: {prob}")
     if b.skipped:

@@ -6,8 +6,8 @@ A station is valid when (``twin.world.loader`` checks the same on load):
 - the 2.4 x 1.4 m footprint keeps ``clearance_m + clearance_margin_m`` from every wall of the
   building, printed or still to come (all pieces);
 - the footprint lies inside the plan rectangle.
-- the arm prints it (``twin.world.arm.print_check``, what the loader checks too): its A1 path
-  fits A1's +-185 deg from the heading, every point is reached nozzle down at every layer
+- the arm prints it (``twin.world.arm_clearance.print_check``, what the loader checks too): its
+  A1 path fits A1's +-185 deg from the heading, every point is reached nozzle down at every layer
   and the links clear the piece's own wall as it rises (``wall_height_m``: the world's wall
   height, which full-height pieces are printed to).
 
@@ -30,10 +30,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from tqdm import tqdm
 
 from twin.building.footprint import FloatArray
 from twin.building.pieces import LAYER_HEIGHT_M, Piece, split
-from twin.world.arm import ArmGeometry, print_check
+from twin.world.arm import ArmGeometry
+from twin.world.arm_clearance import print_check
 
 #: assumption: 10 cm off the reach band's ends: the top layers of 2.7 m walls are printed
 #: at a nozzle height where the measured reach (models/robot/README.md) differs by cm, and
@@ -161,17 +163,18 @@ def find_station(piece: Piece, walls_pts: list[tuple[FloatArray, float]], robot:
 
 
 def cover(pieces: list[Piece], robot: RobotGeometry, plan_lo: FloatArray, plan_hi: FloatArray,
-          yaws_deg: tuple[float, ...], max_split: int = 4,
+          yaws_deg: tuple[float, ...], *, max_split: int = 4,
           outside: Callable[[FloatArray], NDArray[np.bool_]] | None = None,
-          wall_height_m: float = 0.0) -> Coverage:
-    """A station for every piece (splitting pieces that one station cannot print)."""
+          wall_height_m: float = 0.0, progress: bool = False) -> Coverage:
+    """A station for every piece (splitting pieces that one station cannot print;
+    ``progress``: a progress bar on stderr)."""
     walls_pts = [(p.points(0.05), 0.5 * p.wall.thickness_m) for p in pieces]
     done: list[Piece] = []
     poses: list[StationPose] = []
     failed: list[tuple[Piece, str]] = []
     reach_len = 2.0 * math.sqrt(max(0.0, (robot.reach_m[1] - REACH_MARGIN_M) ** 2
                                     - (robot.footprint_m[1] / 2 + robot.clearance_m) ** 2))
-    for piece in pieces:
+    for piece in tqdm(pieces, desc="stations", unit="piece", disable=not progress, leave=False):
         n0 = max(1, math.ceil(piece.length_m / reach_len))
         for yaws, n in [(yaws_deg[:1], n) for n in range(n0, n0 + max_split)] + \
                 [(yaws_deg, n) for n in range(n0, n0 + max_split)]:

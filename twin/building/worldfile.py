@@ -51,15 +51,19 @@ def world_text(site: SitePlan, name: str, out_dir: Path) -> str:
         "# order (no robot walled in, the exit is home); reflectors are the default layout",
         "# (twin/building/reflectors.py).",
         f"# Walls: {len(b.walls)}; units: {len(site.pieces)}; stations: {len(site.stations)}.",
-        f"# One wall height for the world: {height:g} m (the tallest wall; every unit without a",
-        "# height_m of its own rises to walls.height_m). Per-wall heights from the source:",
+        f"# World wall height: {height:g} m (the tallest wall); a unit of a lower wall (and each",
+        "# sill) carries its own height_m. Units end flush with their paths (flush_ends). Walls:",
     ]
     for w in b.walls:
         lines.append(f"#   {w.entity} {w.name}: height {w.height_m:.3f} m, thickness "
                      f"{w.thickness_m:.3f} m, length {w.length_m:.3f} m")
     lines += _lintel_lines(b)
+    if site.joints:
+        lines.append("# Wall joints (ends moved face to face, twin/building/joints.py):")
+        lines += [f"#   {j.wall} {j.end}: {j.kind} with {j.other}, moved {j.moved_m:+.3f} m"
+                  for j in site.joints]
     if site.uncovered:
-        lines.append("# Wall pieces no station covers (left out):")
+        lines.append("# Wall stretches not printed (left out), with the reason:")
         lines += [f"#   {p.wall.entity} {p.wall.name} s {p.s0_m:.2f}..{p.s1_m:.2f} m: {why}"
                   for p, why in site.uncovered]
     if site.order_problems:
@@ -108,7 +112,7 @@ def world_text(site: SitePlan, name: str, out_dir: Path) -> str:
         src = f"{{file: {_v(src_name)}, entity: {_v(p.wall.entity)}}}"
         own_h = "" if p.height_m is None else f"height_m: {_num(p.height_m)}, "
         lines.append(f"  - {{id: U{k + 1}, {body}, thickness_m: {_num(p.wall.thickness_m)}, "
-                     f"{own_h}source: {src}}}")
+                     f"{own_h}flush_ends: true, source: {src}}}")
     lines += ["", "stations:  # print order"]
     for k, st in enumerate(site.stations):
         lines.append(f"  - {{id: S{k + 1}, xy: {_xy(st.xy)}, yaw_deg: {_num(st.yaw_deg)}, "

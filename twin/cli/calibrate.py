@@ -1,9 +1,8 @@
 """``twin calibrate``: scanner self-calibration from a short pattern driven in the simulation.
 
-Drives the calibration pattern of :mod:`twin.mission.calibration` from the world's home pose
-(no walls printed), detects and associates the reflectors with the NOMINAL extrinsics, estimates
-every scanner's mount, range offset and time offset (:mod:`twin.core.calibration`) and writes
-CAL.yaml (:mod:`twin.tools.calfile`), which ``twin localize / run / compare --calibration`` load.
+Parses and prints; the calibration itself: :func:`twin.experiment.calibrate.calibrate_world`.
+Writes CAL.yaml (:mod:`twin.tools.calfile`), which ``twin localize / run / compare
+--calibration`` load.
 The world's injected imperfections are printed beside the estimate for checking only; the
 calibration never reads them.
 """
@@ -39,9 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.core.calibration import calibrate
-    from twin.mission.calibration import PatternConfig, collect
-    from twin.sim.simulation import Simulation
+    from twin.experiment.calibrate import calibrate_world
     from twin.tools.calfile import write_calibration
     from twin.tools.mapfile import load_map
     from twin.world import load_world
@@ -54,22 +51,14 @@ def run(args: argparse.Namespace) -> int:
     if args.samples is not None:
         world = replace(world, scanner=replace(world.scanner, samples=int(args.samples)))
     lmap = load_map(args.map, args.map_source)
-    pattern = PatternConfig(scan_hz=float(args.scan_rate))
-    with Simulation(world) as sim:
-        sim.walls.set_all(0)
-        try:
-            data = collect(sim, world, lmap, args.seed, pattern)
-        except RuntimeError:
-            raise InputError(args.map, "reflectors", "a map the robot localizes in along the "
-                             "calibration pattern around the world's home pose") from None
-    res = calibrate(data)
+    cal = calibrate_world(world, lmap, args.seed, args.scan_rate, map_file=args.map)
+    res = cal.result
     solver = {"iterations": res.iterations, "rms_whitened": res.rms_whitened,
               "n_observations": res.n_observations, "world": str(Path(args.world)),
               "map": f"{args.map}:{args.map_source}", "seed": args.seed,
-              "pattern": f"kinematic, {len(pattern.segments())} segments of "
-                         f"{pattern.segment_s} s from home, {pattern.scan_hz} Hz"}
+              "pattern": cal.pattern}
     write_calibration(args.out, res.scanners, solver)
-    print(report(res, data.nominal, world))
+    print(report(res, cal.nominal, world))
     print(f"wrote {args.out}")
     return 0
 

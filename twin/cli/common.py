@@ -8,13 +8,25 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import shutil
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 from twin.errors import InputError
+from twin.experiment.checks import (
+    BUILTIN_CAMERAS as BUILTIN_CAMERAS,
+)
+from twin.experiment.checks import (
+    check_video_options as check_video_options,
+)
+from twin.experiment.checks import (
+    model_cameras as model_cameras,
+)
+from twin.experiment.checks import (
+    station_list as station_list,
+)
+from twin.tools.outpaths import check_out_dir as check_out_dir
+from twin.tools.outpaths import check_out_file as check_out_file
 from twin.world import World, load_world
 
 
@@ -38,53 +50,6 @@ def seed(text: str) -> int:
     return v
 
 
-def _writable_parent(path: Path, option: str) -> None:
-    """The nearest existing ancestor of ``path`` is a writable directory."""
-    anc = path.absolute().parent
-    while not anc.exists():
-        anc = anc.parent
-    if not anc.is_dir():
-        raise InputError(option, str(path), f"a path under a directory ({anc} is a file)")
-    _probe(anc, option, path)
-
-
-def _probe(directory: Path, option: str, path: Path) -> None:
-    """Create (and drop) a temporary file in ``directory``: the only test of writability that
-    also holds for root and read-only file systems."""
-    try:
-        with tempfile.TemporaryFile(dir=directory):
-            pass
-    except OSError as exc:
-        raise InputError(option, str(path), f"a writable place ({directory}: "
-                         f"{exc.strerror})") from None
-
-
-def check_out_file(path: str | Path, option: str = "--out", *,
-                   parent_must_exist: bool = False) -> Path:
-    """An output file path: not a directory, in a writable place."""
-    p = Path(path)
-    if p.is_dir():
-        raise InputError(option, str(p), "a file name (this is an existing directory)")
-    if parent_must_exist and not p.absolute().parent.is_dir():
-        raise InputError(option, str(p), f"a path in an existing directory ({p.parent})")
-    _writable_parent(p, option)
-    if p.exists() and not os.access(p, os.W_OK):
-        raise InputError(option, str(p), "a writable file (it is read-only)")
-    return p
-
-
-def check_out_dir(path: str | Path, option: str = "--out") -> Path:
-    """An output directory path: not an existing file, in a writable place."""
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise InputError(option, str(p), "a directory (a file is in the way)")
-    if p.is_dir():
-        _probe(p, option, p)
-    else:
-        _writable_parent(p, option)
-    return p
-
-
 @contextlib.contextmanager
 def output_dir(path: Path) -> Iterator[Path]:
     """Create ``path`` (checked by :func:`check_out_dir`); on an InputError inside, remove it
@@ -97,26 +62,6 @@ def output_dir(path: Path) -> Iterator[Path]:
         if not existed:
             shutil.rmtree(path, ignore_errors=True)
         raise
-
-
-def station_list(world: World, text: str | None, option: str = "--stations"
-                 ) -> tuple[str, ...] | None:
-    """Comma-separated station ids of the world, each at most once (None: the world's order)."""
-    if not text:
-        return None
-    known = [s.id for s in world.stations]
-    out: list[str] = []
-    for t in (t.strip() for t in text.split(",")):
-        if not t:
-            continue
-        if t not in known:
-            raise InputError(option, t, f"a station id of the world ({', '.join(known)})")
-        if t in out:
-            raise InputError(option, t, "each station at most once (it is listed twice)")
-        out.append(t)
-    if not out:
-        raise InputError(option, text, "at least one station id")
-    return tuple(out)
 
 
 def parse_printed(world: World, text: str) -> list[str]:

@@ -2,7 +2,10 @@
 
 Builds the map (survey simulation from the world's truth, initial map Eqs. 2-3, optimized map),
 writes DIR/map.yaml, runs the mission once per map on the same seed (identical noise streams),
-writes DIR/initial/, DIR/optimized/ and DIR/summary.json and prints a Table 3-like table.
+writes DIR/initial/, DIR/optimized/ and DIR/summary.json and prints a Table 3-like table
+(the experiment itself: :func:`twin.experiment.compare.run_compare`). ``--runs N``: N draws
+of it, seeds S..S+N-1, under DIR/run_<i>/ and their spread in DIR/summary.json
+(:mod:`twin.cli.runs`).
 """
 
 from __future__ import annotations
@@ -10,11 +13,25 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from twin.cli.common import output_dir
-from twin.cli.run import add_mission_options, load_world_checked, mission_config, run_one
+from twin.cli.run import add_mission_options
+from twin.cli.runs import add_runs_options, check_runs, run_draws_command
 from twin.errors import InputError
+from twin.experiment.mission import (
+    MissionOptions,
+    load_world_checked,
+    mission_config,
+    run_map_mission,
+)
+
+if TYPE_CHECKING:
+    from twin.core.landmarks import LandmarkMap
+    from twin.core.mapping import MapResult
+    from twin.mission.config import MissionConfig
+    from twin.mission.results import MissionResult, StationResult
+    from twin.world import World
 
 HELP = "build the map, run the mission with the initial and the optimized map, compare"
 
@@ -25,9 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="survey distance noise sigma in metres (default: the world's)")
     parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=True,
                         help="matplotlib figures under DIR/renders")
+    add_runs_options(parser)
 
 
-def table3(res: dict[str, Any]) -> str:
+def table3(res: dict[str, MissionResult]) -> str:
     """Table 3 of the paper: station coordinates with each map and the truth."""
     ini, opt = res["initial"], res["optimized"]
     lines = [f"{'station':<8}{'x orig':>9}{'y orig':>9}{'x opt':>9}{'y opt':>9}{'x true':>9}"
@@ -35,10 +53,10 @@ def table3(res: dict[str, Any]) -> str:
              f"{'':<8}{'[m]':>9}{'[m]':>9}{'[m]':>9}{'[m]':>9}{'[m]':>9}{'[m]':>9}"
              f"{'[mm]':>10}{'[mm]':>9}"]
 
-    def flag(s: Any) -> str:
+    def flag(s: StationResult) -> str:
         return "" if s.printed else "*"
 
-    def xy(s: Any) -> str:  # a lost estimate is the prior echoed, not a pose
+    def xy(s: StationResult) -> str:  # a lost estimate is the prior echoed, not a pose
         return f"{s.est[0]:>9.4f}{s.est[1]:>9.4f}" if s.measured else f"{'-':>9}{'-':>9}"
 
     for a, b in zip(ini.stations, opt.stations, strict=True):
@@ -49,58 +67,43 @@ def table3(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _stats(result: Any) -> dict[str, Any]:
-    st = result.error_stats()
-    return {**{k: (v if math.isfinite(v) else None) for k, v in st.items()},
-            "n_printed": result.n_printed, "n_skipped": result.n_skipped,
-            "n_print_failed": result.n_print_failed}
-
-
 def run(args: argparse.Namespace) -> int:
     if args.survey_sigma is not None and not (math.isfinite(args.survey_sigma)
                                               and args.survey_sigma > 0):
         raise InputError("--survey-sigma", "S", f"a distance sigma > 0 m, got {args.survey_sigma}")
-    world = load_world_checked(args)
-    cfg = mission_config(args, world)
+    workers = check_runs(args) if args.runs is not None else 0
+    opts = MissionOptions.of(vars(args))
+    world = load_world_checked(opts)
+    cfg = mission_config(opts, world)
+    if args.runs is not None:
+        return run_draws_command(args, "compare", workers)
     bags = {n: Path(args.bag) / n if args.bag else None for n in ("initial", "optimized")}
     for b in bags.values():
         if b is not None and b.exists():
             raise InputError("--bag", str(b), "a directory that does not exist yet")
     with output_dir(Path(args.out)) as out:
-        return _compare(args, world, cfg, out, bags)
+        return _compare(args, opts, world, cfg, out, bags)
 
 
-def _compare(args: argparse.Namespace, world: Any, cfg: Any, out: Path,
-             bags: dict[str, Path | None]) -> int:
-    from twin.mission.maps import landmark_maps, survey_map
-    from twin.tools.mapfile import write_map
-    from twin.tools.scanfile import write_json_atomic
+def _compare(args: argparse.Namespace, opts: MissionOptions, world: World, cfg: MissionConfig,
+             out: Path, bags: dict[str, Path | None]) -> int:
+    from twin.experiment.compare import run_compare
 
-    mres = survey_map(world, args.seed, args.survey_sigma)
-    write_map(out / "map.yaml", mres, {r.id: r.diameter_m for r in world.reflectors})
-    maps = landmark_maps(world, mres)
-    results = {}
-    for name in ("initial", "optimized"):
-        print(f"mission with the {name} map")
-        results[name] = run_one(args, world, maps[name], cfg, out / name, name,
-                                video=name == "optimized", bag=bags[name])
-    s0, s1 = _stats(results["initial"]), _stats(results["optimized"])
-    red = None
-    if s0["mean_error_m"] and s1["mean_error_m"] is not None:
-        red = 100.0 * (1.0 - s1["mean_error_m"] / s0["mean_error_m"])
-    doc = {"world": world.name, "seed": args.seed,
-           "survey_sigma_m": world.survey.sigma_m if args.survey_sigma is None
-           else args.survey_sigma,
-           "initial": s0, "optimized": s1, "reduction_pct": red}
-    write_json_atomic(out / "summary.json", doc)
-    print(table3(results))
+    def run_map(name: str, landmarks: LandmarkMap, map_out: Path, base: MapResult
+                ) -> MissionResult:
+        return run_map_mission(opts, world, landmarks, cfg, map_out, name,
+                               video=name == "optimized", bag=bags[name], log=print, base=base)
+
+    res = run_compare(world, args.seed, args.survey_sigma, out, run_map, log=print)
+    print(table3(res.missions))
     print("* = skipped (not printed)")
-    for name, s in (("initial", s0), ("optimized", s1)):
-        print(f"{name:>9}: mean {s['mean_error_m'] * 1e3:.1f} mm, RMS {s['rms_error_m'] * 1e3:.1f}"
-              f" mm, max {s['max_error_m'] * 1e3:.1f} mm; printed {s['n_printed']}, "
-              f"skipped {s['n_skipped']}, print failed {s['n_print_failed']}")
-    if red is not None:
-        print(f"mean station error reduced by {red:.1f} % with the optimized map (paper: 21 %)")
+    for name, s in (("initial", res.initial), ("optimized", res.optimized)):
+        print(f"{name:>9}: mean {_mm(s.mean_error_m)} mm, RMS {_mm(s.rms_error_m)}"
+              f" mm, max {_mm(s.max_error_m)} mm; printed {s.n_printed}, "
+              f"skipped {s.n_skipped}, print failed {s.n_print_failed}")
+    if res.reduction_pct is not None:
+        print(f"mean station error reduced by {res.reduction_pct:.1f} % with the optimized map "
+              "(paper: 21 %)")
     if args.plots:
         from twin.mission.plots import make_plots
 
@@ -108,3 +111,7 @@ def _compare(args: argparse.Namespace, world: Any, cfg: Any, out: Path,
             print(f"plot: {p}")
     print(f"wrote {out}/map.yaml, initial/, optimized/, summary.json")
     return 0
+
+
+def _mm(v: float | None) -> str:
+    return "-" if v is None else f"{v * 1e3:.1f}"

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
+from twin.cli.common import seed
 from twin.errors import InputError
 
 HELP = ("import a building (IFC model or DXF plan): printable wall units, stations, print "
@@ -25,34 +27,42 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "LWPOLYLINE's constant width wins)")
     p.add_argument("--height", type=float, default=None,
                    help="DXF: wall height [m] where an entity has no DXF thickness (default 2.7)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the reflector ring's jitter")
+    p.add_argument("--units", default=None, choices=("m", "dm", "cm", "mm", "in", "ft"),
+                   help="DXF: the drawing's length unit when its $INSUNITS is missing or wrong "
+                        "(default: $INSUNITS; none is read as metres)")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the reflector ring's jitter")
+    p.add_argument("--cold-joint-m", type=float, default=0.0,
+                   help="where a unit touches one printed before, stop this short of it (a "
+                        "joint cast afterwards) so the arm clears it; default 0: every joint "
+                        "flush (exact coverage)")
     p.add_argument("--out", required=True, help="world YAML file to write")
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.building.plan import plan_site
+    from twin.building.dxf import UNIT_NAMES, DxfOptions, parse_layers
+    from twin.building.importer import import_building
     from twin.building.report import site_report
-    from twin.building.worldfile import write_world
+    from twin.tools.progress import step_bar
 
+    if not 0.0 <= args.cold_joint_m <= 1.0:
+        raise InputError("--cold-joint-m", str(args.cold_joint_m), "a gap of 0 to 1 m")
+    dxf = None
     if args.ifc:
-        from twin.building.ifc import read_ifc
-
-        for opt in ("layers", "thickness", "height"):
+        for opt in ("layers", "thickness", "height", "units"):
             if getattr(args, opt) is not None:
                 raise InputError(f"--{opt}", args.ifc, "a DXF option: used with --dxf only")
-        building = read_ifc(args.ifc, args.storey)
     else:
-        from twin.building.dxf import DxfOptions, parse_layers, read_dxf
-
         if args.storey is not None:
             raise InputError("--storey", args.dxf, "an IFC option: used with --ifc only")
-        opts = DxfOptions(layers=parse_layers(args.layers))
+        dxf = DxfOptions(layers=parse_layers(args.layers),
+                         units_m=None if args.units is None else UNIT_NAMES[args.units])
         if args.thickness is not None:
-            opts = opts.with_thickness(args.thickness)
+            dxf = dxf.with_thickness(args.thickness)
         if args.height is not None:
-            opts = opts.with_height(args.height)
-        building = read_dxf(args.dxf, opts)
-    site = plan_site(building, seed=args.seed)
-    world = write_world(site, args.out)
-    print(site_report(site, world, Path(args.out)))
+            dxf = dxf.with_height(args.height)
+    with step_bar("import", 3) as step:
+        res = import_building(args.ifc or args.dxf, args.out, storey=args.storey, dxf=dxf,
+                              seed=args.seed, cold_joint_m=args.cold_joint_m,
+                              progress=sys.stderr.isatty(), step=step)
+    print(site_report(res.site, res.world, Path(args.out)))
     return 0

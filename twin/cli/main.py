@@ -10,8 +10,10 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any
 
+import twin.experiment  # noqa: F401  (the jobs' headless GL backend, before mujoco loads)
+from twin.cli.parser import OneLineParser, subparsers
 from twin.errors import InputError, RunFailed
 from twin.tools.threads import limit_blas_threads
 
@@ -29,6 +31,7 @@ COMMANDS: dict[str, str] = {
     "plan-layout": "twin.cli.plan_layout",
     "import": "twin.cli.importer",
     "replay": "twin.cli.replay",
+    "regress": "twin.cli.regress",
 }
 
 
@@ -43,18 +46,25 @@ def _available() -> dict[str, object]:
     return mods
 
 
-class OneLineParser(argparse.ArgumentParser):
-    """An argument parser whose usage errors are one line on stderr (exit 2), like every
-    other input error of the CLI (``twin --help`` still prints the full usage)."""
+class _Version(argparse.Action):
+    """``--version``: the package version and the digest of its sources (computed only when
+    asked: it reads every source file)."""
 
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
+        from twin.tools.version import version_text
+
+        print(version_text())
+        parser.exit(0)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="twin", description="Digital twin of a mobile 3D-printing construction robot that "
         "localizes against retro-reflective landmarks (MuJoCo, headless).")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True)
     for name, mod in _available().items():
         text = getattr(mod, "HELP", "")
@@ -66,12 +76,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:  # bare `twin`: the help, not an error
+        parser.print_help()
+        return 0
+    for p in (parser, *subparsers(parser).values()):
+        p.argv = argv  # type: ignore[attr-defined]
     args = parser.parse_args(argv)
     limit_blas_threads()  # twin's own threads and processes do the parallel work
     try:
         return int(args._run(args))
     except InputError as err:
         print(f"twin {args.command}: error: {err}", file=sys.stderr)
+        if getattr(err, "snippet", ""):  # e.g. the YAML line at fault, with a caret
+            print(err.snippet, file=sys.stderr)  # type: ignore[attr-defined]
         return 2
     except RunFailed as err:
         print(f"twin {args.command}: failed: {err}", file=sys.stderr)

@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from twin.cli.common import check_out_file, seed
-from twin.core.mapping import MapResult, SolverConfig, build_map
-from twin.core.survey import simulate_survey
+from twin.core.mapping import MapResult
 from twin.errors import InputError
+from twin.experiment.survey import world_map
+
+if TYPE_CHECKING:
+    from twin.world import World
 
 HELP = "survey a world's reflectors, build the map (Eqs. 2-13) and write map.yaml"
 
@@ -26,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="map file to write (YAML)")
 
 
-def _load_world(path: str) -> Any:
+def _load_world(path: str) -> World:
     from twin.world import load_world  # lazy: keeps `twin --help` fast
 
     return load_world(path)
@@ -64,16 +67,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--survey-sigma", "S", f"a distance sigma > 0 m, got {args.survey_sigma}")
     out = check_out_file(args.out, parent_must_exist=True)
     world = _load_world(args.world)
-    sv = world.survey
-    ids = [r.id for r in world.reflectors]
-    truth = np.array([r.xy for r in world.reflectors], dtype=float)
-    sigma = sv.sigma_m if args.survey_sigma is None else args.survey_sigma
-    survey = simulate_survey(ids, truth, np.random.default_rng(args.seed), gauge=sv.gauge,
-                             sigma_m=sigma, sigma_rel=sv.sigma_rel, max_range_m=sv.max_range_m,
-                             pairs=sv.pairs, source=world.source)
-    sides = {r.id: r.side for r in world.reflectors if r.side != 0}
-    cfg = SolverConfig(loss="huber") if args.robust else SolverConfig()
-    result = build_map(survey, sides, cfg, source=world.source)
+    result, truth = world_map(world, args.seed, args.survey_sigma, args.robust)
     write_map(out, result, {r.id: r.diameter_m for r in world.reflectors})
     print(table(result, truth))
     print(f"wrote {out}")

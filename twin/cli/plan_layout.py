@@ -21,8 +21,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=1,
                    help="worker processes / Ray CPUs (default 1: all in this process)")
     p.add_argument("--address", default=None, help="Ray cluster address")
-    p.add_argument("--no-verify", action="store_true",
-                   help="skip the static sweep of paper / hand-made / planned layouts")
+    p.add_argument("--verify", choices=("missions", "static", "none"), default="missions",
+                   help="missions (default): reduced missions of the planned and the world's "
+                   "layout per survey seed; static: the static sweep of paper / hand-made / "
+                   "planned layouts; none: no verification")
+    p.add_argument("--no-verify", action="store_true", help="the same as --verify none")
+    p.add_argument("--samples", type=int, default=None,
+                   help="beams per scan the missions run with: the plan's visibility, "
+                   "detector noise and verification missions (default: the world's)")
+    p.add_argument("--scan-rate", type=float, default=10.0,
+                   help="scan rate while driving of the verification missions (default 10 Hz)")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 when the verification missions do not confirm the plan")
     p.add_argument("--order", action="store_true",
                    help="also search the station (build) order that keeps the worst station best")
     p.add_argument("--order-of", default=None, metavar="WORLD",
@@ -31,6 +41,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--k", type=int, choices=(3, 4), default=None,
                    help="override requirements.k")
     p.add_argument("--one-out", action="store_true", help="override: requirements.one_out true")
+    p.add_argument("--verify-seeds", type=int, default=None, metavar="N",
+                   help="surveys (seeds 0..N-1) of the verification (default 2 with missions, "
+                   "1 static; static with N >= 2 shows the mean error's 95 %% interval)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar over the verification runs")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,10 +57,18 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers < 1:
         raise InputError("--workers", str(args.workers), "a positive number of workers")
+    if args.verify_seeds is not None and args.verify_seeds < 1:
+        raise InputError("--verify-seeds", str(args.verify_seeds), "a positive number of seeds")
     if args.address and args.backend != "ray":
         raise InputError("--address", args.address, "only with --backend ray")
     check_backend(args.backend)
+    if not args.scan_rate > 0:
+        raise InputError("--scan-rate", str(args.scan_rate), "a positive rate in Hz")
     spec = load_plan_spec(args.spec)
+    if args.samples is not None:  # the world's scanner rules (R2000 limits), one line
+        from twin.world.scanners import with_scanner_overrides
+
+        with_scanner_overrides(spec.world, {"samples": args.samples}, {"samples": "--samples"})
     if args.world is not None:
         w = Path(args.world).resolve()
         if not w.is_file():
@@ -70,7 +93,11 @@ def run(args: argparse.Namespace) -> int:
         write_json_atomic(out / "order.json", res)
         print(f"wrote {out / 'order.json'}")
         return 0
-    report = plan_layout(spec, out, RunOptions(args.backend, args.workers, args.address,
-                                               not args.no_verify, args.order or
-                                               spec.order_search))
-    return 0 if report["feasible"] else 1
+    mode = "none" if args.no_verify else args.verify
+    seeds = args.verify_seeds or (2 if mode == "missions" else 1)
+    report = plan_layout(spec, out, RunOptions(
+        args.backend, args.workers, args.address, mode != "none",
+        args.order or spec.order_search, not args.no_progress, seeds,
+        mode if mode != "none" else "static", args.samples, args.scan_rate, args.strict))
+    unverified = report.get("verification", {}).get("verified") is False
+    return 0 if report["feasible"] and not (args.strict and unverified) else 1

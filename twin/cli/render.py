@@ -9,8 +9,8 @@ import imageio.v3 as iio
 
 from twin.cli.common import add_world, check_out_file, parse_printed, world_from
 from twin.errors import InputError
-from twin.sim.render import RenderConfig, SceneRenderer
-from twin.sim.simulation import Simulation
+from twin.experiment.scene import render_still
+from twin.tools.progress import step_bar
 
 HELP = "render the scene headless (OSMesa) to a PNG"
 
@@ -39,23 +39,12 @@ def run(args: argparse.Namespace) -> int:
     if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
         raise InputError("--width/--height", f"{args.width}x{args.height}", "16..4096 pixels")
     st = world.station(sid)
-    with Simulation(world, threads=False) as sim:
-        try:
-            sim.view_model.camera(CAMERA_CHECK.get(args.camera, args.camera))
-        except KeyError:
-            raise InputError("--camera", args.camera,
-                             "top, perspective, follow or a camera of the model") from None
-        for u in units:
-            sim.walls.set_layers(u, None)
-        sim.set_base_pose((st.xy[0], st.xy[1], st.yaw_rad))
-        cfg = RenderConfig(width=args.width, height=args.height, camera=args.camera,
-                           shadows=args.shadows)
-        with SceneRenderer(sim.view_model, cfg) as r:
-            img = r.render(sim.view())
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    iio.imwrite(args.out, img)
+    with step_bar("render", 3) as step:
+        step("building the scene")
+        img = render_still(world, units, (st.xy[0], st.xy[1], st.yaw_rad), args.camera,
+                           (args.width, args.height), args.shadows, log=step)
+        step(f"writing {args.out}")
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        iio.imwrite(args.out, img)
     print(f"wrote {args.out} ({args.width}x{args.height}, camera {args.camera}, robot at {sid})")
     return 0
-
-
-CAMERA_CHECK = {"top": "site_top", "perspective": "site_overview", "follow": "site_top"}

@@ -1,16 +1,15 @@
-"""``twin run``: one closed-loop mission over a world's stations with one reflector map."""
+"""``twin run``: one closed-loop mission over a world's stations with one reflector map.
+
+Parses and prints; the mission itself: :func:`twin.experiment.mission.run_map_mission`.
+"""
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import traceback
-from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
 
-from twin.cli.common import check_out_dir, output_dir, seed, station_list
-from twin.errors import InputError, RunFailed
+from twin.cli.common import output_dir, seed
+from twin.errors import InputError
 
 HELP = "run the closed-loop mission (drive, localize, print) with one map; write the report"
 
@@ -46,129 +45,13 @@ def add_mission_options(p: argparse.ArgumentParser, resumable: bool = False) -> 
     p.add_argument("--bag", default=None, metavar="DIR",
                    help="record a ROS 2 bag (MCAP) in DIR, a new directory (compare: "
                         "DIR/initial and DIR/optimized); needs the ros extra")
-
-
-def mission_config(args: argparse.Namespace, world: Any) -> Any:
-    """The mission configuration of the options (``world`` from :func:`load_world_checked`)."""
-    from twin.mission.config import MissionConfig
-
-    if args.layers is not None and args.layers < 1:
-        raise InputError("--layers", "N", f"at least one layer, got {args.layers}")
-    for name in ("fps", "speedup"):
-        if not getattr(args, name) > 0:
-            raise InputError(f"--{name}", "X", f"a positive number, got {getattr(args, name)}")
-    if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
-        raise InputError("--width/--height", f"{args.width}x{args.height}", "16..4096 pixels")
-    order = station_list(world, args.stations)
-    return MissionConfig(fast_print=bool(args.fast), samples=args.samples, layers=args.layers,
-                         scan_hz_driving=args.scan_rate, station_order=order)
-
-
-def load_world_checked(args: argparse.Namespace) -> Any:
-    from twin.world import load_world
-    from twin.world.scanners import with_scanner_overrides
-
-    check_out_dir(Path(args.out))
-    world = load_world(args.world)
-    station_list(world, args.stations)
-    # --samples and --scan-rate obey the world file's scanner rules (R2000 limits), one check.
-    world = with_scanner_overrides(world, {"samples": args.samples, "rate_hz": args.scan_rate},
-                                   {"samples": "--samples", "rate_hz": "--scan-rate"})
-    if args.calibration is not None:  # bad file: fail before anything is written
-        from twin.tools.calfile import load_calibration_for
-
-        load_calibration_for(args.calibration, world.robot.scanners)
-    return world
-
-
-@contextlib.contextmanager
-def recorder(args: argparse.Namespace, sim_model: Any, out_dir: Path) -> Iterator[Any]:
-    """The ``VideoRecorder`` when ``--video`` is on, else None."""
-    if not args.video:
-        yield None
-        return
-    from twin.mission.video import VideoRecorder
-
-    path = out_dir / "renders" / "mission.mp4"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    stills = [s.strip() for s in args.stills.split(",") if s.strip()]
-    rec = VideoRecorder(sim_model, path, args.fps, args.width, args.height, args.camera,
-                        stills_dir=out_dir / "renders", still_stations=stills)
-    with rec as r:
-        yield r
-
-
-def bag_observers(bag: Path | None, world: Any, cfg: Any) -> list[Any]:
-    """The ROS bag recorder of ``--bag`` (checked before the mission starts)."""
-    if bag is None:
-        return []
-    if bag.exists():
-        raise InputError("--bag", str(bag), "a directory that does not exist yet")
-    try:
-        from twin.ros.recorder import mission_recorder
-    except ModuleNotFoundError as exc:
-        raise InputError("--bag", str(bag), f"the ros extra installed ({exc.name} missing: "
-                         "pip install -e '.[ros]')") from None
-    from twin.mission.loop import mission_world
-
-    return [mission_recorder(bag, mission_world(world, cfg), cfg)]
-
-
-def mission_report(out: Path, mission: Callable[[], Any]) -> Any:
-    """Run ``mission()`` and write its report to ``out``. A mission that fails writes what it
-    has (stations so far, trajectories, summary with status "failed" and the reason), its
-    traceback in ``out/error.log``, keeps its last checkpoint, and ends in one line
-    (:class:`~twin.errors.RunFailed`)."""
-    from twin.mission.checkpoint import CHECKPOINT_NAME, remove_checkpoint
-    from twin.mission.loop import MissionFailed
-    from twin.mission.report import write_mission
-
-    try:
-        result = mission()
-    except MissionFailed as exc:
-        write_mission(exc.result, out)
-        cause = exc.__cause__ or exc
-        (out / "error.log").write_text("".join(traceback.format_exception(cause)))
-        again = (f"continue: twin run --resume {out}" if (out / CHECKPOINT_NAME).is_file()
-                 else "no station finished: run it again")
-        code = 130 if isinstance(cause, KeyboardInterrupt) else 1
-        raise RunFailed(f"{exc.reason} (report of the {len(exc.result.stations)} finished "
-                        f"stations in {out}, traceback in {out}/error.log; {again})",
-                        code) from None
-    write_mission(result, out)
-    remove_checkpoint(out)
-    (out / "error.log").unlink(missing_ok=True)
-    return result
-
-
-def run_one(args: argparse.Namespace, world: Any, landmarks: Any, cfg: Any, out: Path,
-            map_name: str, video: bool, bag: Path | None = None) -> Any:
-    """Run a mission (with the video recorder when asked, and the bag recorder with ``bag``)
-    and write its report to ``out``."""
-    from twin.mission.loop import mission_world, run_mission
-    from twin.sim.simulation import Simulation
-
-    hook, rate, still = None, 0.0, None
-    observers = bag_observers(bag, world, cfg)
-    out.mkdir(parents=True, exist_ok=True)
-    with contextlib.ExitStack() as stack:
-        sim = None
-        if args.calibration is not None:
-            from twin.sim.calibrated import CalibratedSimulation
-            from twin.tools.calfile import load_calibration_for
-
-            cal = load_calibration_for(args.calibration, world.robot.scanners)
-            sim = stack.enter_context(CalibratedSimulation(mission_world(world, cfg), cal))
-        if video and args.video:
-            if sim is None:
-                sim = stack.enter_context(Simulation(mission_world(world, cfg)))
-            rec = stack.enter_context(recorder(args, sim.view_model, out))
-            if rec is not None:
-                hook, rate, still = rec.frame, float(args.fps) / float(args.speedup), rec.still
-        return mission_report(out, lambda: run_mission(
-            world, landmarks, cfg, args.seed, progress=not args.no_progress, frame_hook=hook,
-            frame_rate_hz=rate, map_name=map_name, sim=sim, station_hook=still,
-            observers=observers, checkpoint_dir=out))
+    p.add_argument("--refine-map", action="store_true",
+                   help="refine the map online from the robot's own scans and the map's "
+                        "survey (OUT/map_final.yaml, map_history.csv, "
+                        "renders/map_refinement.png; docs/slam.md)")
+    p.add_argument("--bag-epoch", default=None, metavar="ISO8601",
+                   help="stamp the bag from this UTC time, e.g. 2026-12-22T10:00:00Z (default: "
+                        "simulation time from the 1970 epoch)")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -180,53 +63,63 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="continue a failed or interrupted run from the checkpoint of its "
                         "last finished station in its output directory DIR (alone, or with "
                         "--no-progress: the checkpoint holds the world, map and options)")
+    from twin.cli.runs import add_runs_options
+
+    add_runs_options(parser)
 
 
 def resume(args: argparse.Namespace) -> int:
     """``twin run --resume DIR``."""
-    from twin.mission.checkpoint import load_checkpoint
-    from twin.mission.loop import resume_mission
+    from twin.experiment.mission import resume_run
     from twin.mission.report import station_table
 
     given = [f"--{k}" for k in ("world", "map", "out", "stations", "samples", "scan_rate",
-                                "layers", "calibration", "bag")
+                                "layers", "calibration", "bag", "bag_epoch")
              if getattr(args, k) is not None] + (["--fast"] if args.fast else []) \
         + (["--video"] if args.video else [])
     if given:
         raise InputError("--resume", args.resume, f"given alone (the checkpoint holds the run's "
                          f"options; got {' '.join(given).replace('_', '-')})")
     out = Path(args.resume)
-    run = load_checkpoint(out)
-    print(f"resuming {run.world.name} ({run.map_name} map, seed {run.seed}) at "
-          f"{run.next_station or 'the end'}: {len(run.results)} of {len(run.stations)} "
-          "stations done")
-    result = mission_report(out, lambda: resume_mission(run, progress=not args.no_progress,
-                                                        checkpoint_dir=out))
+    result = resume_run(out, progress=not args.no_progress, log=print)
     print(station_table(result))
     print(f"wrote {out}/stations.csv, summary.json, traj_est.tum, traj_truth.tum")
     return 0
 
 
 def run(args: argparse.Namespace) -> int:
+    from twin.cli.runs import check_runs, run_draws_command
+    from twin.experiment.mission import (
+        MissionOptions,
+        load_world_checked,
+        mission_config,
+        run_map_mission,
+    )
     from twin.mission.report import station_table
-    from twin.tools.mapfile import load_map
+    from twin.tools.mapfile import load_map, load_map_file
 
+    workers = check_runs(args) if args.runs is not None else 0
     if args.resume is not None:
         return resume(args)
     for opt in ("world", "map", "out"):
         if getattr(args, opt) is None:
             raise InputError(f"--{opt}", "<missing>", "required (unless --resume DIR)")
-    world = load_world_checked(args)
+    opts = MissionOptions.of(vars(args))
+    world = load_world_checked(opts)
     landmarks = load_map(args.map, args.map_source)
-    cfg = mission_config(args, world)
+    cfg = mission_config(opts, world)
+    if args.runs is not None:
+        return run_draws_command(args, "run", workers)
     bag = Path(args.bag) if args.bag else None
     if bag is not None and bag.exists():
         raise InputError("--bag", str(bag), "a directory that does not exist yet")
     with output_dir(Path(args.out)) as out:
-        result = run_one(args, world, landmarks, cfg, out, args.map_source, video=True, bag=bag)
+        result = run_map_mission(opts, world, landmarks, cfg, out, args.map_source, video=True,
+                                 bag=bag, log=print, base=load_map_file(args.map))
     print(station_table(result))
     print(f"wrote {out}/stations.csv, summary.json, asbuilt.csv, asbuilt_joints.csv, "
-          "asbuilt.png, traj_est.tum, traj_truth.tum")
+          "asbuilt.png, traj_est.tum, traj_truth.tum"
+          + (", map_final.yaml, map_history.csv" if result.refinement is not None else ""))
     if bag is not None:
         print(f"wrote bag {bag}")
     return 0

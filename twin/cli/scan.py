@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from twin.cli.common import add_world, check_out_file, parse_printed, seed, world_from
-from twin.sim.simulation import Simulation
+from twin.experiment.scene import scan_at
 from twin.tools.scanfile import write_scans
 from twin.tools.validate import MAX_COORD_M, check_float
 
@@ -35,11 +35,7 @@ def run(args: argparse.Namespace) -> int:
         check_float("--" + name, str(getattr(args, name)), getattr(args, name),
                     abs_max=MAX_COORD_M)
     yaw = math.radians(args.yaw) if args.yaw_deg else args.yaw
-    with Simulation(world) as sim:
-        for u in units:
-            sim.walls.set_layers(u, None)
-        sim.set_base_pose((args.x, args.y, yaw))
-        scans = sim.scan(np.random.default_rng(args.seed))
+    scans = scan_at(world, units, (args.x, args.y, yaw), args.seed)
     write_scans(args.out, scans)
     for s in scans:
         n_ret = int(np.isfinite(s.ranges_m).sum())

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from twin.cli.common import check_out_dir
-from twin.errors import InputError
+from twin.cli.runs import add_executor_options, check_executor
 
 HELP = "run a sweep spec (static or mission mode) into DIR/results.sqlite, resumable"
 
@@ -15,27 +14,17 @@ HELP = "run a sweep spec (static or mission mode) into DIR/results.sqlite, resum
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("spec", help="sweep spec YAML (e.g. sweeps/paper_layouts.yaml)")
     p.add_argument("--out", required=True, help="results directory (created; rerun to resume)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="worker processes / Ray CPUs (default: os.cpu_count())")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local process pool (default) or Ray")
-    p.add_argument("--address", default=None,
-                   help="Ray cluster address (default: start a local Ray instance)")
+    add_executor_options(p)
     p.add_argument("--no-retry-failed", action="store_true",
                    help="on a rerun, keep failed runs as they are instead of retrying them")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.sweep.executor import check_backend, run_sweep
+    from twin.sweep.executor import run_sweep
     from twin.sweep.spec import load_spec
 
-    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
-    if workers < 1:
-        raise InputError("--workers", str(workers), "a positive number of workers")
-    if args.address and args.backend != "ray":
-        raise InputError("--address", args.address, "only with --backend ray")
-    check_backend(args.backend)
+    workers = check_executor(args)
     spec = load_spec(args.spec)  # every error before anything is written
     out = check_out_dir(Path(args.out))
     res = run_sweep(spec, out, workers=workers, backend=args.backend, address=args.address,

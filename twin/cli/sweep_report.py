@@ -15,7 +15,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.sweep.report import format_table, load, summarize, weakest_stations, write_plots
+    from twin.sweep.report import format_table, load, summarize, weakest_stations
+    from twin.sweep.report_plots import write_plots
 
     out = Path(args.dir)
     data = load(out)
@@ -30,8 +31,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(format_table(points))
     best = points[0]
-    print(f"best: {best.label}; weakest stations (visible first -> last phase): "
-          f"{weakest_stations(best)}")
+    print(f"best (rank 1 by the criterion above): {best.label}; weakest stations (visible "
+          f"first -> last phase): {weakest_stations(best)}")
     base = next((p for p in points if p.is_base_layout), None)
     if base is not None and base is not best:
         print(f"base: {base.label}; weakest stations: {weakest_stations(base)}")

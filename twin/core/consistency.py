@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.core.gates import CHI2_GATE_2DOF
+
 FloatArray = NDArray[np.float64]
 
 #: Assumption: a decoy that the detector can separate from the reflector stands at least a
@@ -56,11 +58,30 @@ def doubled_reflectors(points_map_m: FloatArray, scan_id: NDArray[np.intp],
     return tuple(sorted(out))
 
 
+def merged_clusters(width_rad: FloatArray, range_m: FloatArray, spacing_rad: FloatArray,
+                    diameter_m: float) -> NDArray[np.bool_]:
+    """Detections wider than ONE cylinder of ``diameter_m`` can light: a second target
+    standing in the same cluster (a reflective pole a few cm beside the reflector, merged with
+    it by the beam spacing), whose centre fit is pulled towards it. A cylinder of angular size
+    ``a = 2 asin(R / range)`` lights at most ``floor(a / spacing) + 1`` beams; the cluster's
+    width (first-to-last beam plus one spacing, twin.core.detection) is then at most that many
+    spacings. Margins: 5 % on ``a`` (the fitted range's noise) and half a spacing (rounding of
+    the beam angles). It is the "second target inside the gate" the detector cannot resolve:
+    the reflector is a decoy fault, left out like :func:`doubled_reflectors`. A beam footprint
+    wider than a spacing (twin.world.imperfections) lights edge beams too: more false flags,
+    an availability cost, never a missed decoy."""
+    R = 0.5 * diameter_m
+    a = 2.0 * np.arcsin(np.minimum(1.0, R / np.maximum(range_m, R)))
+    s = np.maximum(spacing_rad, 1e-12)
+    max_beams = np.floor(1.05 * a / s) + 1.0
+    return np.asarray(width_rad > (max_beams + 0.5) * s)
+
+
 @dataclass(frozen=True)
 class MonitorConfig:
-    # Assumption: chi2(2 dof) 99.9 % (13.8) as the tracking gate; a reflector is called moved
-    # when a majority of its last `window` fixes exceeds it (one blunder does not).
-    nis_gate: float = 13.8
+    # The tracking gate (chi2(2 dof) 99.9 %); a reflector is called moved when a majority of
+    # its last `window` fixes exceeds it (one blunder does not).
+    nis_gate: float = CHI2_GATE_2DOF
     window: int = 5
     # Assumption: 3 fixes running without the reflector where it must be visible (one can be
     # a person walking past it).
@@ -96,6 +117,9 @@ class ReflectorMonitor:
         line of sight free: the caller's knowledge), those the fix excluded, and the map-frame
         positions of detections no mapped reflector explains."""
         seen = set(nis_by_id) | set(excluded)
+        expected_visible = list(expected_visible)
+        for rid in (seen | set(expected_visible)) - set(self._tracks):
+            self._tracks[rid] = _Track(deque(maxlen=self.config.window))  # learned online
         for rid, v in nis_by_id.items():
             self._tracks[rid].nis.append(float(v))
             self._tracks[rid].misses = 0

@@ -14,7 +14,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from twin.core.footprint import footprint_blocks
 from twin.core.geometry import compose, inverse, transform_points
+from twin.core.robot_dims import FOOTPRINT_M
 from twin.core.scan import ScannerExtrinsics
 from twin.core.smallmat import eigvalsh_sym2, eigvalsh_sym3_min, inv_sym3
 from twin.core.trilateration import jacobians
@@ -84,32 +86,10 @@ def gdop_from_jacobian(J_pose: FloatArray) -> float:
     return math.sqrt(v) if v >= 0.0 and math.isfinite(v) else float("inf")
 
 
-def _blocked(p0: FloatArray, p1: FloatArray, half: tuple[float, float]) -> bool:
-    """Does the segment p0 -> p1 cross the axis-aligned box |x| < hx, |y| < hy (Liang-Barsky)?"""
-    t0, t1 = 0.0, 1.0
-    d = p1 - p0
-    for k in range(2):
-        for sgn in (-1.0, 1.0):
-            q = half[k] - sgn * p0[k]
-            p = sgn * d[k]
-            if abs(p) < 1e-15:
-                if q < 0:
-                    return False
-                continue
-            t = q / p
-            if p > 0:
-                t1 = min(t1, t)
-            else:
-                t0 = max(t0, t)
-            if t0 > t1:
-                return False
-    return t1 - t0 > 1e-9
-
-
 def visible_observations(T_map_base: ArrayLike, extrinsics: Sequence[ScannerExtrinsics],
                          landmark_xy: FloatArray, *, min_range_m: float = 0.2,
                          max_range_m: float = 30.0,
-                         chassis_m: tuple[float, float] | None = (2.4, 1.4),
+                         chassis_m: tuple[float, float] | None = FOOTPRINT_M,
                          chassis_inset_m: float = 0.02) -> tuple[FloatArray, NDArray[np.intp]]:
     """(T_base_scanner (n, 3), landmark index (n,)) of reflectors each scanner can see.
 
@@ -125,10 +105,10 @@ def visible_observations(T_map_base: ArrayLike, extrinsics: Sequence[ScannerExtr
         T_map_scanner = compose(T, e.T_base_scanner)
         r = np.linalg.norm(transform_points(inverse(T_map_scanner), landmark_xy), axis=1)
         for m in np.flatnonzero((r >= min_range_m) & (r <= max_range_m)):
-            if chassis_m is not None:
-                half = (chassis_m[0] / 2 - chassis_inset_m, chassis_m[1] / 2 - chassis_inset_m)
-                if _blocked(s_xy, pts_base[m], half):
-                    continue
+            if chassis_m is not None and footprint_blocks(
+                    s_xy, pts_base[m][None], (chassis_m[0] / 2, chassis_m[1] / 2),
+                    margin_m=-chassis_inset_m, pocket_m=0.0)[0]:
+                continue
             rows.append(e.T_base_scanner)
             idx.append(int(m))
     return np.array(rows, float).reshape(-1, 3), np.array(idx, dtype=np.intp)

@@ -102,6 +102,14 @@ def predict_step(state: EkfState, v_xy_base: Sequence[float] | FloatArray, wz_ra
                                   wz_rad_s, dt_s, cfg))
 
 
+def nis_2d(nu: FloatArray, S: FloatArray) -> FloatArray:
+    """(n,) normalised innovation squared ``nu_i^T S_i^-1 nu_i`` of (n, 2) innovations with
+    (n, 2, 2) symmetric covariances, closed form."""
+    a, b, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
+    return np.asarray((d * nu[:, 0] ** 2 - 2.0 * b * nu[:, 0] * nu[:, 1] + a * nu[:, 1] ** 2)
+                      / (a * d - b * b))
+
+
 def update_reflectors(state: EkfState, obs: Observations, cfg: EkfConfig, iterations: int = 2,
                       tol: float = 1e-4
                       ) -> tuple[EkfState, NDArray[np.bool_], FloatArray]:
@@ -122,9 +130,7 @@ def update_reflectors(state: EkfState, obs: Observations, cfg: EkfConfig, iterat
     if n == 0:
         return state, np.zeros(0, dtype=bool), np.zeros(0)
     nu, H = residuals_and_jacobian(T0, obs)  # (n, 2), (n, 2, 3)
-    S = H @ P @ H.transpose(0, 2, 1) + obs.cov_rb  # (n, 2, 2)
-    a, b, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
-    nis = (d * nu[:, 0] ** 2 - 2.0 * b * nu[:, 0] * nu[:, 1] + a * nu[:, 1] ** 2) / (a * d - b * b)
+    nis = nis_2d(nu, H @ P @ H.transpose(0, 2, 1) + obs.cov_rb)  # S = H P H^T + R
     accepted = nis <= cfg.nis_gate_chi2
     if not accepted.any():
         return state, accepted, nis

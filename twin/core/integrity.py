@@ -12,14 +12,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.consistency import DECOY_RADIUS_M
+from twin.core.gates import CHI2_GATE_2DOF as CHI2_GATE_2DOF  # its users import it from here
 from twin.core.raim import RaimConfig
 from twin.core.smallmat import eigvalsh_sym2
 
 Status = Literal["ok", "degraded", "lost", "ambiguous"]
+#: Statuses of a measurement that is no fix (the pose given is the prior echoed, or none).
+NO_FIX = frozenset({"lost", "ambiguous"})
 
-CHI2_GATE_2DOF = 13.8
-"""The one chi-square gate of a 2-dof residual (range, bearing or x, y): chi2(2) 99.9 % is
-13.82; 13.8 (rounded) is what every gate and outlier test of the package uses."""
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class IntegrityConfig:
     # stations. Set it per site in the localizer config.
     print_tolerance_m: float = 0.05
     # Solution-separation test, fault exclusion and protection level on every fix. Off in the
-    # plain core default (a bare fix); the mission (twin.mission.estimator.mission_localizer),
+    # plain core default (a bare fix); the mission (twin.robot.estimator.mission_localizer),
     # `twin localize` and the integrity tests switch it on.
     raim: bool = False
     raim_config: RaimConfig = field(default_factory=RaimConfig)
@@ -61,8 +61,10 @@ def assess(n_reflectors: int, cov: NDArray[np.float64], gdop: float, mean_nis: f
         return "lost", ("no reflector matched",)
     reasons: list[str] = list(extra)
     if not math.isnan(protection_level_m) and not protection_level_m <= cfg.print_tolerance_m:
-        reasons.append(f"protection level {protection_level_m * 1e3:.1f} mm above the print "
-                       f"tolerance {cfg.print_tolerance_m * 1e3:.1f} mm")
+        # the localizer's own ceiling for "ok", whatever the site: a station's print gate
+        # (DIN 18202, twin.robot.policy) is the tighter one
+        reasons.append(f"protection level {protection_level_m * 1e3:.1f} mm above the "
+                       f"localizer's ok limit {cfg.print_tolerance_m * 1e3:.1f} mm")
     if n_reflectors < cfg.min_reflectors:
         reasons.append(f"only {n_reflectors} reflectors")
     if not math.isfinite(float(cov.sum())):

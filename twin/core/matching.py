@@ -18,13 +18,7 @@ noise). With every detection explained (o = 0) one triangle settles it: a second
 explaining everything would have been found too. :func:`match_global_exhaustive` is the
 reference that tries every triangle of the nearest ``max_triangle_points`` detections.
 
-Notes on the paper: Eq. 14/18 compare two sides and the included angle (SAS); we index all three
-sides (equivalent, symmetric in the vertex order) and also check Eq. 18's angle. Side lengths alone
-cannot tell a triangle from its mirror image, so the vertex orientation must match too. Eq. 18 takes
-"the minimum difference" but does not say what happens when several map triangles pass: here every
-passing triangle is a hypothesis and the verification decides. A detection triangle is looked up
-once with its sorted sides (if some vertex order is within the Chebyshev tolerance of a map
-triangle, the sorted sides are too), then all 6 vertex orders are checked against the hits.
+The map's triangle features and their index: :mod:`twin.core.triangles`.
 """
 
 from __future__ import annotations
@@ -35,133 +29,19 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
-from scipy.spatial import cKDTree
 
-from twin.core.geometry import transform_points_many, wrap_angle
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.intp]
-_PERMS = np.array(list(itertools.permutations(range(3))))
-
-
-@dataclass(frozen=True)
-class MatchingConfig:
-    side_tol_m: float = 0.3  # Eq. 18 Delta_d
-    angle_tol_rad: float = float(np.deg2rad(10.0))  # Eq. 18 Delta_theta
-    max_side_m: float = 30.0  # only triangles the scanners can see at once are indexed
-    min_height_m: float = 0.3  # skip near-degenerate detection triangles
-    max_triangle_points: int = 12  # best detections used to form triangles
-    inlier_gate_m: float = 0.2
-    pose_gate_m: float = 0.3  # two hypotheses closer than this are the same pose
-    pose_gate_rad: float = float(np.deg2rad(5.0))
-    ambiguity_factor: float = 3.0
-    ambiguity_floor_m: float = 0.01
-    min_inliers: int = 3
-    max_hypotheses_refined: int = 30
-    refine_count_slack: int = 2  # refine hypotheses with at least (best unique inliers - slack)
-    max_triangles: int = 60  # upper limit of detection triangles tried by match_global
-
-
-def _features(P: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(m, 3, 2) ordered triangles -> sides opposite each vertex, orientation sign, angle at v2."""
-    f = np.stack([np.linalg.norm(P[:, 1] - P[:, 2], axis=1),
-                  np.linalg.norm(P[:, 0] - P[:, 2], axis=1),
-                  np.linalg.norm(P[:, 0] - P[:, 1], axis=1)], axis=1)
-    e1, e2 = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
-    sign = np.sign(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-    cosang = (f[:, 0] ** 2 + f[:, 1] ** 2 - f[:, 2] ** 2) / np.maximum(2 * f[:, 0] * f[:, 1], 1e-12)
-    return f, sign, np.arccos(np.clip(cosang, -1.0, 1.0))  # Eq. 14's included angle
-
-
-def _canonical(xy: FloatArray,
-               tri: IntArray) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
-    """Order each triangle's vertices by ascending length of the opposite side."""
-    if tri.shape[0] == 0:
-        return tri, np.zeros((0, 3)), np.zeros(0), np.zeros(0)
-    f, _, _ = _features(xy[tri])
-    tri = np.take_along_axis(tri, np.argsort(f, axis=1, kind="stable"), axis=1)
-    f, sign, ang = _features(xy[tri])
-    return tri, f, sign, ang
-
-
-def map_triangles(xy: FloatArray, max_side_m: float | None) -> IntArray:
-    """Index triples i < j < m of map reflectors (lexicographic order) whose sides are all at
-    most ``max_side_m``; all C(k, 3) when ``max_side_m`` is None (brute force)."""
-    k = xy.shape[0]
-    if max_side_m is None:
-        return np.array(list(itertools.combinations(range(k), 3)), dtype=np.intp).reshape(-1, 3)
-    pairs = cKDTree(xy).query_pairs(max_side_m, output_type="ndarray").astype(np.intp)
-    if pairs.shape[0] == 0:
-        return np.zeros((0, 3), dtype=np.intp)
-    pairs = np.sort(pairs, axis=1)
-    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
-    keys = pairs[:, 0] * k + pairs[:, 1]  # sorted edge keys
-    starts = np.searchsorted(pairs[:, 0], np.arange(k + 1))
-    out = []
-    for i in range(k):
-        nb = pairs[starts[i]:starts[i + 1], 1]  # upper neighbours of i, ascending
-        if nb.size < 2:
-            continue
-        a, b = np.triu_indices(nb.size, 1)
-        q = nb[a] * k + nb[b]
-        pos = np.minimum(np.searchsorted(keys, q), keys.size - 1)
-        hit = keys[pos] == q
-        if hit.any():
-            out.append(np.stack([np.full(int(hit.sum()), i), nb[a[hit]], nb[b[hit]]], axis=1))
-    if not out:
-        return np.zeros((0, 3), dtype=np.intp)
-    return np.concatenate(out).astype(np.intp)
-
-
-class TriangleIndex:
-    """Triangle features of a map, built once; ``brute_force`` keeps all C(k,3) without a tree."""
-
-    def __init__(self, map_xy: FloatArray, cfg: MatchingConfig, *, brute_force: bool = False):
-        self.map_xy = np.asarray(map_xy, float)
-        self.cfg = cfg
-        self.brute_force = brute_force
-        tri = map_triangles(self.map_xy, None if brute_force else cfg.max_side_m)
-        self.tri, self.feat, self.sign, self.angle = _canonical(self.map_xy, tri)
-        self.tree = None if brute_force or len(self.tri) == 0 else cKDTree(self.feat)
-        self.point_tree = cKDTree(self.map_xy)
-
-    @classmethod
-    def from_triangles(cls, map_xy: FloatArray, cfg: MatchingConfig,
-                       triangles: IntArray) -> TriangleIndex:
-        """Brute-force (no tree) index over the given triples only, e.g. a random sample of
-        C(k, 3) to time brute-force enumeration on maps too large to enumerate."""
-        self = cls.__new__(cls)
-        self.map_xy = np.asarray(map_xy, float)
-        self.cfg = cfg
-        self.brute_force = True
-        self.tri, self.feat, self.sign, self.angle = _canonical(
-            self.map_xy, np.asarray(triangles, dtype=np.intp).reshape(-1, 3))
-        self.tree = None
-        self.point_tree = cKDTree(self.map_xy)
-        return self
-
-    def query(self, f: FloatArray) -> list[IntArray]:
-        """Rows whose sides are all within ``side_tol_m`` of ``f`` (q, 3) (Chebyshev ball)."""
-        tol = self.cfg.side_tol_m
-        if len(self.tri) == 0:
-            return [np.zeros(0, dtype=np.intp) for _ in range(len(f))]
-        if self.tree is not None:
-            return [np.asarray(h, dtype=np.intp)
-                    for h in self.tree.query_ball_point(f, tol, p=np.inf)]
-        out = []
-        step = max(1, 4_000_000 // max(1, len(f)))  # bounded memory on large brute-force maps
-        for q in np.asarray(f, float).reshape(-1, 3):
-            hits = [s + np.flatnonzero(np.all(np.abs(self.feat[s:s + step] - q) <= tol, axis=1))
-                    for s in range(0, len(self.tri), step)]
-            out.append(np.concatenate(hits).astype(np.intp))
-        return out
-
-    def candidates(self, f: FloatArray, sign: FloatArray, ang: FloatArray) -> list[IntArray]:
-        """Map triangle rows passing Eq. 18 (all sides within side_tol, angle within angle_tol)."""
-        return [np.sort(h[(self.sign[h] == sign[q]) &
-                          (np.abs(self.angle[h] - ang[q]) <= self.cfg.angle_tol_rad)])
-                for q, h in enumerate(self.query(f))]
+from twin.core.geometry import wrap_angle
+from twin.core.hypotheses import kabsch_2d as kabsch_2d  # users import it from here
+from twin.core.hypotheses import score_hypotheses, verify_hypothesis
+from twin.core.triangles import (
+    VERTEX_ORDERS,
+    FloatArray,
+    IntArray,
+    MatchingConfig,
+    TriangleIndex,
+    triangle_features,
+)
+from twin.core.triangles import map_triangles as map_triangles  # its home before the split
 
 
 @dataclass(frozen=True)
@@ -173,58 +53,6 @@ class MatchResult:
     n_hypotheses: int
     alternatives: tuple[tuple[float, float, float, int, float], ...] = ()  # (x, y, yaw, n, rms)
     n_triangles: int = 0  # detection triangles looked up in the index
-
-
-def kabsch_2d(P: FloatArray, Q: FloatArray) -> FloatArray:
-    """Batch rigid fit Q ~ R P + t for (c, m, 2) point sets; returns (c, 3) poses (x, y, yaw)."""
-    pc, qc = P.mean(axis=1), Q.mean(axis=1)
-    p, q = P - pc[:, None], Q - qc[:, None]
-    yaw = np.arctan2(np.sum(p[..., 0] * q[..., 1] - p[..., 1] * q[..., 0], axis=1),
-                     np.sum(p[..., 0] * q[..., 0] + p[..., 1] * q[..., 1], axis=1))
-    c, s = np.cos(yaw), np.sin(yaw)
-    t = qc - np.stack([c * pc[:, 0] - s * pc[:, 1], s * pc[:, 0] + c * pc[:, 1]], axis=1)
-    return np.concatenate([t, yaw[:, None]], axis=1)
-
-
-def _unique_pairs(d: FloatArray, j: IntArray, gate: float) -> list[tuple[int, int]]:
-    """Nearest-neighbour pairs within gate, each map reflector used once (closest detection)."""
-    best: dict[int, tuple[float, int]] = {}
-    for i in np.flatnonzero(d <= gate):
-        if int(j[i]) not in best or d[i] < best[int(j[i])][0]:
-            best[int(j[i])] = (float(d[i]), int(i))
-    return sorted((i, m) for m, (_, i) in best.items())
-
-
-def _verify(T: FloatArray, pts: FloatArray, index: TriangleIndex,
-            gate: float) -> tuple[FloatArray, list[tuple[int, int]], float]:
-    """Refit on all unique inliers twice; returns pose, pairs, rms."""
-    pairs: list[tuple[int, int]] = []
-    for _ in range(2):
-        d, j = index.point_tree.query(transform_points_many(T[None], pts)[0])
-        pairs = _unique_pairs(d, j, gate)
-        if len(pairs) < 3:
-            break
-        di, mi = np.array(pairs).T
-        T = kabsch_2d(pts[di][None], index.map_xy[mi][None])[0]
-    if not pairs:
-        return T, pairs, np.inf
-    di, mi = np.array(pairs).T
-    r = np.linalg.norm(transform_points_many(T[None], pts[di])[0] - index.map_xy[mi], axis=1)
-    return T, pairs, float(np.sqrt(np.mean(r**2)))
-
-
-def _score(T: FloatArray, pts: FloatArray, index: TriangleIndex) -> tuple[IntArray, FloatArray]:
-    """Inlier count and inlier SSE of every hypothesis: all detections against the map tree."""
-    gate = index.cfg.inlier_gate_m
-    count = np.empty(len(T), dtype=np.intp)
-    sse = np.empty(len(T))
-    for s in range(0, len(T), 20000):  # vectorised verification of all hypotheses
-        d, _ = index.point_tree.query(transform_points_many(T[s:s + 20000], pts),
-                                      distance_upper_bound=gate * (1 + 1e-9) + 1e-12)
-        inl = d <= gate
-        count[s:s + 20000] = inl.sum(axis=1)
-        sse[s:s + 20000] = np.where(inl, d**2, 0.0).sum(axis=1)
-    return count, sse
 
 
 def _usable(f: FloatArray, P: FloatArray, cfg: MatchingConfig) -> tuple[NDArray[np.bool_],
@@ -242,15 +70,15 @@ def _hypotheses(pts: FloatArray, tri: IntArray, index: TriangleIndex) -> FloatAr
     """(h, 3) poses of every (vertex order, map triangle) pair passing Eq. 18 for the detection
     triangles ``tri`` (t, 3): one index lookup per triangle, 6 vertex orders checked on the hits."""
     cfg = index.cfg
-    f, _, _ = _features(pts[tri])
+    f, _, _ = triangle_features(pts[tri])
     hits = index.query(np.sort(f, axis=1))
     sizes = np.array([len(h) for h in hits])
     if sizes.sum() == 0:
         return np.zeros((0, 3))
     rows = np.concatenate(hits)
     t_of = np.repeat(np.arange(len(tri)), sizes)
-    det = tri[t_of][:, _PERMS]  # (h, 6, 3) detection vertex orders
-    fd, sd, ad = _features(pts[det.reshape(-1, 3)])
+    det = tri[t_of][:, VERTEX_ORDERS]  # (h, 6, 3) detection vertex orders
+    fd, sd, ad = triangle_features(pts[det.reshape(-1, 3)])
     fd, sd, ad = fd.reshape(-1, 6, 3), sd.reshape(-1, 6), ad.reshape(-1, 6)
     ok = (np.all(np.abs(fd - index.feat[rows][:, None, :]) <= cfg.side_tol_m, axis=2)
           & (sd == index.sign[rows][:, None])
@@ -277,7 +105,7 @@ def _decide(T: FloatArray, count: IntArray, sse: FloatArray, pts: FloatArray,
             break
         if any(_same(T[h], g[0], cfg) for g in hyps):
             continue
-        Th, pairs, rms = _verify(T[h], pts, index, cfg.inlier_gate_m)
+        Th, pairs, rms = verify_hypothesis(T[h], pts, index, cfg.inlier_gate_m)
         if len(pairs) >= cfg.min_inliers and not any(_same(Th, g[0], cfg) for g in hyps):
             hyps.append((Th, pairs, rms))
             best_unique = max(best_unique, len(pairs))
@@ -301,7 +129,7 @@ def _triangle_order(pts: FloatArray, pool: IntArray,
     triples = triples.reshape(-1, 3)
     if len(triples) == 0:
         return triples, 0
-    f, _, _ = _features(pts[triples])
+    f, _, _ = triangle_features(pts[triples])
     usable, height = _usable(f, pts[triples], cfg)
     triples, height = triples[usable], height[usable]
     order = np.argsort(-height, kind="stable")
@@ -336,7 +164,7 @@ def match_global(points_base: FloatArray, index: TriangleIndex,
         T = _hypotheses(pts, t[None], index)
         tried += 1
         if len(T):
-            c, s = _score(T, pts, index)
+            c, s = score_hypotheses(T, pts, index)
             Ts.append(T)
             counts.append(c)
             sses.append(s)
@@ -360,8 +188,9 @@ def match_global_exhaustive(points_base: FloatArray, index: TriangleIndex) -> Ma
     triples = triples.reshape(-1, 3)
     if len(triples) == 0:
         return MatchResult("none", np.full(3, np.nan), (), np.inf, 0)
-    det = np.take_along_axis(np.repeat(triples, 6, axis=0), np.tile(_PERMS, (len(triples), 1)), 1)
-    f, sign, ang = _features(pts[det])
+    det = np.take_along_axis(np.repeat(triples, 6, axis=0),
+                             np.tile(VERTEX_ORDERS, (len(triples), 1)), 1)
+    f, sign, ang = triangle_features(pts[det])
     usable, _ = _usable(f, pts[det], cfg)
     cands = index.candidates(f[usable], sign[usable], ang[usable])
     det_rows = np.repeat(det[usable], [len(c) for c in cands], axis=0)
@@ -369,70 +198,10 @@ def match_global_exhaustive(points_base: FloatArray, index: TriangleIndex) -> Ma
     if len(det_rows) == 0:
         return MatchResult("none", np.full(3, np.nan), (), np.inf, 0)
     T = kabsch_2d(pts[det_rows], index.map_xy[map_rows])
-    count, sse = _score(T, pts, index)
+    count, sse = score_hypotheses(T, pts, index)
     return _decide(T, count, sse, pts, index, int(usable.sum()))
 
 
 def _same(a: FloatArray, b: FloatArray, cfg: MatchingConfig) -> bool:
     return bool(np.hypot(a[0] - b[0], a[1] - b[1]) <= cfg.pose_gate_m and
                 abs(float(wrap_angle(a[2] - b[2]))) <= cfg.pose_gate_rad)
-
-
-def mahalanobis_costs(points_base: FloatArray, cov_base: FloatArray, T_map_base: FloatArray,
-                      P: FloatArray, map_xy: FloatArray,
-                      map_cov: FloatArray | None = None) -> FloatArray:
-    """(n, k) squared Mahalanobis distance of each detection to each map reflector predicted
-    in the base frame, with the pose covariance ``P`` and optional map covariances."""
-    c, s = np.cos(T_map_base[2]), np.sin(T_map_base[2])
-    dx, dy = map_xy[:, 0] - T_map_base[0], map_xy[:, 1] - T_map_base[1]
-    px, py = c * dx + s * dy, -s * dx + c * dy  # R^T (m - t): the reflector in the base frame
-    k = map_xy.shape[0]
-    H = np.empty((k, 2, 3))  # d(prediction)/d(x, y, yaw)
-    H[:, 0, 0], H[:, 0, 1], H[:, 0, 2] = -c, -s, py
-    H[:, 1, 0], H[:, 1, 1], H[:, 1, 2] = s, -c, -px
-    S0 = H @ P @ H.transpose(0, 2, 1)
-    if map_cov is not None:
-        Rt = np.array([[c, s], [-s, c]])
-        S0 = S0 + Rt @ map_cov @ Rt.T
-    S = S0[None] + cov_base[:, None]  # (n, k, 2, 2)
-    nx = points_base[:, 0, None] - px[None]
-    ny = points_base[:, 1, None] - py[None]
-    a, b, d = S[..., 0, 0], S[..., 0, 1] + S[..., 1, 0], S[..., 1, 1]
-    return (d * nx * nx - b * nx * ny + a * ny * ny) / (a * d - 0.25 * b * b)
-
-
-def associate_tracking(points_base: FloatArray, cov_base: FloatArray, T_map_base: FloatArray,
-                       P: FloatArray, map_xy: FloatArray, gate_chi2: float,
-                       map_cov: FloatArray | None = None,
-                       groups: NDArray[np.intp] | None = None) -> list[tuple[int, int]]:
-    """Gated nearest neighbour on the Mahalanobis distance, unique assignment (Hungarian).
-
-    A map reflector is used at most once per group (one group = one scan); the same reflector
-    seen by both scanners, or in repeated scans, is kept once per scan. When every detection
-    gates to at most one reflector and no reflector twice, that is the assignment already.
-    """
-    n, k = len(points_base), len(map_xy)
-    if n == 0 or k == 0:
-        return []
-    cost = mahalanobis_costs(np.asarray(points_base, float), np.asarray(cov_base, float),
-                             np.asarray(T_map_base, float), np.asarray(P, float), map_xy, map_cov)
-    gated = cost <= gate_chi2
-    g = np.zeros(n, dtype=np.intp) if groups is None else np.asarray(groups, dtype=np.intp)
-    n_gated = gated.sum(axis=1)
-    col = np.argmax(gated, axis=1)
-    if int(n_gated.max()) <= 1:
-        rows1 = np.flatnonzero(n_gated)
-        cols1 = col[rows1].tolist()
-        if len(set(zip(g[rows1].tolist(), cols1, strict=True))) == len(cols1):
-            return list(zip(rows1.tolist(), cols1, strict=True))
-    out: list[tuple[int, int]] = []
-    for grp in np.unique(g):
-        rows_g = np.flatnonzero((g == grp) & (n_gated > 0))
-        if rows_g.size == 0:
-            continue
-        cols_g = np.flatnonzero(gated[rows_g].any(axis=0))
-        sub = cost[np.ix_(rows_g, cols_g)]
-        rows, cols = linear_sum_assignment(np.where(sub <= gate_chi2, sub, 1e9))
-        out += [(int(rows_g[r]), int(cols_g[c])) for r, c in zip(rows, cols, strict=True)
-                if sub[r, c] <= gate_chi2]
-    return sorted(out)

@@ -9,11 +9,13 @@ constant additive bias. Gyro: ``wz_meas = wz_true + b + N(0, sigma^2)`` with a b
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
+_S = TypeVar("_S", float, FloatArray)  # a scalar per tick or an array per batch
 
 
 @dataclass(frozen=True)
@@ -39,12 +41,33 @@ def odometry_sigma(v_base: ArrayLike, frac: ArrayLike, floor: ArrayLike) -> Floa
     return np.asarray(np.abs(np.asarray(v_base, float)) * np.asarray(frac) + np.asarray(floor))
 
 
+def wheel_scale(scale_error: _S, slip_per_m_s2: float, dv_m_s: _S, dt_s: float) -> _S:
+    """What the wheels read per metre travelled: ``1 + scale_error``, plus the slip
+    ``slip_per_m_s2 * |dv| / dt`` while the base accelerates (``dv`` the change of the true
+    speed over the last ``dt_s``; no slip when ``dt_s`` is not positive). The one slip model:
+    :class:`twin.mission.sensors.OdometrySensor` per tick (floats: no numpy call at the
+    control rate), :func:`simulate_wheel_odometry` per batch (arrays)."""
+    scale = 1.0 + scale_error
+    if slip_per_m_s2 and dt_s > 0:
+        scale = scale + slip_per_m_s2 * abs(dv_m_s) / dt_s
+    return scale
+
+
 def simulate_wheel_odometry(v_true_base: ArrayLike, noise: OdometryNoise,
-                            rng: np.random.Generator) -> FloatArray:
-    """(n, 3) measured (vx_m_s, vy_m_s, wz_rad_s) from true base-frame velocities (n, 3)."""
+                            rng: np.random.Generator, dt_s: float = 0.0) -> FloatArray:
+    """(n, 3) measured (vx_m_s, vy_m_s, wz_rad_s) from true base-frame velocities (n, 3)
+    sampled every ``dt_s``: slip (:func:`wheel_scale`) on vx and vy from the change since the
+    previous sample (none on the first; none at all when ``dt_s`` is 0)."""
     v = np.atleast_2d(np.asarray(v_true_base, float))
     sigma = odometry_sigma(v, noise.sigma_frac, noise.sigma_floor)
-    return np.asarray(v * (1.0 + np.asarray(noise.scale_error)) + np.asarray(noise.drift)
+    scale = np.broadcast_to(1.0 + np.asarray(noise.scale_error), v.shape)
+    if noise.slip_per_m_s2 and dt_s > 0:
+        dv = np.zeros((v.shape[0], 2))
+        dv[1:] = np.diff(v[:, :2], axis=0)
+        scale = np.concatenate([wheel_scale(np.asarray(noise.scale_error[:2]),
+                                            noise.slip_per_m_s2, dv, dt_s),
+                                scale[:, 2:]], axis=1)
+    return np.asarray(v * scale + np.asarray(noise.drift)
                       + rng.normal(0.0, 1.0, v.shape) * sigma)
 
 

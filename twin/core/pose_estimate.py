@@ -33,10 +33,12 @@ class LocalizerConfig:
     refine_tol: float = 1e-4
     use_map_cov: bool = True  # fold LandmarkMap.cov_xy into the measurement covariance
     # ... and the map's joint covariance (LandmarkMap.cov_joint: survey errors correlated
-    # between reflectors) into the fix. Off by default: it makes the protection level honest
-    # on badly surveyed maps (scripts/raim_validation.py --joint) but the considered-bias
-    # covariance (twin.core.bias.consider_cov) does not use it yet (NEES, tests/test_budget.py)
-    use_map_joint_cov: bool = False
+    # between reflectors) into the fix, on by default (issue 27): the map's error is one error
+    # shared by every station; with the marginal blocks alone the fix weights it as if it
+    # averaged out, its covariance and the protection level are too small on a badly surveyed
+    # map and the separation test takes a map-wide bias for a fault of the gauge reflector.
+    # Off: the marginal weighting, the cross terms only considered (twin.core.bias).
+    use_map_joint_cov: bool = True
     repeat_count: int = 1  # latest scans per scanner solved jointly (paper's repeated measurement)
     global_seed_cov: tuple[float, float, float] = (0.05**2, 0.05**2, float(np.deg2rad(1.0)) ** 2)
     # systematic errors considered in the covariance (twin.core.bias; zero: the plain one)
@@ -102,3 +104,4 @@ class Detections:
     latest: NDArray[np.bool_]  # from the latest scan of its scanner
     scan_id: NDArray[np.intp]  # which scan (association is unique per scan)
     z: FloatArray  # (n, 2) measured (range_m, bearing_rad) of each centre, scanner frame
+    spacing_rad: FloatArray | None = None  # (n,) beam spacing of each detection's scan

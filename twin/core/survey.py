@@ -51,6 +51,17 @@ class Survey:
     gauge: tuple[str, str]
     gauge_xy: tuple[tuple[float, float], tuple[float, float]]
 
+    @classmethod
+    def of_map(cls, ids: Sequence[str], measurements: Sequence[Measurement],
+               gauge: tuple[str, str], xy_m: FloatArray) -> Survey:
+        """The survey a map was solved from: its reflectors ``ids`` (rows of ``xy_m``), its
+        measurements, and the gauge at the map's own positions of it."""
+        index = list(ids)
+        gxy = tuple((float(xy_m[index.index(g)][0]), float(xy_m[index.index(g)][1]))
+                    for g in gauge)
+        return cls(ids=tuple(ids), measurements=tuple(measurements), gauge=gauge,
+                   gauge_xy=gxy)  # type: ignore[arg-type]
+
     @property
     def baseline_m(self) -> float:
         (x1, y1), (x2, y2) = self.gauge_xy

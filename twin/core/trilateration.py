@@ -8,12 +8,8 @@ reflector CENTRE, i.e. Eq. 19's ``h_i + D_r / 2``.
 What runs: the localizer calls :func:`refine_pose` (Gauss-Newton on this model, the ONE
 measurement model of the package: :func:`predict`, :func:`jacobians`, the EKF update and the
 CRLB all evaluate ``_linearize``), started from the EKF prior or the triangle matcher's Kabsch
-fit. :func:`paper_pose` (Eqs. 20-23) is the paper's closed form, kept and tested against the
-run-time start (``tests/test_trilateration.py``), not used at run time.
-
-Note: Eq. 19 gives the position of the scanner (where the ranges start), not of the robot base;
-with two scanners the paper does not say how they are combined. ``paper_pose`` trilaterates each
-scanner with >= 3 reflectors and maps the result to the base through its extrinsics.
+fit. The paper's closed form (Eqs. 20-23): :mod:`twin.core.paper_trilateration`; the
+observations' covariance and weights: :mod:`twin.core.rb_covariance`.
 """
 
 from __future__ import annotations
@@ -24,7 +20,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.core.geometry import circular_mean, compose, inverse, wrap_angle, wrap_angle_float
+from twin.core.geometry import wrap_angle, wrap_angle_float
+from twin.core.paper_trilateration import (  # the paper's closed form: its home before
+    heading_from_bearings as heading_from_bearings,
+)
+from twin.core.paper_trilateration import paper_pose as paper_pose
+from twin.core.paper_trilateration import trilaterate_linear as trilaterate_linear
+from twin.core.rb_covariance import (
+    inv2,
+    inv_by_reflector,
+    inv_or_pinv,
+    meas_cov_full,
+    meas_cov_joint,
+    shared_mask,
+    whitener,
+)
 from twin.core.smallmat import eigvalsh_sym3_min, inv_sym3, solve_sym3
 
 FloatArray = NDArray[np.float64]
@@ -83,47 +93,6 @@ def jacobians(T_map_base: FloatArray, T_base_scanner: FloatArray,
     return Jp, _landmark_jacobian(u, v)
 
 
-def trilaterate_linear(landmark_xy: FloatArray, ranges_centre_m: FloatArray) -> FloatArray:
-    """Eqs. 20-22: scanner position from >= 3 centre ranges (rho_i = h_i + D_r / 2).
-
-    Subtracting the n-th circle from the i-th gives 2(x_i - x_n) x + 2(y_i - y_n) y =
-    x_i^2 - x_n^2 + y_i^2 - y_n^2 + rho_n^2 - rho_i^2, i.e. Eq. 22's sign convention is right
-    (b carries ``+rho_n^2 - rho_i^2``); Eq. 22 prints only two rows but there are n - 1.
-    """
-    p = np.asarray(landmark_xy, float)
-    rho = np.asarray(ranges_centre_m, float)
-    A = 2.0 * (p[:-1] - p[-1])
-    b = (np.sum(p[:-1] ** 2, axis=1) - np.sum(p[-1] ** 2) + rho[-1] ** 2 - rho[:-1] ** 2)
-    sol, *_ = np.linalg.lstsq(A, b, rcond=None)  # == (A^T A)^-1 A^T b, Eq. 20
-    return np.asarray(sol)
-
-
-def heading_from_bearings(landmark_xy: FloatArray, xy: FloatArray, bearings_rad: FloatArray,
-                          weights: FloatArray | None = None) -> float:
-    """Eq. 23 as a (weighted) circular mean: the paper's arithmetic mean wraps wrongly near +-pi."""
-    d = np.asarray(landmark_xy, float) - np.asarray(xy, float)
-    return circular_mean(np.arctan2(d[:, 1], d[:, 0]) - np.asarray(bearings_rad, float), weights)
-
-
-def paper_pose(obs: Observations) -> FloatArray | None:
-    """Eqs. 19-23 per scanner (>= 3 reflectors each), mapped to the base and averaged."""
-    poses, counts = [], []
-    for name in sorted(set(obs.scanner)):
-        sel = np.array([s == name for s in obs.scanner])
-        if np.count_nonzero(sel) < 3:
-            continue
-        o = obs.subset(sel)
-        xy = trilaterate_linear(o.landmark_xy_m, o.z[:, 0])
-        yaw = heading_from_bearings(o.landmark_xy_m, xy, o.z[:, 1])
-        T_map_scanner = np.array([xy[0], xy[1], yaw])
-        poses.append(compose(T_map_scanner, inverse(o.T_base_scanner[0])))
-        counts.append(len(o))
-    if not poses:
-        return None
-    P, w = np.array(poses), np.array(counts, float)
-    return np.array([*(w @ P[:, :2] / w.sum()), circular_mean(P[:, 2], w)])
-
-
 @dataclass(frozen=True)
 class RefineResult:
     T_map_base: FloatArray
@@ -180,88 +149,12 @@ def _landmark_jacobian(u: NDArray[np.complex128], v: NDArray[np.complex128]) -> 
     return Jm
 
 
-def _inv2(A: FloatArray) -> FloatArray:
-    """Batched closed-form inverse of (n, 2, 2) matrices."""
-    det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
-    out = np.empty_like(A)
-    out[:, 0, 0], out[:, 1, 1] = A[:, 1, 1] / det, A[:, 0, 0] / det
-    out[:, 0, 1], out[:, 1, 0] = -A[:, 0, 1] / det, -A[:, 1, 0] / det
-    return out
-
-
-def _whitener(cov: FloatArray) -> FloatArray:
-    """(n, 2, 2) M with M^T M = cov^-1 (inverse Cholesky factor), closed form."""
-    c00 = np.sqrt(cov[:, 0, 0])
-    c10 = cov[:, 1, 0] / c00
-    c11 = np.sqrt(cov[:, 1, 1] - c10 * c10)
-    M = np.empty_like(cov)
-    M[:, 0, 1] = 0.0
-    M[:, 0, 0], M[:, 1, 1] = 1.0 / c00, 1.0 / c11
-    M[:, 1, 0] = -c10 / (c00 * c11)
-    return M
-
-
-def _shared(obs: Observations, map_cov: FloatArray | None) -> NDArray[np.bool_] | None:
-    """(n, n) mask of observations of the same map reflector, None when they are independent."""
-    if map_cov is None:
-        return None
-    li = obs.landmark_index
-    same = li[:, None] == li[None, :]
-    return same if int(np.count_nonzero(same)) > len(li) else None
-
-
-def _meas_cov_full(obs: Observations, Jm: FloatArray, map_cov: FloatArray,
-                   same: NDArray[np.bool_]) -> FloatArray:
-    """Full (2n, 2n) covariance: a reflector seen twice correlates both observations."""
-    n = len(obs)
-    Bm = Jm @ map_cov[obs.landmark_index]  # (n, 2, 2)
-    full = np.einsum("iab,jcb->iajc", Bm, Jm) * same[:, None, :, None]
-    ii = np.arange(n)
-    full[ii, :, ii, :] += obs.cov_rb
-    return full.reshape(2 * n, 2 * n)
-
-
 #: Above this many observations the full measurement covariance is inverted per reflector
-#: (:func:`_inv_by_reflector`). Below it one dense inverse of at most 80 x 80 is cheap, and it
-#: keeps the static figures bit for bit (tests/data/ideal_static_errors_seed1.json: one scan
-#: per scanner, n <= ~20); a station's repeated measurement (5 scans x 2 scanners, n ~ 70-90)
-#: is above it.
+#: (:func:`~twin.core.rb_covariance.inv_by_reflector`). Below it one dense inverse of at most
+#: 80 x 80 is cheap, and it keeps the static figures bit for bit
+#: (tests/data/ideal_static_errors_seed1.json: one scan per scanner, n <= ~20); a station's
+#: repeated measurement (5 scans x 2 scanners, n ~ 70-90) is above it.
 GROUPED_INVERSE_MIN_OBS = 40
-
-
-def _inv_by_reflector(R: FloatArray, landmark_index: NDArray[np.intp]) -> FloatArray:
-    """Inverse of the full (2n, 2n) measurement covariance one reflector at a time.
-
-    Observations of different reflectors are independent (``_meas_cov_full`` is exactly zero
-    between them), so R^-1 is block diagonal in the reflector groups: each group's block
-    (2k x 2k, k its observations, e.g. 5 scans x 2 scanners) is inverted on its own
-    (:func:`_inv_or_pinv`, so a singular or non-finite group loses its own weight only).
-    O(sum k^3) instead of O(n^3): a station's repeated measurement (n ~ 70) inverted a
-    140 x 140 matrix per Gauss-Newton iteration, which a multi-threaded BLAS on a busy host
-    turned into a tenth of a second.
-    """
-    W = np.zeros_like(R)
-    li = np.asarray(landmark_index)
-    for m in np.unique(li).tolist():
-        rows = np.flatnonzero(li == m)
-        ix = np.empty(2 * rows.size, dtype=np.intp)
-        ix[0::2], ix[1::2] = 2 * rows, 2 * rows + 1
-        blk = np.ix_(ix, ix)
-        W[blk] = _inv_or_pinv(R[blk])
-    return W
-
-
-def _meas_cov_joint(obs: Observations, Jm: FloatArray, joint: FloatArray) -> FloatArray:
-    """Full (2n, 2n) covariance with the map's joint covariance: every pair of observations is
-    correlated through the cross terms of their reflectors' map errors."""
-    n = len(obs)
-    k = joint.shape[0] // 2
-    li = obs.landmark_index
-    S = joint.reshape(k, 2, k, 2)[li][:, :, li]  # (n, 2, n, 2)
-    full = np.einsum("iab,ibjc,jdc->iajd", Jm, S, Jm)
-    ii = np.arange(n)
-    full[ii, :, ii, :] += obs.cov_rb
-    return full.reshape(2 * n, 2 * n)
 
 
 def _complex_obs(obs: Observations) -> tuple[NDArray[np.complex128], NDArray[np.complex128],
@@ -288,18 +181,18 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
     T = np.asarray(T0, float).copy()
     n = len(obs)
     B, L, zr, E = _complex_obs(obs)
-    same = _shared(obs, map_cov)
+    same = shared_mask(obs, map_cov)
     joint = map_cov_joint if map_cov is not None else None
 
     def full_cov(u: NDArray[np.complex128], v: NDArray[np.complex128]) -> FloatArray:
         Jm = _landmark_jacobian(u, v)
         if joint is not None:
-            return _meas_cov_joint(obs, Jm, joint)
-        return _meas_cov_full(obs, Jm, map_cov, same)  # type: ignore[arg-type]
+            return meas_cov_joint(obs, Jm, joint)
+        return meas_cov_full(obs, Jm, map_cov, same)  # type: ignore[arg-type]
     if joint is not None and same is None:
         same = np.eye(n, dtype=bool)  # the full path
-    Pi = None if prior is None else _inv_or_pinv(np.asarray(prior[1], float))
-    M_fixed = _whitener(obs.cov_rb) if map_cov is None else None
+    Pi = None if prior is None else inv_or_pinv(np.asarray(prior[1], float))
+    M_fixed = whitener(obs.cov_rb) if map_cov is None else None
     it = 0
     W = M = None
     singular = False
@@ -309,12 +202,12 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
             M = M_fixed
         elif same is None:
             Jm = _landmark_jacobian(u, v)
-            M = _whitener(obs.cov_rb + Jm @ map_cov[obs.landmark_index] @ Jm.transpose(0, 2, 1))
+            M = whitener(obs.cov_rb + Jm @ map_cov[obs.landmark_index] @ Jm.transpose(0, 2, 1))
         else:
             Rf = full_cov(u, v)
             # per-reflector blocks only while reflectors are independent (no joint map cov)
-            W = (_inv_or_pinv(Rf) if n <= GROUPED_INVERSE_MIN_OBS or joint is not None
-                 else _inv_by_reflector(Rf, obs.landmark_index))
+            W = (inv_or_pinv(Rf) if n <= GROUPED_INVERSE_MIN_OBS or joint is not None
+                 else inv_by_reflector(Rf, obs.landmark_index))
         Jf = J.reshape(2 * n, 3)
         if M is not None:
             Jw = (M @ J).reshape(2 * n, 3)
@@ -351,7 +244,7 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         ii = np.arange(n)
         Rm = full_cov(u, v)
         blocks = Rm.reshape(n, 2, n, 2)[ii, :, ii, :]
-        nis = np.einsum("na,nab,nb->n", res, _inv2(blocks), res)
+        nis = np.einsum("na,nab,nb->n", res, inv2(blocks), res)
         e = res.reshape(2 * n)
         chi2 = float(e @ W @ e)
     # Observable only if H is well conditioned: relative eigenvalue floor 1e-12 (assumption:
@@ -368,17 +261,6 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         cov = np.full((3, 3), np.inf)
     return RefineResult(T_map_base=T, cov=cov, residuals=res, nis=nis, chi2=chi2,
                         iterations=it, J_pose=J, singular=singular)
-
-
-def _inv_or_pinv(A: FloatArray) -> FloatArray:
-    """Inverse of a symmetric matrix; its pseudo-inverse when singular (a zero-variance prior
-    or measurement carries no usable weight), NaN/inf entries replaced by zero weight."""
-    if not np.all(np.isfinite(A)):
-        return np.zeros_like(A)
-    try:
-        return inv_sym3(A) if A.shape == (3, 3) else np.asarray(np.linalg.inv(A), float)
-    except np.linalg.LinAlgError:
-        return np.asarray(np.linalg.pinv(A), float)
 
 
 def _step(H: FloatArray, g: FloatArray) -> FloatArray | None:

@@ -1,22 +1,27 @@
 """Closed-loop mission: drive the stations on the estimate, print the units, report.
 
+The simulated side of a mission. The robot's own software (estimator, monitor, path planner,
+base controller, station policy, the observer protocol) is in :mod:`twin.robot`; the map's
+owner is :class:`twin.core.map_store.MapStore`.
+
 Modules (one concept each):
 
-- ``config``: MissionConfig (composes ControllerConfig, EstimatorConfig, ArrivalConfig);
+- ``config``: MissionConfig (composes the robot's ControllerConfig, EstimatorConfig,
+  ArrivalConfig);
 - ``plant``: the simulated robot (stepping through an injectable stepper, sensors, truth,
-  counters, per-tick hooks, model-change listeners);
+  counters; it tells the observers each tick), ``site_changes`` (legs, walls: every change
+  told to the observers);
 - ``sensors``: wheel odometry and gyro emulation from the true motion;
-- ``estimator``: EKF + reflector updates + the repeated measurement (no truth);
 - ``closed_loop``: plant and estimator wired per tick, observers notified;
 - behaviours: ``drive`` (plan and follow to a pose), ``settle`` (settle and measure),
   ``printer`` (print a unit from the believed pose, legs down);
-- ``policy``: the pure StationPolicy (the arrival contract);
 - ``station``: one station (behaviours + policy -> StationResult);
 - ``loop``: ``run_mission`` assembles the parts;
-- ``observer``: MissionObserver, the seam for recorders;
-- ``planner`` (grid A* in the footprint's configuration space), ``controller`` (omni base
-  controller on the estimate), ``printing`` (print paths in the estimated base frame, arm IK
-  trajectories, placement error), ``results``, ``report``, ``maps``, ``plots``, ``video``.
+- ``frames`` (a video's frames and stills as an observer), ``faults`` (the fault schedule as
+  an observer), ``bag`` (the ROS bag recorder of a mission); the ONE hook mechanism is the
+  observer list of ``run_mission`` (:class:`twin.robot.observer.MissionObserver`);
+- ``printing`` (print paths in the estimated base frame, arm IK trajectories, placement
+  error), ``results``, ``report``, ``maps``, ``plots``, ``video``.
 """
 
 from twin.mission.config import MissionConfig

@@ -10,8 +10,13 @@ were built; per unit:
   printed layers;
 * ``mean_disp_m``: the mean point-to-point displacement (comparable to the station report's
   ``placement_error_m``, which is that of the rigid placement);
-* ``height_err_m``: the mean top of the highest printed layer minus the design height (a stopped
-  print shows as a wall too low).
+* ``max_disp_m`` against ``tolerance_m``: the largest displacement of a point of the unit
+  from its design position, judged against the unit's permissible deviation from the site
+  reference (DIN 18202, :meth:`twin.world.schema.World.unit_tolerance_m`): ``within_tolerance``;
+* ``height_err_m``: the mean top of the highest printed layer minus the height asked for: the
+  design height, or ``layers`` x the layer height when the mission printed fewer layers
+  (``MissionConfig.layers``, ``twin run --layers N``), so only a stopped print shows as a wall
+  too low (:func:`requested_height_m`).
 
 Joints: two units whose design path ends lie within a wall thickness of each other. At each
 layer both printed, the ends' as-built displacements are projected on the first unit's outward
@@ -28,7 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import transform_points
-from twin.sim.walls import Chunk, WallState, chunk_pieces
+from twin.sim.wall_chunks import Chunk, chunk_pieces, segments
+from twin.sim.walls import WallState
 from twin.world.schema import Unit, World
 
 FloatArray = NDArray[np.float64]
@@ -56,6 +62,12 @@ class UnitAsBuilt:
     max_dev_m: float
     mean_disp_m: float
     height_err_m: float
+    max_disp_m: float = float("nan")
+    tolerance_m: float = float("nan")  # DIN 18202 permissible deviation of the unit
+
+    @property
+    def within_tolerance(self) -> bool:
+        return bool(self.max_disp_m <= self.tolerance_m)
 
 
 @dataclass(frozen=True)
@@ -81,17 +93,11 @@ class AsBuiltReport:
 
 
 def _segments(unit: Unit) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(a (n, 2), b (n, 2), s_at_a (n,)) of every design segment in print order."""
-    a, b, s0 = [], [], []
-    s = 0.0
-    for poly in unit.geometry.polylines:
-        p = np.asarray(poly, float)
-        for i in range(len(p) - 1):
-            a.append(p[i])
-            b.append(p[i + 1])
-            s0.append(s)
-            s += float(np.linalg.norm(p[i + 1] - p[i]))
-    return np.array(a), np.array(b), np.array(s0)
+    """(a (n, 2), b (n, 2), s_at_a (n,)) of every design segment in print order (the walls'
+    own segments, :func:`twin.sim.wall_chunks.segments`, as arrays)."""
+    segs = segments(unit)
+    return (np.array([a for a, _, _ in segs]), np.array([b for _, b, _ in segs]),
+            np.array([s for _, _, s in segs]))
 
 
 def centreline_points(unit: Unit, s0_m: float, s1_m: float,
@@ -135,8 +141,17 @@ def _footprint(unit: Unit, ch: Chunk, thickness_m: float, T: FloatArray
     return tuple(quads)
 
 
-def _unit_report(world: World, walls: WallState, unit: Unit, station: str
-                 ) -> tuple[UnitAsBuilt, list[ChunkAsBuilt]] | None:
+def requested_height_m(world: World, unit: Unit, layers: int | None) -> float:
+    """Height [m] the unit was asked to reach: its design height, or ``layers`` layers when
+    that cap is below its design's layer count (``layers`` None: the whole design)."""
+    wc = world.walls
+    if layers is None or layers >= unit.n_layers(wc):
+        return unit.wall_height_m(wc)
+    return layers * wc.layer_height_m
+
+
+def _unit_report(world: World, walls: WallState, unit: Unit, station: str,
+                 layers: int | None = None) -> tuple[UnitAsBuilt, list[ChunkAsBuilt]] | None:
     chunks = walls.printed_chunks(unit.id)
     if not chunks:
         return None
@@ -155,11 +170,12 @@ def _unit_report(world: World, walls: WallState, unit: Unit, station: str
                                 _footprint(unit, ch, t, T), float(dev.max())))
     top = max(ch.layer for ch in chunks)
     dz = [walls.chunk_transform(unit.id, ch.name)[3] for ch in chunks if ch.layer == top]
-    height = (top + 1) * wc.layer_height_m + float(np.mean(dz)) - unit.wall_height_m(wc)
+    asked = requested_height_m(world, unit, layers if station else None)
+    height = (top + 1) * wc.layer_height_m + float(np.mean(dz)) - asked
     dev_all, disp_all = np.concatenate(devs), np.concatenate(disps)
     row = UnitAsBuilt(unit.id, station, len({ch.layer for ch in chunks}), len(chunks),
                       float(dev_all.mean()), float(dev_all.max()), float(disp_all.mean()),
-                      float(height))
+                      float(height), float(disp_all.max()), world.unit_tolerance_m(unit.id))
     return row, out
 
 
@@ -210,13 +226,15 @@ def _joints(world: World, walls: WallState, stations: Mapping[str, str]) -> list
     return out
 
 
-def measure_asbuilt(world: World, walls: WallState, stations: Mapping[str, str]
-                    ) -> AsBuiltReport:
+def measure_asbuilt(world: World, walls: WallState, stations: Mapping[str, str],
+                    layers: int | None = None) -> AsBuiltReport:
     """QA of every unit with printed chunks (``stations``: unit -> the station that printed
-    it, "" for walls standing before the mission)."""
+    it, "" for walls standing before the mission, which stand whole). ``layers``: the
+    mission's cap on the layers printed per unit (None: all), the height its units are judged
+    against."""
     rows, chunks = [], []
     for u in world.units:
-        r = _unit_report(world, walls, u, stations.get(u.id, ""))
+        r = _unit_report(world, walls, u, stations.get(u.id, ""), layers)
         if r is not None:
             rows.append(r[0])
             chunks += r[1]
@@ -226,8 +244,9 @@ def measure_asbuilt(world: World, walls: WallState, stations: Mapping[str, str]
                          design)
 
 
-def measure_unit(world: World, walls: WallState, unit_id: str, station: str
-                 ) -> UnitAsBuilt | None:
-    """QA of one unit right after it was printed (None: nothing printed)."""
-    r = _unit_report(world, walls, world.unit(unit_id), station)
+def measure_unit(world: World, walls: WallState, unit_id: str, station: str,
+                 layers: int | None = None) -> UnitAsBuilt | None:
+    """QA of one unit right after it was printed (None: nothing printed); ``layers`` as in
+    :func:`measure_asbuilt`."""
+    r = _unit_report(world, walls, world.unit(unit_id), station, layers)
     return None if r is None else r[0]

@@ -2,8 +2,8 @@
 would, with a virtual terrestrial laser scanner at given positions, and fit the points to the
 design, so the result can be set against the true as-built (:mod:`twin.mission.asbuilt`).
 
-The scanner casts a horizontal fan of ``n_beams`` at ``height_m`` (``mj_multiRay`` in the full
-model, wall chunks only) with Gaussian range noise ``range_sigma_m`` (default 2 mm: assumption,
+The scanner casts a horizontal fan of ``n_beams`` at ``height_m`` (:mod:`twin.sim.raycast` in the
+full model, wall chunks only) with Gaussian range noise ``range_sigma_m`` (default 2 mm: assumption,
 the order of a terrestrial scanner's range noise at a few metres). A hit on a unit's wall face
 lies ``t/2 + delta`` from the design centreline when the wall stands ``delta`` off it towards
 or away from the scanner: each point's deviation is ``| |s| - t/2 |`` (``s`` its distance across
@@ -15,12 +15,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.sim.raycast import GROUP_OFF_PLANE, GROUP_SCAN_PLANE, MujocoRayCaster, group_mask
 from twin.sim.simulation import Simulation
-from twin.sim.walls import GROUP_OFF_PLANE, GROUP_SCAN_PLANE, unit_body_name
+from twin.sim.wall_chunks import unit_body_name
 from twin.world.schema import Unit, World
 
 FloatArray = NDArray[np.float64]
@@ -39,22 +39,20 @@ def scan_walls(sim: Simulation, positions_xy: Sequence[tuple[float, float]], hei
                rng: np.random.Generator, n_beams: int = 3600, range_sigma_m: float = 0.002,
                range_max_m: float = 30.0) -> tuple[FloatArray, list[str]]:
     """Hit points (n, 2) on the printed walls from every position, and the unit of each."""
-    m, d = sim.view_model, sim.view()
-    groups = np.zeros(6, np.uint8)
-    groups[[GROUP_SCAN_PLANE, GROUP_OFF_PLANE]] = 1
+    m = sim.view_model
+    caster = MujocoRayCaster(m, sim.view())  # view(): the view model's kinematics refreshed
+    groups = group_mask(GROUP_SCAN_PLANE, GROUP_OFF_PLANE)
     body_unit = {m.body(unit_body_name(u.id)).id: u.id for u in sim.world.units}
     a = np.linspace(-np.pi, np.pi, n_beams, endpoint=False)
     vec = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
-    mujoco.mj_kinematics(m, d)
     pts, units = [], []
     for x, y in positions_xy:
-        gid, dist, normal = np.empty(n_beams, np.int32), np.empty(n_beams), np.empty(3 * n_beams)
-        mujoco.mj_multiRay(m, d, np.array([x, y, height_m], float), vec.ravel(), groups, 1, -1,
-                           gid, dist, normal, n_beams, range_max_m)
-        ok = gid >= 0
-        r = dist[ok] + rng.normal(0.0, range_sigma_m, int(ok.sum()))
+        hits = caster.cast(np.array([x, y, height_m], float), vec, groups=groups,
+                           cutoff_m=range_max_m)
+        ok = hits.hit
+        r = hits.dist_m[ok] + rng.normal(0.0, range_sigma_m, int(ok.sum()))
         pts.append(np.array([x, y]) + r[:, None] * vec[ok, :2])
-        units += [body_unit.get(int(m.geom_bodyid[g]), "") for g in gid[ok]]
+        units += [body_unit.get(int(m.geom_bodyid[g]), "") for g in hits.geom_id[ok]]
     return (np.concatenate(pts) if pts else np.zeros((0, 2))), units
 
 

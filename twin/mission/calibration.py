@@ -77,9 +77,12 @@ def collect(sim: Simulation, world: World, landmarks: LandmarkMap, seed: int,
     ss = np.random.SeedSequence(seed)
     rng_scan, rng_odom = (np.random.default_rng(s) for s in ss.spawn(2))
     twist, poses, dt = true_trajectory(world.home, cfg)
-    # the world's wheels (imperfections.robot: scale error per axis); the calibration is not told
-    wheels = replace(cfg.odometry, scale_error=world.imperfections.robot.odometry_scale)
-    measured = simulate_wheel_odometry(twist, wheels, rng_odom)
+    # the world's wheels (imperfections.robot: scale error per axis and slip while the base
+    # accelerates, as the mission's OdometrySensor reads them); the calibration is not told
+    robot = world.imperfections.robot
+    wheels = replace(cfg.odometry, scale_error=robot.odometry_scale,
+                     slip_per_m_s2=robot.slip_per_m_s2)
+    measured = simulate_wheel_odometry(twist, wheels, rng_odom, dt)
     stride = max(1, int(round(cfg.odom_hz / cfg.scan_hz)))
     nominal_ext = sim.extrinsics()
     names = tuple(e.name for e in nominal_ext)

@@ -2,47 +2,57 @@
 
 Per control tick: the plant applies the command and advances physics, the EKF predicts on the
 MEASURED odometry/gyro, and when a scan is due both scanners' scans are fused. Observers
-(:class:`~twin.mission.observer.MissionObserver`) hear, in simulation-time order, the odometry,
-the truth, the scans and each new estimate; the trajectories are decimated to ``traj_hz``.
+(:class:`~twin.robot.observer.MissionObserver`) hear, in simulation-time order, the odometry,
+the truth, the scans and each new estimate (the one observer list is the plant's,
+``plant.observers``); the trajectories are decimated to ``traj_hz``.
 Behaviours read the estimate (``estimator.pose``) and the plant's clock, nothing else of the
 truth.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
 
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.core.integrity import NO_FIX
 from twin.core.localizer import PoseEstimate
 from twin.core.scan import Scan
-from twin.mission.estimator import Estimator
-from twin.mission.observer import MissionObserver
 from twin.mission.plant import Plant
+from twin.robot.estimator import Estimator
+from twin.robot.observer import MissionObserver
 
 FloatArray = NDArray[np.float64]
 
 
 class ClosedLoop:
-    def __init__(self, plant: Plant, estimator: Estimator, repeat_count: int, traj_hz: float,
-                 observers: Sequence[MissionObserver] = ()) -> None:
+    def __init__(self, plant: Plant, estimator: Estimator, repeat_count: int, traj_hz: float
+                 ) -> None:
         self.plant = plant
         self.estimator = estimator
         self.repeat_count = repeat_count
-        self.observers = tuple(observers)
         self.n_scanners = len(plant.sim.scanners)
         self.recent: list[Scan] = []  # the latest scans (enough for one repeated measurement)
         self.traj_dt = 1.0 / traj_hz
         self.next_traj = 0.0
         self.traj_est: list[tuple[float, float, float, float]] = []
         self.traj_truth: list[tuple[float, float, float, float]] = []
+        # the filter's estimate means something from the mission's first fix on (before it, a
+        # start guess): both trajectories are kept from then (traj_est.tum says no more)
+        self.fixed = False
+        # the last trajectory sample instant the tick passed and the truth there
+        self.sampled: tuple[float, float, float, float] = (math.nan,) * 4
 
-    def __getstate__(self) -> dict[str, object]:
-        """Pickled in a mission checkpoint without the observers (recorders: not resumable)."""
-        state = self.__dict__.copy()
-        state["observers"] = ()
-        return state
+    def __setstate__(self, state: dict[str, object]) -> None:
+        # a checkpoint is written after the initial fix (twin.mission.loop), also one from
+        # before ``fixed`` existed
+        self.__dict__.update({"fixed": True, "sampled": (math.nan,) * 4, **state})
+
+    @property
+    def observers(self) -> list[MissionObserver]:
+        """The mission's one observer list (the plant's; recorders are not resumable)."""
+        return self.plant.observers
 
     @property
     def time_s(self) -> float:
@@ -71,8 +81,10 @@ class ClosedLoop:
         if t + 1e-9 >= self.next_traj:
             e, tr = est.pose, truth
             assert tr is not None
-            self.traj_est.append((t, float(e[0]), float(e[1]), float(e[2])))
-            self.traj_truth.append((t, float(tr[0]), float(tr[1]), float(tr[2])))
+            self.sampled = (t, float(tr[0]), float(tr[1]), float(tr[2]))
+            if self.fixed:
+                self.traj_est.append((t, float(e[0]), float(e[1]), float(e[2])))
+                self.traj_truth.append((t, float(tr[0]), float(tr[1]), float(tr[2])))
             self.next_traj += self.traj_dt
 
     def forget_scans(self) -> None:
@@ -80,22 +92,46 @@ class ClosedLoop:
         self.recent = []
 
     def measure(self, use_prior: bool = True) -> PoseEstimate:
-        """The repeated measurement on the latest ``repeat_count`` scans per scanner."""
+        """The repeated measurement on the latest ``repeat_count`` scans per scanner. It is
+        the localizer's, not yet the estimator's: observers hear it as an estimate when the
+        filter is reset to it (:meth:`reset_to`); a station skipped on it leaves the filter's
+        estimate as the estimate of that instant. Its protection level is heard at once
+        (``on_fix``): the station's integrity verdict, whatever the filter does next."""
         est = self.estimator.measure(self.recent[-self.repeat_count * self.n_scanners:],
                                      use_prior=use_prior)
         for o in self.observers:
-            o.on_estimate(self.time_s, est.pose, est.cov, est.status)
+            o.on_fix(self.time_s, float(est.protection_level_m))
         return est
 
     def reset_to(self, est: PoseEstimate, station: str = "", how: str = "prior") -> None:
         """The filter restarts from a repeated measurement (``how``: "global" when it was
         taken without the prior). Observers hear it as a ``reset`` event: a replay of the
-        recorded data resets its filter at the same instants (``twin.ros.replay``)."""
+        recorded data resets its filter at the same instants (``twin.ros.replay``). The
+        estimate of an instant is the filter's last one: the trajectory's sample of this
+        instant (taken by the tick, before the reset) becomes the reset estimate."""
         self.estimator.reset_to(est, self.time_s)
+        e = self.estimator.pose
+        sample = (self.time_s, float(e[0]), float(e[1]), float(e[2]))
+        if self.traj_est and self.traj_est[-1][0] == self.time_s:
+            self.traj_est[-1] = sample
+        elif not self.fixed and est.status not in NO_FIX and self.sampled[0] == self.time_s:
+            # the first fix at a sample instant: the trajectories start with it
+            self.traj_est.append(sample)
+            self.traj_truth.append(self.sampled)
+        self.fixed = self.fixed or est.status not in NO_FIX
         for o in self.observers:
             o.on_event(self.time_s, station, "reset", f"{how} {est.status}")
             o.on_estimate(self.time_s, self.estimator.pose, self.estimator.state.cov,
                           est.status)
+
+    def map_changed(self, station: str) -> None:
+        """The estimator's map was replaced: observers hear the new map and a ``map`` event
+        (a replay of the bag adopts its own refined map at that instant)."""
+        lm = self.estimator.landmarks
+        for o in self.observers:
+            o.on_map(self.time_s, lm)
+        self.event(station, "map", f"map version {self.estimator.store.version}: "
+                   f"{len(lm)} reflectors")
 
     def event(self, station: str, kind: str, detail: str = "") -> None:
         for o in self.observers:

@@ -1,12 +1,13 @@
 """Mission parameters: frozen dataclasses, every number with its unit in its name.
 
 ``MissionConfig`` COMPOSES the configurations of its parts instead of copying their fields:
-``controller`` (:class:`~twin.mission.controller.ControllerConfig`, base motion limits),
-``estimator`` (:class:`~twin.mission.estimator.EstimatorConfig`: EKF, gate, assumed map error,
+``controller`` (:class:`~twin.robot.controller.ControllerConfig`, base motion limits),
+``estimator`` (:class:`~twin.robot.estimator.EstimatorConfig`: EKF, gate, assumed map error,
 the localizer with its integrity limits, which are also the station skip limits) and
-``arrival`` (:class:`ArrivalConfig`, the station policy). The world- and map-dependent parts of
-the localizer (reflector diameter, range noise and limits, repeated measurement) are filled in
-by :func:`twin.world.localization.localizer_config`, the one place that does it.
+``arrival`` (:class:`~twin.robot.policy.ArrivalConfig`, the station policy). The world- and
+map-dependent parts of the localizer (reflector diameter, range noise and limits, repeated
+measurement) are filled in by :func:`twin.world.localization.localizer_config`, the one place
+that does it.
 """
 
 from __future__ import annotations
@@ -16,46 +17,14 @@ from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any
 
 from twin.core.odometry import GyroNoise, OdometryNoise
-from twin.mission.controller import ControllerConfig
-from twin.mission.estimator import EstimatorConfig
+from twin.robot.controller import ControllerConfig
+from twin.robot.estimator import REPEAT_COUNT, EstimatorConfig
+from twin.robot.policy import ArrivalConfig
 
 #: Print integrity tolerance. Assumption (no standard for 3D concrete printing names one): 15 mm,
 #: an eighth of the paper world's 120 mm bead, so a layer still rests on 3/4 of the width of the
 #: one below; inside the 10-20 mm positioning tolerances quoted for printed walls.
 DEFAULT_NOZZLE_TOLERANCE_M = 0.015
-
-
-@dataclass(frozen=True)
-class ArrivalConfig:
-    """The arrival contract (``StationPolicy``), judged on the ESTIMATE, never the truth.
-
-    The print path is planned in the estimated base frame, so an arrival offset (estimate vs
-    station target) does not misplace the wall as long as the arm still reaches the unit. The
-    robot re-approaches while the settled measurement is off the target by more than
-    ``pos_tol_m`` / ``yaw_tol_rad``, at most ``max_reapproaches`` times; then it prints anyway if
-    the offset is within ``max_arrival_offset_m`` / ``max_arrival_yaw_rad`` (reported per
-    station), else it skips. ``None`` limits are derived per station from the reach margin the
-    world loader checks (``twin.world.reach.reach_margin_m``): half of the margin for the
-    position offset, the other half for the heading offset at the unit's farthest point
-    (assumption: an even split keeps every path point inside the arm's reach ring).
-    """
-
-    pos_tol_m: float = 0.01
-    yaw_tol_rad: float = 0.005
-    max_reapproaches: int = 2  # as the mission did before the contract was written down
-    max_arrival_offset_m: float | None = None
-    max_arrival_yaw_rad: float | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("pos_tol_m", "yaw_tol_rad"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"ArrivalConfig.{name} must be > 0")
-        if self.max_reapproaches < 0:
-            raise ValueError("ArrivalConfig.max_reapproaches must be >= 0")
-        for name in ("max_arrival_offset_m", "max_arrival_yaw_rad"):
-            v = getattr(self, name)
-            if v is not None and not v >= 0:
-                raise ValueError(f"ArrivalConfig.{name} must be >= 0 or None")
 
 
 @dataclass(frozen=True)
@@ -76,7 +45,7 @@ class MissionConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     arrival: ArrivalConfig = field(default_factory=ArrivalConfig)
     settle_s: float = 1.0
-    repeat_count: int = 5  # scans per scanner in the repeated measurement (paper 3.2.2)
+    repeat_count: int = REPEAT_COUNT  # scans per scanner in the repeated measurement
     drive_timeout_s: float = 120.0
     # planning
     grid_m: float = 0.05
@@ -91,6 +60,9 @@ class MissionConfig:
     fast_layer_s: float = 0.2  # simulated time per layer in fast mode
     # integrity: nozzle off its path by more than this stops the print (None: never)
     nozzle_tolerance_m: float | None = DEFAULT_NOZZLE_TOLERANCE_M
+    # a station prints only when its protection level is within this: None = the permissible
+    # deviation of its unit from DIN 18202 (World.unit_tolerance_m, twin/world/tolerance.py)
+    print_tolerance_m: float | None = None
     # sensors (plant side noise models)
     odometry: OdometryNoise = field(default_factory=OdometryNoise)
     gyro: GyroNoise = field(default_factory=GyroNoise)
@@ -99,6 +71,9 @@ class MissionConfig:
     start_at_home: bool = True
     preprinted_units: tuple[str, ...] = ()  # walls standing (nominal pose) before the start
     traj_hz: float = 10.0  # decimation of the recorded trajectories
+    # online map refinement (issue 28): the robot's scans refine the surveyed map (needs the
+    # map's survey: run_mission(survey=...)); the refined map is adopted at each station
+    refine_map: bool = False
 
     def __post_init__(self) -> None:
         for name in ("control_hz", "scan_hz_printing", "print_speed_m_s", "grid_m",
@@ -109,6 +84,8 @@ class MissionConfig:
             raise ValueError("MissionConfig.repeat_count must be >= 1")
         if self.nozzle_tolerance_m is not None and not self.nozzle_tolerance_m > 0:
             raise ValueError("MissionConfig.nozzle_tolerance_m must be > 0 or None")
+        if self.print_tolerance_m is not None and not self.print_tolerance_m > 0:
+            raise ValueError("MissionConfig.print_tolerance_m must be > 0 or None")
         if self.layers is not None and self.layers < 1:
             raise ValueError("MissionConfig.layers must be >= 1 or None")
 

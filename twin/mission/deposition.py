@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.matching import kabsch_2d
-from twin.sim.walls import Chunk
+from twin.sim.wall_chunks import Chunk
 
 FloatArray = NDArray[np.float64]
 

@@ -1,7 +1,7 @@
 """Behaviour: drive to a station pose on the ESTIMATE (turn on the spot, plan, follow, brake).
 
 A change of heading is made on the spot where the footprint's swept area is free
-(``GridPlanner.plan_turn``): at the start when it can (as before), else the robot first drives
+(``GridPathPlanner.plan_turn``): at the start when it can (as before), else the robot first drives
 there at its old heading.
 
 The planner knows the walls only where the robot meant to print them (their nominal place):
@@ -18,14 +18,9 @@ from numpy.typing import NDArray
 
 from twin.core.geometry import wrap_angle
 from twin.mission.closed_loop import ClosedLoop
-from twin.mission.controller import BaseController, ControllerConfig
-from twin.mission.planner import (
-    GridPlanner,
-    Obstacle,
-    PlanningError,
-    box_obstacle,
-    polyline_obstacle,
-)
+from twin.robot.controller import BaseController, ControllerConfig
+from twin.robot.occupancy import Obstacle, box_obstacle, polyline_obstacle
+from twin.robot.path_planner import GridPathPlanner, PlanningError
 from twin.world.schema import Station, World
 
 FloatArray = NDArray[np.float64]
@@ -51,7 +46,7 @@ def site_obstacles(world: World, printed_units: list[str], grid_m: float,
     return obs
 
 
-def site_planner(world: World, printed_units: list[str], grid_m: float) -> GridPlanner:
+def site_planner(world: World, printed_units: list[str], grid_m: float) -> GridPathPlanner:
     """Grid planner over the site with the printed walls (nominal), reflectors and objects."""
     w, g = world, grid_m
     obs = site_obstacles(world, printed_units, grid_m)
@@ -60,14 +55,14 @@ def site_planner(world: World, printed_units: list[str], grid_m: float) -> GridP
     P = np.array(pts)
     m = 0.5 * math.hypot(*w.robot.footprint_m) + 1.0
     lo, hi = P.min(0) - m, P.max(0) + m
-    return GridPlanner((lo[0], lo[1], hi[0], hi[1]), obs, w.robot.footprint_m, g)
+    return GridPathPlanner((lo[0], lo[1], hi[0], hi[1]), obs, w.robot.footprint_m, g)
 
 
 class Driver:
     """Drives the closed loop to station poses; ``printed_units`` grows as walls are printed."""
 
     def __init__(self, loop: ClosedLoop, world: World, controller: ControllerConfig,
-                 scan_hz: float, grid_m: float, clearance_m: float, timeout_s: float,
+                 scan_hz: float, *, grid_m: float, clearance_m: float, timeout_s: float,
                  pos_tol_m: float, yaw_tol_rad: float) -> None:
         self.loop, self.world = loop, world
         self.ctrl = BaseController(controller)
@@ -95,7 +90,7 @@ class Driver:
             loop.tick(self.scan_hz, ctrl.brake(loop.dt))
         return True
 
-    def turn(self, planner: GridPlanner, st: Station, deadline_s: float,
+    def turn(self, planner: GridPathPlanner, st: Station, deadline_s: float,
              clearances: tuple[float, ...]) -> str:
         """Turn to the station's heading before translating: on the spot at the start when
         the swept footprint is free there (or the turn is a correction whose corners move

@@ -1,6 +1,7 @@
-"""The world's fault schedule in a running mission (issue 16): applied once per tick as a plant
-hook, every start and end told to the observers as a ``fault`` event and kept per station for
-the report, so that what happened to the site and what the robot did about it stand side by side.
+"""The world's fault schedule in a running mission (issue 16): applied once per tick (a mission
+observer's ``on_tick``), every start and end told to the observers as a ``fault`` event and
+kept per station for the report, so that what happened to the site and what the robot did
+about it stand side by side.
 
 The faults act only through the simulation (:mod:`twin.sim.faults`); the robot learns of them, if
 at all, through its sensors: the station report shows which reflectors its localizer excluded
@@ -9,10 +10,11 @@ and whether it printed.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from typing import Protocol
 
-from twin.mission.plant import Plant
+from twin.robot.observer import MissionObserver
 from twin.sim.faults import FaultEvent, FaultSchedule
+from twin.sim.simulation import Simulation
 
 
 def describe(e: FaultEvent) -> str:
@@ -20,20 +22,31 @@ def describe(e: FaultEvent) -> str:
     return f"t={e.t_s:.2f} s{at}: {e.phase} {e.description}"
 
 
-class MissionFaults:
-    """Per-tick fault application; ``station`` is the station the mission serves now."""
+class EventSink(Protocol):
+    """Where a fault is told (the closed loop: ``event(station, kind, detail)`` to every
+    observer)."""
 
-    def __init__(self, schedule: FaultSchedule,
-                 tell: Callable[[str, str, str], None] = lambda station, kind, detail: None
-                 ) -> None:
+    def event(self, station: str, kind: str, detail: str = "") -> None: ...
+
+
+class MissionFaults(MissionObserver):
+    """Per-tick fault application on ``sim``; ``station`` is the station the mission serves
+    now (from ``on_station_start``). It holds objects, not a callback: a mission checkpoint
+    stores it (``twin.tools.statefile`` rebuilds twin's classes, never a bound method)."""
+
+    def __init__(self, schedule: FaultSchedule, sim: Simulation, events: EventSink) -> None:
         self.schedule = schedule
-        self.tell = tell  # (station, kind, detail): the closed loop's event
+        self.sim = sim
+        self.events = events
         self.station: str | None = None
         self._seen = 0
 
-    def hook(self, plant: Plant, t_s: float) -> None:
-        for e in self.schedule.apply(plant.sim, t_s, self.station):
-            self.tell(self.station or "", "fault", describe(e))
+    def on_station_start(self, t_s: float, station: str) -> None:
+        self.station = station
+
+    def on_tick(self, t_s: float) -> None:
+        for e in self.schedule.apply(self.sim, t_s, self.station):
+            self.events.event(self.station or "", "fault", describe(e))
 
     def since_last(self) -> tuple[str, ...]:
         """Descriptions of the events since the last call, then the faults still active."""

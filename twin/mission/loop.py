@@ -3,7 +3,7 @@
 Assembles the parts (:mod:`~twin.mission.plant` the simulated robot, :mod:`~twin.mission.
 estimator` its belief, :mod:`~twin.mission.closed_loop` the two wired together, the behaviours
 :mod:`~twin.mission.drive`, :mod:`~twin.mission.settle`, :mod:`~twin.mission.printer`, and the
-pure :mod:`~twin.mission.policy`), takes the initial fix and runs :func:`~twin.mission.station.
+pure :mod:`~twin.robot.policy`), takes the initial fix and runs :func:`~twin.mission.station.
 run_station` per station. The run is deterministic from its seed.
 """
 
@@ -17,26 +17,28 @@ from pathlib import Path
 import numpy as np
 
 from twin.core.landmarks import LandmarkMap
+from twin.core.map_store import MapStore
+from twin.core.slam.refiner import MapRefiner, RefineConfig
+from twin.core.survey import Survey
 from twin.mission.asbuilt import measure_asbuilt, measure_unit
 from twin.mission.checkpoint import MissionRun, save_checkpoint
 from twin.mission.closed_loop import ClosedLoop
 from twin.mission.config import MissionConfig
 from twin.mission.drive import Driver
-from twin.mission.estimator import Estimator
 from twin.mission.faults import MissionFaults
-from twin.mission.monitor import MissionMonitor
-from twin.mission.observer import MissionObserver
-from twin.mission.plant import ModelChange, Plant, Stepper, mj_stepper
-from twin.mission.policy import StationPolicy, arrival_limits
+from twin.mission.plant import Plant
 from twin.mission.printer import Printer
 from twin.mission.results import MissionResult
 from twin.mission.station import run_station
+from twin.robot.estimator import Estimator, robot_map
+from twin.robot.monitor import MissionMonitor
+from twin.robot.observer import MissionObserver
+from twin.robot.policy import StationPolicy, arrival_limits, print_tolerance_m
 from twin.sim.faults import FaultSchedule
 from twin.sim.simulation import Simulation
+from twin.sim.stepping import Stepper, mj_stepper
 from twin.world.localization import localizer_config
 from twin.world.schema import World
-
-FrameHook = Callable[[Simulation, float], None]
 
 
 def mission_world(world: World, config: MissionConfig) -> World:
@@ -46,22 +48,20 @@ def mission_world(world: World, config: MissionConfig) -> World:
     return replace(world, scanner=replace(world.scanner, samples=int(config.samples)))
 
 
-def mission_estimator(world: World, landmarks: LandmarkMap, config: MissionConfig,
-                      sim: Simulation) -> Estimator:
-    """The robot's estimator on this map and these scanners."""
-    loc = localizer_config(world, landmarks, config.repeat_count, config.estimator.localizer)
+def mission_estimator(world: World, store: MapStore, config: MissionConfig,
+                      sim: Simulation, survey: Survey | None = None) -> Estimator:
+    """The robot's estimator on the map of ``store`` and these scanners (refining the map
+    from its ``survey`` when ``config.refine_map``)."""
+    loc = localizer_config(world, store.landmarks, config.repeat_count,
+                           config.estimator.localizer)
     loc = replace(loc, bias=sim.considered_bias(loc.bias))
-    return Estimator(landmarks, sim.extrinsics(), replace(config.estimator, localizer=loc))
-
-
-def _frame_hook(fn: FrameHook, rate_hz: float) -> Callable[[Plant, float], None]:
-    period, nxt = 1.0 / rate_hz, [0.0]
-
-    def hook(plant: Plant, t: float) -> None:
-        if t + 1e-9 >= nxt[0]:
-            fn(plant.sim, t)
-            nxt[0] += period
-    return hook
+    est = Estimator(store, sim.extrinsics(), replace(config.estimator, localizer=loc))
+    if config.refine_map:
+        if survey is None:
+            raise ValueError("refine_map needs the map's survey (a map file from `twin map`)")
+        est.refiner = MapRefiner(survey, store.landmarks, config.estimator.ekf,
+                                 RefineConfig(bias=loc.bias))
+    return est
 
 
 class MissionFailed(Exception):
@@ -77,20 +77,22 @@ class MissionFailed(Exception):
 
 def _assemble(world: World, landmarks: LandmarkMap, config: MissionConfig, seed: int,
               map_name: str, sim: Simulation, stepper: Stepper, clock: Callable[[], float],
-              observers: Sequence[MissionObserver]) -> MissionRun:
+              *, survey: Survey | None = None) -> MissionRun:
     plant = Plant(sim, config.control_hz, config.odometry, config.gyro, seed, stepper, clock)
-    loop = ClosedLoop(plant, mission_estimator(world, landmarks, config, sim),
-                      config.repeat_count, config.traj_hz, observers)
+    store = robot_map(landmarks, config.estimator)  # the one owner of the robot's map
+    loop = ClosedLoop(plant, mission_estimator(world, store, config, sim, survey),
+                      config.repeat_count, config.traj_hz)
     scan_hz = config.scan_hz_driving or world.scanner.rate_hz
     clearance = world.robot.clearance_m if config.clearance_m is None else config.clearance_m
     arr = config.arrival
-    driver = Driver(loop, world, config.controller, scan_hz, config.grid_m, clearance,
-                    config.drive_timeout_s, arr.pos_tol_m, arr.yaw_tol_rad)
+    driver = Driver(loop, world, config.controller, scan_hz, grid_m=config.grid_m,
+                    clearance_m=clearance, timeout_s=config.drive_timeout_s,
+                    pos_tol_m=arr.pos_tol_m, yaw_tol_rad=arr.yaw_tol_rad)
     printer = Printer(loop, world, config)
-    faults = MissionFaults(FaultSchedule.of(sim), loop.event) if world.faults else None
+    faults = MissionFaults(FaultSchedule.of(sim), sim, loop) if world.faults else None
     order = config.station_order or tuple(s.id for s in world.stations)
     extr = sim.extrinsics()
-    monitor = MissionMonitor(landmarks, [e.T_base_scanner for e in extr],
+    monitor = MissionMonitor(store, [e.T_base_scanner for e in extr],
                              loop.estimator.config.localizer.detection.min_range_m,
                              [e.name for e in extr], world.robot.footprint_m)
     return MissionRun(world, landmarks, config, seed, map_name, plant, loop, driver, printer,
@@ -111,7 +113,9 @@ def _result(run: MissionRun, wall_s: float, reason: str = "") -> MissionResult:
         scan_wall_s=k.scan_wall_s,
         faults=run.faults.all_events() if run.faults is not None else (),
         monitor=run.monitor.faults(), status="failed" if reason else "done", reason=reason,
-        asbuilt=measure_asbuilt(run.world, plant.sim.walls, by_unit))
+        asbuilt=measure_asbuilt(run.world, plant.sim.walls, by_unit, run.config.layers),
+        refinement=(None if loop.estimator.refiner is None
+                    else loop.estimator.refiner.result()))
 
 
 def failure_reason(run: MissionRun, exc: BaseException) -> str:
@@ -140,8 +144,13 @@ def _initial_fix(run: MissionRun) -> None:
     loop.reset_to(est0, "", "global")
 
 
+def _observe(run: MissionRun, observers: Sequence[MissionObserver]) -> None:
+    """Register the mission's observers in its one list: the caller's, then the fault
+    schedule (so a frame rendered at a tick shows the site before that tick's faults)."""
+    run.plant.observers[:] = [*observers, *([run.faults] if run.faults is not None else [])]
+
+
 def _serve(run: MissionRun, progress: bool, clock: Callable[[], float],
-           station_hook: Callable[[Simulation, str], object] | None,
            checkpoint_dir: Path | None) -> MissionResult:
     """The stations not served yet, one by one (checkpoint after each); a failure anywhere
     becomes :class:`MissionFailed` with what the run has."""
@@ -158,14 +167,15 @@ def _serve(run: MissionRun, progress: bool, clock: Callable[[], float],
             st = run.stations[len(run.results)]
             if bar is not None:
                 bar.set_postfix_str(f"{st.id} sim {plant.time_s:.0f}s")
-            policy = StationPolicy(arrival_limits(run.config.arrival, run.world, st), integrity)
-            if run.faults is not None:
-                run.faults.station = st.id
+            policy = StationPolicy(arrival_limits(run.config.arrival, run.world, st), integrity,
+                                   print_tolerance_m(run.config.print_tolerance_m, run.world, st))
+            for o in loop.observers:
+                o.on_station_start(plant.time_s, st.id)
             res = run_station(loop, run.driver, run.printer, policy, st, run.config.settle_s,
                               run.driver.scan_hz, run.monitor)
             if run.faults is not None:
                 res = replace(res, faults=run.faults.since_last())
-            qa = (measure_unit(run.world, plant.sim.walls, st.unit, st.id)
+            qa = (measure_unit(run.world, plant.sim.walls, st.unit, st.id, run.config.layers)
                   if res.printed or res.print_failed else None)  # QA of the unit just printed
             if qa is not None:
                 res = replace(res, asbuilt_mean_dev_m=qa.mean_dev_m,
@@ -174,8 +184,8 @@ def _serve(run: MissionRun, progress: bool, clock: Callable[[], float],
             if checkpoint_dir is not None:
                 run.wall_s = wall_before + clock() - wall0
                 save_checkpoint(run, checkpoint_dir)
-            if station_hook is not None:
-                station_hook(plant.sim, st.id)
+            for o in loop.observers:
+                o.on_station_end(plant.time_s, st.id)
             if bar is not None:
                 bar.update(1)
         if bar is not None:
@@ -190,28 +200,26 @@ def _serve(run: MissionRun, progress: bool, clock: Callable[[], float],
             bar.close()
 
 
-def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, seed: int,
-                progress: bool = True, frame_hook: FrameHook | None = None,
-                frame_rate_hz: float = 0.0, map_name: str = "",
-                sim: Simulation | None = None,
-                station_hook: Callable[[Simulation, str], object] | None = None,
-                observers: Sequence[MissionObserver] = (),
-                stepper: Stepper = mj_stepper,
+def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, seed: int, *,
+                progress: bool = True, map_name: str = "", sim: Simulation | None = None,
+                observers: Sequence[MissionObserver] = (), stepper: Stepper = mj_stepper,
                 clock: Callable[[], float] = time.perf_counter,
-                change_listeners: Sequence[Callable[[ModelChange], None]] = (),
-                checkpoint_dir: Path | None = None) -> MissionResult:
+                checkpoint_dir: Path | None = None, survey: Survey | None = None
+                ) -> MissionResult:
     """Drive every station on the estimate, measure, print (or skip), and report.
 
-    ``frame_hook(sim, t)`` is called every ``1 / frame_rate_hz`` simulated seconds;
-    ``station_hook(sim, station_id)`` once a station is done (printed or skipped); each
-    ``observers`` entry hears the run (:class:`~twin.mission.observer.MissionObserver`).
+    ``observers`` hear the run's lifecycle events, in this order
+    (:class:`~twin.robot.observer.MissionObserver`: start, ticks, odometry, truth, scans,
+    estimates, fixes, station events, station start/end, model changes, end; a video's frames
+    and stills, a bag recorder, a benchmark's replay).
     ``sim``: an existing :class:`Simulation` of ``mission_world(world, config)`` to run in
     (e.g. one a video recorder renders); it is reset, and left open. By default one is made and
     closed. ``stepper`` advances physics (default ``mujoco.mj_step``), ``clock`` is the wall
-    clock of the timing figures: both injectable for benchmarks and tests;
-    ``change_listeners`` hear every change the mission makes to the model (walls, legs).
+    clock of the timing figures: both injectable for benchmarks and tests.
     ``checkpoint_dir``: a checkpoint (:mod:`~twin.mission.checkpoint`) is written there after
-    the initial fix and after every station, for :func:`resume_mission`.
+    the initial fix and after every station, for :func:`resume_mission`. ``survey``: the
+    map's survey, which ``config.refine_map`` refines the map from (online map refinement,
+    :mod:`twin.core.slam.refiner`).
 
     Any failure (an exception, Ctrl-C, MuJoCo instability) raises :class:`MissionFailed`
     carrying the result so far.
@@ -220,15 +228,12 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
     world = mission_world(world, config)
     own = sim is None
     sim = Simulation(world) if sim is None else sim
-    run = _assemble(world, landmarks, config, seed, map_name, sim, stepper, clock, observers)
+    run = _assemble(world, landmarks, config, seed, map_name, sim, stepper, clock,
+                    survey=survey)
     plant = run.plant
-    plant.change_listeners.extend(change_listeners)
-    if frame_hook is not None and frame_rate_hz > 0:
-        plant.hooks.append(_frame_hook(frame_hook, frame_rate_hz))
-    if run.faults is not None:
-        plant.hooks.append(run.faults.hook)
-    for o in observers:
-        o.on_start(plant.time_s, landmarks, sim.extrinsics())
+    _observe(run, observers)
+    for o in plant.observers:
+        o.on_mission_start(plant.time_s, landmarks, sim.extrinsics())
     try:
         try:
             _initial_fix(run)
@@ -238,24 +243,24 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
         except (Exception, KeyboardInterrupt) as exc:
             reason = failure_reason(run, exc)
             raise MissionFailed(reason, _result(run, clock() - wall0, reason)) from exc
-        return _serve(run, progress, clock, station_hook, checkpoint_dir)
+        return _serve(run, progress, clock, checkpoint_dir)
     finally:
-        for o in observers:
-            o.on_finish(plant.time_s)
+        for o in plant.observers:
+            o.on_mission_end(plant.time_s)
         if own:
             sim.close()
 
 
-def resume_mission(run: MissionRun, progress: bool = True,
-                   station_hook: Callable[[Simulation, str], object] | None = None,
+def resume_mission(run: MissionRun, *, progress: bool = True,
+                   observers: Sequence[MissionObserver] = (),
                    clock: Callable[[], float] = time.perf_counter,
                    checkpoint_dir: Path | None = None) -> MissionResult:
     """Continue a mission from a checkpoint (:func:`~twin.mission.checkpoint.load_checkpoint`)
-    at its next station, without recorders; the result is the whole mission's."""
+    at its next station, with ``observers`` (no recorders: they hear no mission start); the
+    result is the whole mission's."""
     run.plant.clock = clock
-    if run.faults is not None:
-        run.plant.hooks.append(run.faults.hook)
+    _observe(run, observers)
     try:
-        return _serve(run, progress, clock, station_hook, checkpoint_dir)
+        return _serve(run, progress, clock, checkpoint_dir)
     finally:
         run.plant.sim.close()

@@ -5,29 +5,25 @@ The robot believes it stands at ``T_map_base_est``; it expresses the unit's nomi
 mounted on the real base, so the wall lands at ``T_true * inv(T_est) * nominal``: a
 localization error becomes a misplaced wall (``WallState.set_offset``).
 
-Arm trajectories: joint waypoints every ``spacing_m`` along each layer's path from damped
-least squares IK (``twin.sim.ik.dls_step``, the step ``solve_ik`` takes, iterated on one reused
-``MjData``: ``solve_ik`` allocates an ``MjData`` per call, 1 ms on the full model, which
-dominates a warm-started solve; the cold start goes through ``solve_ik`` itself with its
-nullspace posture term), solved on a private copy of the robot placed at the
-ESTIMATED base pose with the nominal world targets, i.e. exactly the base-frame path. Between
-waypoints the joints are interpolated linearly, so no IK runs on the per-step hot path.
+Arm trajectories: joint waypoints every ``spacing_m`` along each layer's path from the arm's IK
+(:class:`twin.sim.arm_ik.ArmIK`: the simulator owns the arm model), solved on a private copy of
+the robot placed at the ESTIMATED base pose with the nominal world targets, i.e. exactly the
+base-frame path. Between waypoints the joints are interpolated linearly, so no IK runs on the
+per-step hot path. This module holds no MuJoCo: geometry and trajectory planning only.
 """
 
 from __future__ import annotations
 
 import bisect
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import compose, inverse, transform_points
-from twin.sim.ik import DOWN, IKConfig, arm_index, dls_step, solve_ik
+from twin.sim.arm_ik import ArmIK
 from twin.world.arm import a1_path_rad, a1_shift_rad
 from twin.world.units import resample
 
@@ -57,68 +53,6 @@ def placement_error_m(polylines_world: Sequence[FloatArray], offset: FloatArray,
 def layer_z_m(layer: int, layer_height_m: float) -> float:
     """Nozzle height of a layer: its mid-height."""
     return (layer + 0.5) * layer_height_m
-
-
-# -- arm IK -----------------------------------------------------------------------------------
-_EYE3 = np.eye(3)
-_EYE3.setflags(write=False)
-
-
-class ArmIK:
-    """Warm-started DLS IK for ``nozzle_site`` (nozzle down) at a fixed base pose."""
-
-    def __init__(self, model: mujoco.MjModel, base_qpos_adr: NDArray[np.intp],
-                 T_world_base: FloatArray, q_ref: FloatArray,
-                 config: IKConfig = IKConfig(),  # noqa: B008 (frozen dataclass)
-                 site: str = "nozzle_site") -> None:
-        self.model = model
-        self.config = config
-        self.idx = arm_index(model, config.joint_names)
-        self.site_id = model.site(site).id
-        self.data = mujoco.MjData(model)
-        self.data.qpos[self.idx.qpos_adr] = q_ref
-        self.data.qpos[base_qpos_adr] = T_world_base
-        mujoco.mj_kinematics(model, self.data)
-        self.lo = self.idx.lower + config.joint_margin_rad
-        self.hi = self.idx.upper - config.joint_margin_rad
-        self._jacp = np.zeros((3, model.nv))
-        self._jacr = np.zeros((3, model.nv))
-        # live views of the private data (the bindings build a new array per attribute read)
-        self._qpos = self.data.qpos
-        self._tip = self.data.site_xpos[self.site_id]
-        self._z = self.data.site_xmat[self.site_id].reshape(3, 3)[:, 2]  # the site's z axis
-        self._J = np.empty((6, len(self.idx.dof_adr)))  # [jacp; w * projected jacr]
-
-    def first(self, target: FloatArray, q_init: FloatArray) -> tuple[FloatArray, bool, float]:
-        """Cold start through ``solve_ik`` (with its nullspace posture term)."""
-        r = solve_ik(self.model, self.data, "nozzle_site", target, DOWN, q_init, self.config)
-        return r.q, r.converged, r.pos_error_m
-
-    def solve(self, target: FloatArray, q0: FloatArray) -> tuple[FloatArray, bool, float]:
-        cfg, d, m, z, J = self.config, self.data, self.model, self._z, self._J
-        q = np.clip(np.asarray(q0, float), self.lo, self.hi)
-        err = math.inf
-        dx, dy, dz = DOWN.tolist()
-        for _ in range(cfg.max_iters):
-            self._qpos[self.idx.qpos_adr] = q
-            mujoco.mj_kinematics(m, d)
-            e_pos = target - self._tip
-            zx, zy, zz = z.tolist()
-            cross = np.array([zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx])  # z x DOWN
-            s = math.sqrt(float(cross @ cross))
-            ang = math.atan2(s, zx * dx + zy * dy + zz * dz)
-            e_rot = cross * (ang / s) if s > 1e-12 else np.zeros(3)
-            err = math.sqrt(float(e_pos @ e_pos))
-            if err <= cfg.tol_pos_m and ang <= cfg.tol_rot_rad:
-                return q, True, err
-            mujoco.mj_comPos(m, d)  # cdof for the Jacobian
-            mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
-            J[:3] = self._jacp[:, self.idx.dof_adr]
-            jr = (_EYE3 - np.outer(z, z)) @ self._jacr[:, self.idx.dof_adr]
-            np.multiply(cfg.rot_weight, jr, out=J[3:])
-            e = np.concatenate([e_pos, cfg.rot_weight * e_rot])
-            q = np.clip(q + dls_step(J, e, cfg.damping, cfg.max_step_rad), self.lo, self.hi)
-        return q, False, err
 
 
 # -- joint trajectories -------------------------------------------------------------------------
@@ -178,20 +112,12 @@ def _travel_s(qa: FloatArray, qb: FloatArray, speed_rad_s: float, min_s: float =
     return max(min_s, float(np.max(np.abs(qb - qa))) / speed_rad_s)
 
 
-def a1_towards(q: FloatArray, target_base_xy: FloatArray, arm_base_xy: FloatArray) -> FloatArray:
-    """``q`` with A1 turned towards a base-frame target (A1 turns about -z)."""
-    out = np.array(q, float)
-    d = np.asarray(target_base_xy, float) - np.asarray(arm_base_xy, float)
-    out[0] = -math.atan2(d[1], d[0])
-    return out
-
-
 def a1_start(ik: ArmIK, q: FloatArray, polylines_world: Sequence[FloatArray],
              T_map_base_est: FloatArray, arm_base_xy: FloatArray) -> FloatArray:
     """``q`` with A1 turned towards the path's first point, on the turn (+-2 pi) from which
     the path's whole A1 sweep (unwrapped along it) stays inside A1's range: the branch the
     world loader checked (``twin.world.arm.a1_shift_rad``); the principal bearing
-    (``a1_towards``) when that already fits or nothing does."""
+    (``twin.world.arm.a1_path_rad``'s first point) when that already fits or nothing does."""
     pts = np.concatenate([resample(np.asarray(p, float), 0.05) for p in polylines_world])
     a1 = a1_path_rad(T_map_base_est, arm_base_xy, pts)
     out = np.array(q, float)
@@ -210,7 +136,7 @@ class FastPoses:
     ik_errors_m: FloatArray  # (k, 3): each posture's IK miss of its target
 
 
-def fast_poses(ik: ArmIK, polylines_world: Sequence[FloatArray], layers: int,
+def fast_poses(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                layer_height_m: float, q_ready: FloatArray, T_map_base_est: FloatArray,
                arm_base_xy: FloatArray, approach_m: float, leave_m: float) -> FastPoses:
     """The postures fast mode visits: every layer at its own nozzle height (the arm rises
@@ -235,7 +161,7 @@ def fast_poses(ik: ArmIK, polylines_world: Sequence[FloatArray], layers: int,
     return FastPoses(out, above_start, above_end, errs)
 
 
-def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], layers: int,
+def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                layer_height_m: float, speed_m_s: float, spacing_m: float, q_start: FloatArray,
                q_ready: FloatArray, q_end: FloatArray, travel_speed_rad_s: float,
                T_map_base_est: FloatArray, arm_base_xy: FloatArray) -> ArmTrajectory:

@@ -9,17 +9,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from twin.mission.results import MissionResult
 from twin.tools.scanfile import write_json_atomic
+from twin.tools.tum import write_tum
 
 STATION_COLUMNS = ("station", "est_x", "est_y", "est_yaw", "true_x", "true_y", "true_yaw",
                    "pos_err_m", "yaw_err_deg", "n_matched", "status", "printed", "skip_reason",
                    "placement_err_m", "arrival_offset_m", "arrival_yaw_offset_rad", "n_approaches",
                    "excluded", "silent_scanners", "faults", "print_status", "nozzle_rms_m",
                    "asbuilt_mean_dev_m", "asbuilt_max_dev_m", "arm_contact_ticks",
-                   "collision_ticks", "protection_level_m", "monitor")
+                   "collision_ticks", "protection_level_m", "monitor", "print_tolerance_m")
 
 
 def _num(v: float) -> float | None:
@@ -57,20 +57,16 @@ def summary(result: MissionResult) -> dict[str, Any]:
         "faults": list(result.faults),
         "max_asbuilt_dev_m": (max(u.max_dev_m for u in result.asbuilt.units)
                               if result.asbuilt is not None and result.asbuilt.units else None),
+        "asbuilt_within_tolerance": (
+            {"pass": sum(u.within_tolerance for u in result.asbuilt.units),
+             "fail": sum(not u.within_tolerance for u in result.asbuilt.units)}
+            if result.asbuilt is not None else None),
         "monitor": list(result.monitor),
         "monitor_by_station": {s.id: list(s.monitor) for s in result.stations if s.monitor},
         "excluded": {s.id: list(s.excluded) for s in result.stations if s.excluded},
         "silent_scanners": {s.id: list(s.silent_scanners) for s in result.stations
                             if s.silent_scanners},
     }
-
-
-def write_tum(path: Path, traj: NDArray[np.float64]) -> None:
-    """TUM format ``t x y z qx qy qz qw`` (z = 0, quaternion of the yaw)."""
-    with open(path, "w") as fh:
-        for t, x, y, yaw in traj:
-            fh.write(f"{t:.6f} {x:.6f} {y:.6f} 0.000000 0.000000 0.000000 "
-                     f"{math.sin(yaw / 2):.9f} {math.cos(yaw / 2):.9f}\n")
 
 
 def write_mission(result: MissionResult, out_dir: str | Path) -> dict[str, Any]:
@@ -90,13 +86,15 @@ def write_mission(result: MissionResult, out_dir: str | Path) -> dict[str, Any]:
                         "; ".join(s.faults), s.print_status, f"{s.nozzle_rms_m:.5f}",
                         f"{s.asbuilt_mean_dev_m:.5f}", f"{s.asbuilt_max_dev_m:.5f}",
                         s.n_arm_contact_ticks, s.n_collision_ticks,
-                        f"{s.protection_level_m:.5f}", "; ".join(s.monitor)])
+                        f"{s.protection_level_m:.5f}", "; ".join(s.monitor),
+                        f"{s.print_tolerance_m:.5f}"])
     doc = summary(result)
     write_json_atomic(out / "summary.json", doc)
     if result.asbuilt is not None:
         from twin.mission.asbuilt_report import write_asbuilt
 
-        write_asbuilt(result.asbuilt, out)
+        write_asbuilt(result.asbuilt, out,
+                      f"{result.map_name} map" if result.map_name else "")
     write_tum(out / "traj_est.tum", result.traj_est)
     write_tum(out / "traj_truth.tum", result.traj_truth)
     return doc

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
+    from twin.core.slam.refiner import Refinement
     from twin.mission.asbuilt import AsBuiltReport
 
 FloatArray = NDArray[np.float64]
@@ -53,6 +54,7 @@ class StationResult:
     n_collision_ticks: int = 0  # control ticks with a contact while driving to this station
     protection_level_m: float = float("nan")  # RAIM bound of the measurement (NaN: not computed)
     monitor: tuple[str, ...] = ()  # reflector faults named over time (ReflectorMonitor)
+    print_tolerance_m: float = float("nan")  # the PL gate of the station (DIN 18202 default)
 
     @property
     def print_failed(self) -> bool:
@@ -85,6 +87,9 @@ class MissionResult:
     monitor: tuple[str, ...] = ()  # reflector faults the monitor named by the end of the run
     status: str = "done"  # "failed": the mission stopped early (``reason``), stations so far
     reason: str = ""
+    # online map refinement (MissionConfig.refine_map): the map the robot ended with, the
+    # reflectors it learned, the map at each station's arrival
+    refinement: Refinement | None = None
 
     @property
     def n_printed(self) -> int:

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from twin.core.odometry import GyroNoise, OdometryNoise
+from twin.core.odometry import GyroNoise, OdometryNoise, wheel_scale
 
 FloatArray = NDArray[np.float64]
 
@@ -57,10 +57,10 @@ class OdometrySensor:
         self._k += 2
         o = self.odometry
         vx, vy, wz = float(v_true_body[0]), float(v_true_body[1]), float(v_true_body[2])
-        sx, sy = 1.0 + o.scale_error[0], 1.0 + o.scale_error[1]
-        if o.slip_per_m_s2 and self._v_prev is not None and dt_s > 0:  # wheels slip
-            sx += o.slip_per_m_s2 * abs(vx - self._v_prev[0]) / dt_s
-            sy += o.slip_per_m_s2 * abs(vy - self._v_prev[1]) / dt_s
+        vp = self._v_prev
+        dt_slip = dt_s if vp is not None else 0.0  # no slip on the first tick
+        sx = wheel_scale(o.scale_error[0], o.slip_per_m_s2, vx - vp[0] if vp else 0.0, dt_slip)
+        sy = wheel_scale(o.scale_error[1], o.slip_per_m_s2, vy - vp[1] if vp else 0.0, dt_slip)
         self._v_prev = (vx, vy)
         mx = (vx * sx + o.drift[0]
               + o0 * (abs(vx) * o.sigma_frac[0] + o.sigma_floor[0]))

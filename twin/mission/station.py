@@ -8,12 +8,12 @@ import numpy as np
 from twin.core.geometry import transform_points, wrap_angle
 from twin.mission.closed_loop import ClosedLoop
 from twin.mission.drive import Driver, site_obstacles
-from twin.mission.estimator import position_sigma_m
-from twin.mission.monitor import MissionMonitor, sight_units
-from twin.mission.policy import StationPolicy
 from twin.mission.printer import Printer
 from twin.mission.results import StationResult
 from twin.mission.settle import settle_and_measure
+from twin.robot.estimator import position_sigma_m
+from twin.robot.monitor import MissionMonitor, sight_units
+from twin.robot.policy import StationPolicy
 from twin.world.schema import Station
 
 
@@ -24,7 +24,12 @@ def run_station(loop: ClosedLoop, driver: Driver, printer: Printer, policy: Stat
     k = loop.plant.counters
     arm0, col0 = k.n_arm_contact, k.n_collide
     target = (st.xy[0], st.xy[1], st.yaw_rad)
+    loop.estimator.tag = st.id  # the drive to it is part of the station
     failure = driver.drive_to(st)
+    version = loop.estimator.store.version
+    loop.estimator.arrived()  # a refined map is adopted before the station's own scans
+    if loop.estimator.store.version != version:
+        loop.map_changed(st.id)
     est = settle_and_measure(loop, settle_s, scan_hz)
     n_approaches = 1
     decision = policy.decide(est, target, n_approaches, failure)
@@ -80,4 +85,5 @@ def run_station(loop: ClosedLoop, driver: Driver, printer: Printer, policy: Stat
         arrival_yaw_offset_rad=decision.yaw_offset_rad, n_approaches=n_approaches,
         excluded=tuple(est.excluded), silent_scanners=silent,
         n_arm_contact_ticks=k.n_arm_contact - arm0, n_collision_ticks=k.n_collide - col0,
-        protection_level_m=est.protection_level_m, monitor=named)
+        protection_level_m=est.protection_level_m, monitor=named,
+        print_tolerance_m=policy.print_tolerance_m)

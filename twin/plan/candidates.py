@@ -22,7 +22,7 @@ from matplotlib.path import Path as MplPath
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from twin.plan.spec import PlanSpec, Polygon
+from twin.plan.spec_types import PlanSpec, Polygon
 from twin.world import World
 from twin.world.units import distance_to_footprint
 

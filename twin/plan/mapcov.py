@@ -31,18 +31,21 @@ class SurveyModel:
     gauge: tuple[int, int]  # candidate indices of the gauge pair (always chosen)
 
 
-_CACHE: dict[tuple[int, tuple[int, ...]], FloatArray] = {}
+# keyed by content (the survey model's values, the indices and their coordinates' bytes), not
+# by id(): an id is reused once its object is freed, and the indices alone do not say where
+# the candidates stand
+_CACHE: dict[tuple[SurveyModel, tuple[int, ...], bytes], FloatArray] = {}
 _CACHE_MAX = 4096
 
 
 def map_covariance(xy: FloatArray, S: NDArray[np.intp], model: SurveyModel) -> FloatArray:
     """(m, 2, 2) predicted covariance of the reflectors ``S`` (candidate indices, sorted)."""
-    key = (id(model), tuple(int(i) for i in S))
+    pts = np.ascontiguousarray(xy[S], dtype=float)
+    key = (model, tuple(int(i) for i in S), pts.tobytes())
     got = _CACHE.get(key)
     if got is not None:
         return got
     ids = [f"r{int(i)}" for i in S]
-    pts = np.asarray(xy[S], float)
     g0, g1 = f"r{model.gauge[0]}", f"r{model.gauge[1]}"
     a, b = pts[ids.index(g0)], pts[ids.index(g1)]
     e = b - a

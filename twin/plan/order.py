@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.plan.geometry import batch_gdop
-from twin.plan.spec import PlanSpec
+from twin.plan.spec_types import PlanSpec
 from twin.plan.visibility import cast_rays, hide_reflectors, posture_qpos
 from twin.sim.simulation import Simulation
 from twin.world import World

@@ -8,11 +8,10 @@ with verification, ``DIR/verify/`` (the static sweep of paper, hand-made and pla
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -21,20 +20,15 @@ import numpy as np
 from twin.core.matching import MatchingConfig
 from twin.plan import report as plots
 from twin.plan.candidates import CandidateSet, build_candidates
+from twin.plan.gated import GateOutcome, optimize_gated
 from twin.plan.geometry import matching_margin
 from twin.plan.mapcov import SurveyModel
-from twin.plan.optimize import PlanResult, optimize
+from twin.plan.optimize import PlanResult
+from twin.plan.options import RunOptions
 from twin.plan.problem import Problem
-from twin.plan.spec import PlanSpec
-from twin.plan.verify import (
-    PLANNED,
-    best_hand,
-    hand_layouts,
-    relocalization_check,
-    verdicts,
-    verification_spec,
-    write_planned_world,
-)
+from twin.plan.spec_types import PlanSpec
+from twin.plan.verify import write_planned_world
+from twin.plan.verify_static import matching_cfg, verify_static
 from twin.plan.visibility import (
     EvalPose,
     Visibility,
@@ -44,21 +38,11 @@ from twin.plan.visibility import (
 )
 from twin.tools.scanfile import write_json_atomic
 
+__all__ = ["RunOptions", "matching_cfg", "plan_layout"]
 
-@dataclass(frozen=True)
-class RunOptions:
-    backend: str = "local"
-    workers: int = 1
-    address: str | None = None
-    verify: bool = True
-    order: bool = False
-    progress: bool = False
-
-
-def matching_cfg(spec: PlanSpec) -> MatchingConfig | None:
-    r = spec.requirements
-    return MatchingConfig(side_tol_m=r.side_tol_m, angle_tol_rad=r.angle_tol_rad) \
-        if r.matching else None
+#: What the planner optimizes, for the report (issue 29 item 5)
+OBJECTIVE = ("fewest reflectors (objective count; weighted: the spec's cost per candidate), "
+             "then the smallest worst GDOP")
 
 
 def visibility(spec: PlanSpec, cands: CandidateSet, poses: list[EvalPose],
@@ -67,10 +51,11 @@ def visibility(spec: PlanSpec, cands: CandidateSet, poses: list[EvalPose],
         return compute_visibility(spec.world, cands.xy, poses, spec.requirements.arm_postures)
     return compute_visibility_parallel(spec.world, cands.xy, poses,
                                        spec.requirements.arm_postures, opts.backend,
-                                       opts.workers, opts.address)
+                                       opts.workers, address=opts.address, samples=opts.samples)
 
 
-def problem(spec: PlanSpec, cands: CandidateSet, vis: Visibility) -> Problem:
+def problem(spec: PlanSpec, cands: CandidateSet, vis: Visibility,
+            extra_k: np.ndarray | None = None) -> Problem:
     r, sc = spec.requirements, spec.world.scanner
     cost = cands.costs()
     if spec.objective.kind == "count":
@@ -79,7 +64,7 @@ def problem(spec: PlanSpec, cands: CandidateSet, vis: Visibility) -> Problem:
                    np.array([p.T_world_base for p in vis.poses], float), vis.T_base_scanner,
                    r.k, r.one_out, r.max_gdop, r.max_crlb_sigma_m, max(sc.range_sigma_m, 1e-6),
                    (2.0 * math.pi / sc.samples) / math.sqrt(12.0), r.min_spacing_m,
-                   matching_cfg(spec), survey_model(spec, cands))
+                   matching_cfg(spec), survey_model(spec, cands), extra_k)
 
 
 def survey_model(spec: PlanSpec, cands: CandidateSet) -> SurveyModel | None:
@@ -123,6 +108,11 @@ def _score_dict(s: Any, n: int) -> dict[str, Any]:
 def plan_layout(spec: PlanSpec, out: Path, opts: RunOptions,
                 log: Callable[[str], None] = print) -> dict[str, Any]:
     t_all = time.perf_counter()
+    if opts.samples is not None:  # the beam count the missions run with (--samples)
+        from twin.world.scanners import with_scanner_overrides
+
+        spec = replace(spec, world=with_scanner_overrides(spec.world, {"samples": opts.samples},
+                                                          {"samples": "--samples"}))
     world = spec.world
     req = spec.requirements
     cands = build_candidates(spec)
@@ -136,31 +126,39 @@ def plan_layout(spec: PlanSpec, out: Path, opts: RunOptions,
         f"{n_c} candidates: {vis.n_rays} rays in {vis.seconds:.2f} s (model build "
         f"{vis.build_seconds:.2f} s; casting {cast_ms:.2f} ms per candidate, backend "
         f"{opts.backend})")
-    prob = problem(spec, cands, vis)
-    unsat = [poses[i].name + f"@{poses[i].phase}" for i in prob.unsatisfiable]
+    unsat = [poses[i].name + f"@{poses[i].phase}"
+             for i in problem(spec, cands, vis).unsatisfiable]
     if unsat:
         log(f"warning: {len(unsat)} pose/phase(s) see fewer candidates than required: "
             f"{', '.join(unsat[:8])}{' ...' if len(unsat) > 8 else ''}")
-    res = optimize(prob, spec.optimizer.time_limit_s, spec.optimizer.local_passes,
-                   spec.optimizer.seed)
-    report = _report(spec, cands, vis, prob, res, unsat)
+    prob, res, gate = optimize_gated(spec, cands, vis, lambda e: problem(spec, cands, vis, e),
+                                     log)
+    report = _report(spec, cands, vis, prob, res, unsat, gate)
     _log_result(report, log)
     refl = [(r["id"], r["xy"][0], r["xy"][1]) for r in report["reflectors"]]
-    world_path, planned_world = write_planned_world(spec.base_world, refl, out)
+    world_path, planned_world = write_planned_world(spec.base_world, refl, out,
+                                                    report["survey"])
     report["world"] = str(world_path)
     if opts.order:
         from twin.plan.order import search_order
 
         report["station_order"] = search_order(planned_world, spec, opts.workers, log)
-    if opts.verify:
-        report["verification"] = _verify(spec, out, refl, opts, log)
+    if opts.verify and opts.verify_mode == "static":
+        report["verification"] = verify_static(spec, out, refl, opts, log)
+    elif opts.verify:
+        from twin.plan.verify_missions import verify_missions
+
+        report["verification"] = verify_missions(spec, world_path, out, gate, opts, log)
     st_ids = [s.id for s in world.stations]
     counts = vis.any_scanner[:, res.selected].sum(axis=1)
     grids = [("planned: ray-cast prediction", station_grid(vis.poses, counts, st_ids))]
-    if "verification" in report:
+    if "planned_visible_grid" in report.get("verification", {}):
         grids.append(("planned: static sweep (scans)",
                       np.array(report["verification"]["planned_visible_grid"], float)))
     plots.plot_heatmaps(st_ids, grids, req.k, out / "plots" / "visible.png")
+    if report.get("verification", {}).get("mode") == "missions":
+        plots.plot_verification(report["verification"], None if gate is None else gate.n_ok,
+                                len(st_ids), out / "plots" / "verify.png")
     rej = np.array([r.xy for r in cands.rejected], float).reshape(-1, 2)
     plots.plot_site(world, cands.xy, rej, [(r["id"], r["xy"][0], r["xy"][1], r["fixed"])
                                            for r in report["reflectors"]],
@@ -169,14 +167,16 @@ def plan_layout(spec: PlanSpec, out: Path, opts: RunOptions,
                     f"{report['lower_bound']}), worst GDOP {report['worst_gdop']:.2f}")
     report["seconds_total"] = time.perf_counter() - t_all
     write_json_atomic(out / "report.json", report)
-    log(f"wrote {out}/world.yaml, report.json, plots/site.png, plots/visible.png")
+    log(f"wrote {out}/world.yaml, report.json, plots/ (site, visible"
+        + (", verify" if (out / "plots" / "verify.png").is_file() else "") + ")")
     log(f"mission check: twin map --world {world_path} --seed 1 --out {out}/map.yaml && "
-        f"twin run --world {world_path} --map {out}/map.yaml --out {out}/mission")
+        f"twin run --world {world_path} --map {out}/map.yaml --fast --samples "
+        f"{world.scanner.samples} --scan-rate {opts.scan_rate_hz:g} --out {out}/mission")
     return report
 
 
 def _report(spec: PlanSpec, cands: CandidateSet, vis: Visibility, prob: Problem,
-            res: PlanResult, unsat: list[str]) -> dict[str, Any]:
+            res: PlanResult, unsat: list[str], gate: GateOutcome | None) -> dict[str, Any]:
     sel = res.selected
     st = np.array([p.station is not None for p in vis.poses])
     counts = vis.any_scanner[:, sel].sum(axis=1)
@@ -208,7 +208,7 @@ def _report(spec: PlanSpec, cands: CandidateSet, vis: Visibility, prob: Problem,
                          "min_spacing_m": spec.requirements.min_spacing_m,
                          "matching": spec.requirements.matching,
                          "phases": spec.requirements.phases, "paths": spec.requirements.paths},
-        "feasible": res.score.violations == 0, "score": _score_dict(res.score, n),
+        "score": _score_dict(res.score, n),
         "result_from": res.origin,
         "ip_repaired": _score_dict(res.ip_repaired_score, len(res.ip_repaired)),
         "matching_margin": matching_margin(cands.xy[sel], cfg),
@@ -220,7 +220,52 @@ def _report(spec: PlanSpec, cands: CandidateSet, vis: Visibility, prob: Problem,
         "visibility": {"seconds": vis.seconds, "n_rays": vis.n_rays,
                        "model_build_seconds": vis.build_seconds},
         "optimizer_seconds": res.seconds,
+        "optimized": {"objective": OBJECTIVE, "constraints": _constraints(spec),
+                      "gate": None if gate is None else gate.as_dict()["what"],
+                      "scanner_samples": spec.world.scanner.samples},
+        "gate": None if gate is None else gate.as_dict(),
+        "survey_plan": None if gate is None else {
+            "repeats": gate.survey.repeats, "n_pairs": len(gate.survey.pairs or ()),
+            "tape_sigma_m": spec.world.survey.sigma_m,
+            "what": "measure every listed pair `repeats` times and enter the mean: the "
+                    "planned world's survey.sigma_m is that mean's noise"},
+        "survey": None if gate is None else planned_survey(gate, reflectors, spec),
+        # the plan's verdict: every requirement AND (with the gate) every station through it
+        "feasible": res.score.violations == 0 and (gate is None or gate.n_ok == len(
+            gate.stations)),
+        "requirements_met": res.score.violations == 0,
     }
+
+
+def planned_survey(gate: GateOutcome, reflectors: list[dict[str, Any]], spec: PlanSpec
+                   ) -> dict[str, Any]:
+    """The planned world's ``survey:`` keys: the pairs (planned ids) and the noise of each
+    pair's mean of ``repeats`` measurements (twin/plan/survey_plan.py)."""
+    name = {r["candidate"]: r["id"] for r in reflectors}
+    sigma_m, sigma_rel = gate.survey.sigmas(spec.world)
+    return {"pairs": [[name[a], name[b]] for a, b in gate.survey.pairs or ()],
+            "sigma_m": sigma_m, "sigma_rel": sigma_rel}
+
+
+def _constraints(spec: PlanSpec) -> list[str]:
+    r = spec.requirements
+    out = [f"k >= {r.k} reflectors visible" + (" with any one removed (one-out)"
+                                                 if r.one_out else "")
+           + f" at every station and phase ({r.phases})" + (" and along the drives"
+                                                             if r.paths else "")]
+    if r.max_gdop is not None:
+        out.append(f"GDOP <= {r.max_gdop:g}")
+    if r.max_crlb_sigma_m is not None:
+        out.append(f"CRLB sigma <= {r.max_crlb_sigma_m * 1e3:g} mm")
+    if r.matching:
+        out.append("no two layout triangles confusable by the matcher")
+    if r.min_spacing_m > 0:
+        out.append(f"reflectors >= {r.min_spacing_m:g} m apart")
+    if r.pl_gate:
+        out.append("print gate: predicted protection level <= print tolerance at every "
+                   "station's arrival phase (lazy demands, up to "
+                   f"{r.gate_rounds} rounds)")
+    return out
 
 
 def _log_result(r: dict[str, Any], log: Callable[[str], None]) -> None:
@@ -239,64 +284,3 @@ def _log_result(r: dict[str, Any], log: Callable[[str], None]) -> None:
         f"{r['greedy']['violations']}")
     log("reflectors: " + ", ".join(f"{x['id']} ({x['xy'][0]:.2f}, {x['xy'][1]:.2f})"
                                    for x in r["reflectors"]))
-
-
-def _verify(spec: PlanSpec, out: Path, refl: list[tuple[str, float, float]],
-            opts: RunOptions, log: Callable[[str], None]) -> dict[str, Any]:
-    from twin.sweep.executor import run_sweep
-    from twin.sweep.spec import load_spec
-
-    t0 = time.perf_counter()
-    vpath = verification_spec(spec.base_world, refl, hand_layouts(spec.compare), out,
-                              phases=spec.requirements.phases)
-    vspec = load_spec(vpath)
-    done = run_sweep(vspec, out / "verify", workers=max(1, opts.workers), backend=opts.backend,
-                     address=opts.address, progress=opts.progress)
-    if done.failed:
-        from twin.sweep.store import ResultStore
-
-        with ResultStore.open_existing(out / "verify") as st:
-            errs = [r["error"] for r in st.runs() if r["status"] != "ok"]
-        raise RuntimeError(f"verification sweep: {done.failed} run(s) failed: {errs[0]}")
-    vs = verdicts(out / "verify")
-    by = {v.name: v for v in vs}
-    hand = best_hand(vs)
-    rows = [by["paper"].as_dict()] + ([hand.as_dict()] if hand else []) + [by[PLANNED].as_dict()]
-    if hand:
-        rows[1]["name"] = f"{hand.name} (best hand)"
-    log("static sweep, every station x phase, optimized map from a simulated survey, seed 0:")
-    log(plots.comparison_table(rows))
-    grid, reloc = _planned_rows(out, spec, refl)
-    log(f"global relocalization (real matcher, true visible centres): {reloc['n_poses']} "
-        f"station/phase rows: {reloc['n_ok']} ok, {reloc['n_ambiguous']} ambiguous, "
-        f"{reloc['n_wrong']} wrong, {reloc['n_none']} none; static sweep ambiguous rows: "
-        f"{by[PLANNED].rows_ambiguous}")
-    return {"layouts": rows, "best_hand": hand.name if hand else None,
-            "relocalization": reloc, "planned_visible_grid": grid.tolist(),
-            "seconds": time.perf_counter() - t0}
-
-
-def _planned_rows(out: Path, spec: PlanSpec, refl: list[tuple[str, float, float]]
-                  ) -> tuple[np.ndarray, dict[str, int]]:
-    """The planned layout's static rows: visible grid, and the matcher on the visible sets."""
-    from twin.sweep.report import load
-
-    data = load(out / "verify")
-    keys = {r["run_key"] for r in data.runs
-            if json.loads(r["params_json"])["layout"]["name"] == PLANNED}
-    rows = [r for r in data.rows if r["run_key"] in keys]
-    st_ids = [s.id for s in spec.world.stations]
-    idx = {s: i for i, s in enumerate(st_ids)}
-    grid = np.full((len(st_ids), len(st_ids)), np.nan)
-    ids = [r[0] for r in refl]
-    xy = np.array([[r[1], r[2]] for r in refl], float)
-    poses, masks = [], []
-    for r in rows:
-        grid[idx[r["station"]], r["phase"]] = r["n_visible"]
-        s = spec.world.station(r["station"])
-        poses.append((s.xy[0], s.xy[1], s.yaw_rad))
-        seen = set((r["visible_ids"] or "").split(","))
-        masks.append([i in seen for i in ids])
-    chk = relocalization_check(xy, np.array(poses, float).reshape(-1, 3),
-                               np.array(masks, bool).reshape(-1, len(ids)), matching_cfg(spec))
-    return grid, dict(chk.__dict__)

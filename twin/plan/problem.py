@@ -40,10 +40,13 @@ class Problem:
     min_spacing_m: float
     matching: MatchingConfig | None
     survey: SurveyModel | None = None  # fold the predicted map covariance into the CRLB
+    # (P,) more reflectors demanded at a pose (the print gate's rounds, twin/plan/gated.py)
+    extra_k: IntArray | None = None
     k_req: IntArray = field(init=False)
 
     def __post_init__(self) -> None:
-        need = self.k + (1 if self.one_out else 0)
+        need = self.k + (1 if self.one_out else 0) + (0 if self.extra_k is None
+                                                      else np.asarray(self.extra_k))
         object.__setattr__(self, "k_req", np.minimum(need, self.A.sum(axis=1)).astype(np.intp))
 
     @property

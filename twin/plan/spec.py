@@ -22,9 +22,12 @@ Format (every key but ``base_world`` and ``candidates`` optional; unknown keys a
       areas: [{name: gate, polygon: [[...], ...]}]
     fixed: [l1, l2]              # base-world reflector ids kept as they are (the survey gauge)
     requirements:
-      k: 3                       # reflectors visible at every pose and phase (3 or 4)
+      k: 4                       # reflectors visible at every pose and phase (3 or 4)
       phases: all                # all: every station at every phase; arrival: S_k+1 at phase k
-      one_out: false             # still k visible (and the geometry bound) with any one removed
+      one_out: true              # still k visible (and the geometry bound) with any one removed
+      pl_gate: true              # the mission's print gate: predicted protection level within
+                                 # each station's print tolerance (twin/plan/gate.py)
+      gate_rounds: 6             # re-optimizations with more reflectors where the gate fails
       max_gdop: 6.0              # null: no geometry bound
       max_crlb_sigma_m: null     # CRLB position sigma bound, from the scanner noise model
       crlb_with_map: false       # ... with the layout's predicted survey map error folded in
@@ -38,19 +41,34 @@ Format (every key but ``base_world`` and ``candidates`` optional; unknown keys a
     station_order: {enabled: false, iterations: 200}   # also: twin plan-layout --order
     compare: ../sweeps/paper_layouts.yaml   # hand-made layouts the report compares with
 
-Every default names its source next to its constant below.
+The values (and every default, with its source) are in :mod:`twin.plan.spec_types`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from twin.core.integrity import IntegrityConfig
-from twin.core.matching import MatchingConfig
 from twin.errors import InputError
+from twin.plan.spec_limits import check_candidates
+from twin.plan.spec_types import (
+    DEFAULT_ANGLE_TOL_DEG,
+    DEFAULT_MAX_GDOP,
+    DEFAULT_MIN_SPACING_M,
+    DEFAULT_SIDE_TOL_M,
+    DEFAULT_TIME_LIMIT_S,
+    DEFAULT_WALL_MARGIN_M,
+    KeepOut,
+    Line,
+    Objective,
+    OptimizerConfig,
+    PlanSpec,
+    PointCandidate,
+    Polygon,
+    Region,
+    Requirements,
+)
 from twin.tools.validate import Node, check_vec, load_yaml, spec_header
 from twin.world import World, load_world
 
@@ -58,110 +76,6 @@ TOP_KEYS = ("name", "description", "base_world", "candidates", "keep_out", "fixe
             "requirements", "objective", "optimizer", "station_order", "compare")
 PHASES = ("all", "arrival")
 #: GDOP bound: the localizer's own integrity limit (twin/core/integrity.py, NAV350-like).
-DEFAULT_MAX_GDOP = IntegrityConfig().max_gdop
-#: Matching thresholds: the matcher's Eq. 18 tolerances (twin/core/matching.py).
-DEFAULT_SIDE_TOL_M = MatchingConfig().side_tol_m
-DEFAULT_ANGLE_TOL_DEG = math.degrees(MatchingConfig().angle_tol_rad)
-#: Minimum spacing: assumption: two reflectors closer than 1 m merge into one cluster at the
-#: far end of the 30 m range only below 0.1 m; 1 m keeps installation and triangles sane.
-DEFAULT_MIN_SPACING_M = 1.0
-#: Free gap between a reflector and a wall face: assumption (the nozzle's bead tolerance).
-DEFAULT_WALL_MARGIN_M = 0.05
-#: HiGHS time limit: assumption, a bound that keeps a 5000-candidate plan under a few minutes.
-DEFAULT_TIME_LIMIT_S = 60.0
-
-
-@dataclass(frozen=True)
-class Polygon:
-    name: str
-    xy: tuple[tuple[float, float], ...]
-    key: str
-
-
-@dataclass(frozen=True)
-class Region:
-    polygon: Polygon
-    spacing_m: float
-    in_plan: bool
-
-
-@dataclass(frozen=True)
-class Line:
-    name: str
-    points: tuple[tuple[float, float], ...]
-    spacing_m: float
-    in_plan: bool
-    key: str
-
-
-@dataclass(frozen=True)
-class PointCandidate:
-    id: str
-    xy: tuple[float, float]
-    in_plan: bool
-    key: str
-
-
-@dataclass(frozen=True)
-class KeepOut:
-    plan: bool = True
-    plan_margin_m: float = 0.0
-    stations: bool = True
-    corridors: bool = True
-    wall_margin_m: float = DEFAULT_WALL_MARGIN_M
-    areas: tuple[Polygon, ...] = ()
-
-
-@dataclass(frozen=True)
-class Requirements:
-    k: int = 3  # paper 3.2: three reflectors for a trilateration fix
-    phases: str = "all"
-    one_out: bool = False
-    max_gdop: float | None = DEFAULT_MAX_GDOP
-    max_crlb_sigma_m: float | None = None
-    crlb_with_map: bool = False  # fold the layout's predicted survey map error into the CRLB
-    min_spacing_m: float = DEFAULT_MIN_SPACING_M
-    matching: bool = True
-    side_tol_m: float = DEFAULT_SIDE_TOL_M
-    angle_tol_rad: float = math.radians(DEFAULT_ANGLE_TOL_DEG)
-    paths: bool = False
-    path_spacing_m: float = 1.0  # assumption: a pose per metre of drive (2 footprint widths)
-    arm_postures: tuple[str, ...] = ("home",)
-
-
-@dataclass(frozen=True)
-class Objective:
-    kind: str = "count"  # count | weighted
-    default_cost: float = 1.0
-    costs: tuple[tuple[Polygon, float], ...] = ()
-
-
-@dataclass(frozen=True)
-class OptimizerConfig:
-    time_limit_s: float = DEFAULT_TIME_LIMIT_S
-    local_passes: int = 3
-    seed: int = 0
-
-
-@dataclass(frozen=True)
-class PlanSpec:
-    source: str
-    name: str
-    base_world: str  # absolute path
-    world: World
-    regions: tuple[Region, ...]
-    lines: tuple[Line, ...]
-    points: tuple[PointCandidate, ...]
-    keep_out: KeepOut
-    fixed: tuple[str, ...]
-    requirements: Requirements
-    objective: Objective
-    optimizer: OptimizerConfig
-    order_search: bool = False
-    order_iterations: int = 200
-    compare: str | None = None  # sweep spec whose hand-made layouts the report compares
-
-
 def load_plan_spec(path: str | Path) -> PlanSpec:
     """Read and validate a plan spec; every error is one :class:`InputError`."""
     p = Path(path)
@@ -180,6 +94,7 @@ def load_plan_spec(path: str | Path) -> PlanSpec:
         if pt.id in seen:
             raise InputError(src, f"{pt.key}.id", f"a unique candidate id ({pt.id!r} twice)")
         seen.add(pt.id)
+    check_candidates(src, regions, lines)
     keep = _keep_out(root)
     fixed = _fixed(root, world)
     req = _requirements(root, world)
@@ -237,7 +152,7 @@ def _line(src: str, key: str, raw: Any) -> Line:
 def _point(src: str, key: str, raw: Any) -> PointCandidate:
     n = Node(src, key, raw, ("id", "xy", "in_plan"))
     x, y = n.vec("xy", 2)
-    return PointCandidate(n.text("id"), (x, y), n.boolean("in_plan", False), key)
+    return PointCandidate(n.ident("id"), (x, y), n.boolean("in_plan", False), key)
 
 
 def _keep_out(root: Node) -> KeepOut:
@@ -268,7 +183,7 @@ def _fixed(root: Node, world: World) -> tuple[str, ...]:
 def _requirements(root: Node, world: World) -> Requirements:
     n = root.child("requirements", ("k", "phases", "one_out", "max_gdop", "max_crlb_sigma_m",
                                     "min_spacing_m", "matching", "paths", "arm_postures",
-                                    "crlb_with_map"), {})
+                                    "crlb_with_map", "pl_gate", "gate_rounds"), {})
     mn = n.child("matching", ("enabled", "side_tol_m", "angle_tol_deg"), {})
     pn = n.child("paths", ("enabled", "spacing_m"), {})
     postures = []
@@ -281,8 +196,8 @@ def _requirements(root: Node, world: World) -> Requirements:
     gd = n.raw("max_gdop", DEFAULT_MAX_GDOP)
     max_gdop = None if gd is None else n.num("max_gdop", DEFAULT_MAX_GDOP, lo=1.0, hi=1e6)
     return Requirements(
-        k=n.integer("k", 3, lo=3, hi=4), phases=n.text("phases", "all", choices=PHASES),
-        one_out=n.boolean("one_out", False), max_gdop=max_gdop,
+        k=n.integer("k", 4, lo=3, hi=4), phases=n.text("phases", "all", choices=PHASES),
+        one_out=n.boolean("one_out", True), max_gdop=max_gdop,
         max_crlb_sigma_m=n.opt_num("max_crlb_sigma_m", lo=0.0, lo_open=True),
         crlb_with_map=n.boolean("crlb_with_map", False),
         min_spacing_m=n.num("min_spacing_m", DEFAULT_MIN_SPACING_M, lo=0.0, hi=100.0),
@@ -292,7 +207,9 @@ def _requirements(root: Node, world: World) -> Requirements:
                                           hi=90.0)),
         paths=pn.boolean("enabled", False),
         path_spacing_m=pn.num("spacing_m", 1.0, lo=0.1, hi=50.0),
-        arm_postures=tuple(dict.fromkeys(postures)))
+        arm_postures=tuple(dict.fromkeys(postures)),
+        pl_gate=n.boolean("pl_gate", True),
+        gate_rounds=n.integer("gate_rounds", 6, lo=0, hi=50))
 
 
 def _objective(root: Node) -> Objective:

@@ -34,10 +34,15 @@ POSE_OK_RAD = float(np.deg2rad(2.0))
 
 
 def planned_document(base_world: str, reflectors: list[tuple[str, float, float]],
-                     out_dir: Path) -> dict[str, Any]:
+                     out_dir: Path, survey: dict[str, Any] | None = None
+                     ) -> dict[str, Any]:
+    """The planned world's document; ``survey``: keys of the planned survey (``pairs``,
+    ``sigma_m``, ``sigma_rel``: what ``twin map`` on the planned world measures)."""
     wp = Path(base_world)
     doc = variants.base_document(load_yaml(wp), wp)
     doc = variants.world_document(doc, {"layout": {"name": PLANNED, "reflectors": reflectors}})
+    if survey is not None:
+        doc["survey"] = {**doc.get("survey", {}), **survey}
     model = doc["robot"]["model"]
     doc["robot"]["model"] = os.path.relpath(model, out_dir.resolve())
     doc["name"] = f"{doc.get('name', 'world')}_planned"
@@ -46,13 +51,15 @@ def planned_document(base_world: str, reflectors: list[tuple[str, float, float]]
 
 
 def write_planned_world(base_world: str, reflectors: list[tuple[str, float, float]],
-                        out_dir: Path) -> tuple[Path, World]:
+                        out_dir: Path, survey: dict[str, Any] | None = None,
+                        name: str = "world.yaml") -> tuple[Path, World]:
     """DIR/world.yaml (checked by the loader before it replaces anything)."""
-    doc = planned_document(base_world, reflectors, out_dir)
+    doc = planned_document(base_world, reflectors, out_dir, survey)
     out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / "world.yaml"
-    tmp = out_dir / ".world.yaml.tmp"
-    tmp.write_text("# written by twin plan-layout: the base world with the planned reflectors\n"
+    path = out_dir / name
+    tmp = out_dir / f".{name}.tmp"
+    tmp.write_text("# written by twin plan-layout: the base world with the planned reflectors"
+                   + (" and survey" if survey else "") + "\n"
                    + yaml.safe_dump(doc, sort_keys=False))
     try:
         load_world(tmp)  # the loader's rules, before anything is replaced
@@ -99,56 +106,67 @@ class LayoutVerdict:
     min_visible: int | None
     worst_gdop: float | None
     worst_error_m: float | None
-    mean_error_m: float | None
+    mean_error_m: float | None  # mean over seeds of each seed's mean error (as the report)
     rows_not_ok: int
     rows_ambiguous: int
     n_rows: int
     stations_skipped: tuple[str, ...]  # not ok at arrival (what a mission would skip)
+    rows_no_fix: int = 0  # lost or ambiguous
+    rows_no_fix_arrival: int = 0  # of those at arrival (the report's first ranking figure)
+    n_seeds: int = 1
+    mean_error_ci95_m: tuple[float, float] | None = None  # t interval over seeds (>= 2 seeds)
 
     def as_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
 
+    def rank_key(self) -> tuple[float, ...]:
+        """The sweep report's ranking (:data:`twin.sweep.report.RANKING`): fewest arrival
+        rows without a fix, the smallest mean error over seeds, fewest rows without a fix,
+        the smallest worst error."""
+        inf = float("inf")
+        return (self.rows_no_fix_arrival / max(self.n_seeds, 1),
+                self.mean_error_m if self.mean_error_m is not None else inf,
+                self.rows_no_fix / max(self.n_rows, 1),
+                self.worst_error_m if self.worst_error_m is not None else inf)
+
 
 def verdicts(sweep_dir: Path) -> list[LayoutVerdict]:
-    """Per layout of a finished verification sweep, from its rows."""
-    import json
+    """Per layout of a finished verification sweep, from its rows; the error's spread over
+    the sweep's seeds from the sweep report's summary (:func:`twin.sweep.report.summarize`)."""
+    from twin.sweep.report import load, summarize
 
-    from twin.sweep.report import load
     data = load(sweep_dir)
-    layout_of: dict[str, dict[str, Any]] = {}
-    for r in data.runs:
-        layout_of[r["run_key"]] = json.loads(r["params_json"])["layout"]
-    by_name: dict[str, list[dict[str, Any]]] = {}
-    n_refl: dict[str, int] = {}
-    for row in data.rows:
-        lay = layout_of[row["run_key"]]
-        by_name.setdefault(lay["name"], []).append(row)
-        n_refl[lay["name"]] = len(lay["reflectors"])
     out = []
-    for name, rows in by_name.items():
-        vis = [r["n_visible"] for r in rows if r["n_visible"] is not None]
+    for pt in summarize(data):
+        keys = {r["run_key"] for r in data.runs if r["point_key"] == pt.point_key}
+        rows = [r for r in data.rows if r["run_key"] in keys]
         gd = [r["gdop_visible"] if r["gdop_visible"] is not None else float("inf")
               for r in rows]
-        err = [r["pos_error_m"] for r in rows if r["pos_error_m"] is not None]
         skipped = sorted({r["station"] for r in rows if r["phase"] == r["station_index"]
                           and r["status"] != "ok"})
-        out.append(LayoutVerdict(name, n_refl[name], min(vis) if vis else None,
-                                 max(gd) if gd else None, max(err) if err else None,
-                                 float(np.mean(err)) if err else None,
-                                 sum(r["status"] != "ok" for r in rows),
-                                 sum(r["status"] == "ambiguous" for r in rows), len(rows),
-                                 tuple(skipped)))
+        out.append(LayoutVerdict(pt.layout, pt.n_reflectors, pt.min_visible,
+                                 max(gd) if gd else None, pt.worst_error_m, pt.mean_error_m,
+                                 pt.not_ok, sum(r["status"] == "ambiguous" for r in rows),
+                                 pt.n_rows, tuple(skipped), pt.no_fix, pt.no_fix_arrival,
+                                 pt.seed_errors.n, pt.seed_errors.ci95))
     return out
 
 
 def best_hand(verdict_list: list[LayoutVerdict]) -> LayoutVerdict | None:
-    """The hand-made layout with fewest rows not ok, then smallest worst error (the sweep
-    report's ranking, :mod:`twin.sweep.report`)."""
+    """The best hand-made layout by the sweep report's ranking (:meth:`LayoutVerdict.rank_key`)."""
     hand = [v for v in verdict_list if v.name not in ("paper", PLANNED)]
     if not hand:
         return None
-    return min(hand, key=lambda v: (v.rows_not_ok / max(v.n_rows, 1),
-                                    v.worst_error_m if v.worst_error_m is not None else 1e9))
+    return min(hand, key=LayoutVerdict.rank_key)
+
+
+def verification_heading(n_seeds: int) -> str:
+    """What the verification table shows and how the best hand-made layout is chosen."""
+    from twin.sweep.report import RANKING
+
+    return (f"static sweep, every station x phase, optimized map from a simulated survey, "
+            f"seeds 0..{n_seeds - 1} (95 % t interval of the mean error over seeds with >= 2); "
+            f"best hand layout {RANKING.replace('ranked', 'chosen')}:")
 
 
 @dataclass(frozen=True)

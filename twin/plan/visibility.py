@@ -26,19 +26,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from twin.plan.candidates import drives
+from twin.sim.raycast import RAY_GROUPS, MujocoRayCaster
 from twin.sim.simulation import Simulation
-from twin.sim.walls import RAY_GROUPS
 from twin.sweep.static import MIN_HITS, phase_plan
 from twin.world import World
 
 FloatArray = NDArray[np.float64]
 AMPLITUDE_SIGMAS = 2.0  # assumption: flag kept at 2 sigma of the echo's relative noise
-HIDDEN_GROUP = 5  # a geom group the scans' ray mask leaves out (twin.sim.walls.RAY_GROUPS)
+HIDDEN_GROUP = 5  # a geom group the scans' ray mask leaves out (twin.sim.raycast.RAY_GROUPS)
 EDGE_INSET = 0.98  # edge rays 2 % inside the flagged edge (assumption: avoid grazing ties)
 
 
@@ -135,9 +134,7 @@ def cast_rays(sim: Simulation, cand_xy: FloatArray
     n = len(cand_xy)
     ok_all = np.zeros((len(sim.scanners), n), dtype=bool)
     free_all = np.zeros((len(sim.scanners), 3, n), dtype=bool)
-    geomid = np.empty(3 * n, np.int32)
-    dist = np.empty(3 * n)
-    normal = np.empty(9 * n)
+    caster = MujocoRayCaster(model, data)
     for k, s in enumerate(sim.scanners):
         p = data.site_xpos[s.site_id].copy()
         d = cand_xy - p[:2]
@@ -149,9 +146,9 @@ def cast_rays(sim: Simulation, cand_xy: FloatArray
         phi = np.arctan2(d[:, 1], d[:, 0])
         a = np.concatenate([phi, phi - EDGE_INSET * ang_half, phi + EDGE_INSET * ang_half])
         vec = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
-        mujoco.mj_multiRay(model, data, p, vec.ravel(), RAY_GROUPS, 1, s.body_id, geomid, dist,
-                           normal, 3 * n, cfg.range_max_m + 1.0)
-        free = (geomid < 0) | (dist >= np.tile(rng - 2.0 * world.reflectors[0].diameter_m, 3))
+        hits = caster.cast(p, vec, groups=RAY_GROUPS, exclude_body=s.body_id,
+                           cutoff_m=cfg.range_max_m + 1.0)
+        free = ~hits.hit | (hits.dist_m >= np.tile(rng - 2.0 * world.reflectors[0].diameter_m, 3))
         ok_all[k] = ok
         free_all[k] = free.reshape(3, n)
     return ok_all, free_all
@@ -203,6 +200,10 @@ def visibility_chunk(payload: dict[str, Any]) -> list[dict[str, Any]]:
     from twin.world import load_world
 
     world = load_world(str(payload["world"]))
+    if payload.get("samples") is not None:  # the beam count the missions run with
+        from twin.world.scanners import with_scanner_overrides
+
+        world = with_scanner_overrides(world, {"samples": int(payload["samples"])}, {})
     poses = [EvalPose(str(n), None if s is None else str(s), int(k),
                       (float(T[0]), float(T[1]), float(T[2])))
              for n, s, k, T in payload["poses"]]
@@ -217,8 +218,8 @@ def visibility_chunk(payload: dict[str, Any]) -> list[dict[str, Any]]:
 
 def compute_visibility_parallel(world: World, cand_xy: FloatArray, poses: Sequence[EvalPose],
                                 postures: Sequence[str], backend: str, workers: int,
-                                address: str | None = None, order: Sequence[str] | None = None
-                                ) -> Visibility:
+                                *, address: str | None = None, order: Sequence[str] | None = None,
+                                samples: int | None = None) -> Visibility:
     """:func:`compute_visibility` split into pose chunks on the sweep executors (local
     process pool or Ray, :mod:`twin.sweep.executor`)."""
     from twin.sweep.executor import local_results, ray_results
@@ -231,6 +232,7 @@ def compute_visibility_parallel(world: World, cand_xy: FloatArray, poses: Sequen
               "payload": {"world": world.source, "xy": np.asarray(cand_xy, float).tolist(),
                           "postures": list(postures), "index": [int(i) for i in idx],
                           "order": None if order is None else list(order),
+                          "samples": samples,
                           "poses": [(poses[i].name, poses[i].station, poses[i].phase,
                                      list(poses[i].T_world_base)) for i in idx]}}
              for j, idx in enumerate(chunks) if len(idx)]

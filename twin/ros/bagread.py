@@ -26,6 +26,21 @@ from twin.errors import InputError
 from twin.ros import conventions as C
 
 _FULL_TURN_TOL = 1e-5  # rad over the whole turn: float32 rounding of 2 pi / n times n
+#: Largest bag read (bytes, the file or the ROS 2 directory's files). Assumption: a full
+#: paper mission's bag is about 1 GB (README); 16 GiB is a day of missions, beyond which it is
+#: not a recording of this robot (replay streams it, but it would run for hours).
+MAX_BAG_BYTES = 16 * 1024**3
+#: Largest single message deserialized (bytes). Assumption: the largest twin message is a
+#: 25200-beam LaserScan (ranges and intensities as float32: 0.2 MB); 64 MiB leaves room for
+#: other robots' point clouds and refuses a corrupt length before it is decoded.
+MAX_MESSAGE_BYTES = 64 * 1024**2
+
+
+def bag_bytes(path: Path) -> int:
+    """Bytes of a bag: the file, or the sum of a ROS 2 bag directory's files."""
+    if path.is_dir():
+        return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    return path.stat().st_size
 
 
 @dataclass(frozen=True)
@@ -89,14 +104,30 @@ class Bag:
         if not self.path.exists():
             raise InputError(str(path), "<file>", "an existing bag (ROS 1 .bag or ROS 2 directory)")
         try:
+            size = bag_bytes(self.path)
+        except OSError as exc:
+            raise InputError(str(path), "<file>", f"a readable bag ({exc.strerror})") from None
+        if size > MAX_BAG_BYTES:
+            raise InputError(str(path), "<file>", f"a bag of at most {MAX_BAG_BYTES} bytes "
+                             f"(this one has {size})")
+        try:
             self.reader = AnyReader([self.path])
             self.reader.open()
         except Exception as exc:  # rosbags raises several kinds for unreadable bags
-            raise InputError(str(path), "<file>", f"a readable ROS bag ({exc})") from None
+            why = " ".join(str(exc).split())[:160]
+            raise InputError(str(path), "<file>", f"a readable ROS bag ({why})") from None
         self.types = {c.topic: c.msgtype for c in self.reader.connections}
 
     def close(self) -> None:
         self.reader.close()
+
+    @property
+    def span_ns(self) -> tuple[int, int]:
+        """The first and the last message's log time (ns); (0, 0) for an empty bag."""
+        try:
+            return int(self.reader.start_time), int(self.reader.end_time)
+        except Exception:  # rosbags raises on an empty bag
+            return 0, 0
 
     def __enter__(self) -> Bag:
         return self
@@ -121,8 +152,26 @@ class Bag:
         conns = [c for c in self.reader.connections if c.topic in set(topics)]
         if not conns:
             return
-        for c, ns, raw in self.reader.messages(connections=conns):
-            yield c.topic, int(ns), self.reader.deserialize(raw, c.msgtype)
+        it = self.reader.messages(connections=conns)
+        while True:
+            try:
+                c, ns, raw = next(it)
+            except StopIteration:
+                return
+            except Exception as exc:  # a corrupt chunk or index: rosbags raises several kinds
+                why = " ".join(str(exc).split())[:120]
+                raise InputError(str(self.path), "<file>", f"a readable ROS bag "
+                                 f"({type(exc).__name__}: {why})") from None
+            if len(raw) > MAX_MESSAGE_BYTES:
+                raise InputError(str(self.path), c.topic, f"messages of at most "
+                                 f"{MAX_MESSAGE_BYTES} bytes (one at {ns} ns has {len(raw)})")
+            try:
+                msg = self.reader.deserialize(raw, c.msgtype)
+            except Exception as exc:  # rosbags raises several kinds on a corrupt message
+                raise InputError(str(self.path), c.topic, f"messages that decode as "
+                                 f"{c.msgtype} (one at {ns} ns: {type(exc).__name__})"
+                                 ) from None
+            yield c.topic, int(ns), msg
 
     def static_mounts(self, base_frame: str = C.FRAME_BASE) -> dict[str, ScannerExtrinsics]:
         """Child frames of ``base_frame`` on ``/tf_static`` as planar mounts."""

@@ -41,6 +41,7 @@ POSE_COV = "geometry_msgs/msg/PoseWithCovarianceStamped"
 POSE = "geometry_msgs/msg/PoseStamped"
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 STRING = "std_msgs/msg/String"
+CLOCK = "rosgraph_msgs/msg/Clock"
 
 _Time = _T["builtin_interfaces/msg/Time"]
 _Duration = _T["builtin_interfaces/msg/Duration"]
@@ -83,11 +84,12 @@ def pose3(T: Pose2, z_m: float = 0.0) -> Any:
                  orientation=_Quat(x=qx, y=qy, z=qz, w=qw))
 
 
-def transform(ns: int, parent: str, child: str, T: Pose2) -> Any:
+def transform(ns: int, parent: str, child: str, T: Pose2, z_m: float = 0.0) -> Any:
+    """A planar transform (x, y, yaw) lifted by ``z_m`` (roll = pitch = 0)."""
     qx, qy, qz, qw = yaw_quaternion(float(T[2]))
     return _T["geometry_msgs/msg/TransformStamped"](
         header=header(ns, parent), child_frame_id=child,
-        transform=_Transform(translation=_Vector3(x=float(T[0]), y=float(T[1]), z=0.0),
+        transform=_Transform(translation=_Vector3(x=float(T[0]), y=float(T[1]), z=z_m),
                              rotation=_Quat(x=qx, y=qy, z=qz, w=qw)))
 
 
@@ -127,16 +129,25 @@ def laser_scan(scan: Scan, ns: int, rate_hz: float, range_min_m: float,
 
 
 def odometry(ns: int, T_odom_base: Pose2, v_xy_base: tuple[float, float],
-             wz_rad_s: float, frame: str, child: str) -> Any:
-    """Wheel odometry: the dead-reckoned pose in ``odom`` and the base-frame twist."""
+             wz_rad_s: float, frame: str, child: str, pose_cov3: FloatArray | None = None,
+             twist_var3: Sequence[float] = (0.0, 0.0, 0.0)) -> Any:
+    """Wheel odometry: the dead-reckoned pose in ``odom`` and the base-frame twist, with the
+    3x3 (x, y, yaw) pose covariance and the (vx, vy, wz) twist variances (:func:`cov6`)."""
     twist = _T["geometry_msgs/msg/Twist"](
         linear=_Vector3(x=float(v_xy_base[0]), y=float(v_xy_base[1]), z=0.0),
         angular=_Vector3(x=0.0, y=0.0, z=float(wz_rad_s)))
+    pc = cov6(np.zeros((3, 3)) if pose_cov3 is None else pose_cov3)
+    tc = cov6(np.diag(np.asarray(twist_var3, float)))
     return _T[ODOMETRY](
         header=header(ns, frame), child_frame_id=child,
-        pose=_T["geometry_msgs/msg/PoseWithCovariance"](pose=pose3(T_odom_base),
-                                                         covariance=np.zeros(36)),
-        twist=_T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)))
+        pose=_T["geometry_msgs/msg/PoseWithCovariance"](pose=pose3(T_odom_base), covariance=pc),
+        twist=_T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=tc))
+
+
+def clock(ns: int) -> Any:
+    """``rosgraph_msgs/Clock``: the time every stamp of the bag is in."""
+    sec, nsec = split_ns(ns)
+    return _T[CLOCK](clock=_Time(sec=sec, nanosec=nsec))
 
 
 def imu(ns: int, wz_rad_s: float, frame: str, gyro_sigma_rad_s: float) -> Any:
@@ -186,7 +197,7 @@ ACTION_ADD, ACTION_DELETEALL = 0, 3
 
 
 def marker(ns: int, frame: str, namespace: str, mid: int, kind: int, T: Pose2,
-           scale: tuple[float, float, float], rgba: Any, z_m: float = 0.0,
+           scale: tuple[float, float, float], rgba: Any, *, z_m: float = 0.0,
            points: Sequence[tuple[float, float, float]] = (), text: str = "",
            lifetime_s: float = 0.0) -> Any:
     p = pose3(T, z_m)

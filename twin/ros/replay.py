@@ -1,14 +1,22 @@
 """Replay a bag through the estimator: odometry prediction, reflector detection, matching,
-tracking and integrity, with :class:`twin.mission.estimator.Estimator` and ``twin.core``.
+tracking and integrity, with :class:`twin.robot.estimator.Estimator` and ``twin.core``.
 
 Messages are taken in bag-time order; messages of one instant are applied odometry first, then
-the scans (one ``Estimator.update`` with every scanner's scan of that instant), then events.
+the scans (one ``Estimator.update`` with every scanner's scan of that instant and the latest
+odometry twist, as the live loop calls it), then events.
 A twin recording's ``/events`` say where the live mission re-initialised its filter from a
 repeated measurement (``reset``): the replay measures on its own latest scans at that instant
 and resets likewise, and runs the filter from the first message on, as the mission did, so it
 reproduces the live estimates. Any other bag starts tracking at the first instant where a
 global localization (no prior) is "ok", and relocalizes when tracking is lost (the estimator's
-own rule).
+own rule). The estimate of an instant is the filter's last one (after a reset at that
+instant), as in the live mission's ``traj_est`` and ``/pose_estimate``.
+
+With the map's ``survey`` the replay refines the map online as the mission does
+(:mod:`twin.core.slam.refiner`): the refiner starts at the first fix, and the refined map
+replaces the estimator's at each ``map`` event of a twin bag (where the live mission adopted
+its own, on arrival at a station); a bag without such events keeps the input map for its
+estimates and yields the refined one at its end.
 
 Per scan instant the estimate is assessed like the localizer's output
 (:func:`twin.core.integrity.assess`: reflectors associated at the estimate, GDOP, normalised
@@ -25,13 +33,18 @@ from itertools import groupby
 
 import numpy as np
 from numpy.typing import NDArray
+from tqdm import tqdm
 
 from twin.core.crlb import gdop
+from twin.core.ekf import nis_2d
 from twin.core.integrity import IntegrityConfig, Status, assess
 from twin.core.landmarks import LandmarkMap
 from twin.core.scan import Scan, ScannerExtrinsics
+from twin.core.slam.refiner import MapRefiner, RefineConfig, Refinement
+from twin.core.survey import Survey
+from twin.core.tracker import map_cov_rb
 from twin.core.trilateration import residuals_and_jacobian
-from twin.mission.estimator import Estimator
+from twin.robot.estimator import Estimator
 from twin.ros import conventions as C
 from twin.ros.bagread import Bag, Event, parse_event, planar, scan_from_msg, stamp
 from twin.ros.settings import ReplaySettings
@@ -75,6 +88,7 @@ class ReplayResult:
     truth: FloatArray  # (m, 4) the bag's ground truth (empty without)
     recorded: FloatArray  # (k, 4) the bag's own /pose_estimate (empty without)
     followed_resets: bool
+    refinement: Refinement | None = None  # with a survey: the refined map and its history
 
 
 def _quality(est: Estimator, scans: Sequence[Scan], cfg: IntegrityConfig
@@ -86,10 +100,7 @@ def _quality(est: Estimator, scans: Sequence[Scan], cfg: IntegrityConfig
     if len(obs) == 0:
         return "lost", (), float("nan"), ("no reflector matched",)
     nu, _ = residuals_and_jacobian(T, obs)
-    R = obs.cov_rb + est._map_cov_rb(obs.T_base_scanner, obs.landmark_index)  # as in update
-    det = R[:, 0, 0] * R[:, 1, 1] - R[:, 0, 1] ** 2
-    nis = (R[:, 1, 1] * nu[:, 0] ** 2 - 2 * R[:, 0, 1] * nu[:, 0] * nu[:, 1]
-           + R[:, 0, 0] * nu[:, 1] ** 2) / det
+    nis = nis_2d(nu, obs.cov_rb + map_cov_rb(T, obs, est.map_cov))  # R as in the update
     residual = float(np.mean(np.hypot(nu[:, 0], obs.z[:, 0] * nu[:, 1])))
     ids = tuple(sorted({est.landmarks.ids[m] for m in obs.landmark_index.tolist()}))
     g = gdop(T, obs.T_base_scanner, obs.landmark_xy_m)
@@ -98,9 +109,15 @@ def _quality(est: Estimator, scans: Sequence[Scan], cfg: IntegrityConfig
 
 
 def replay(bag: Bag, landmarks: LandmarkMap, settings: ReplaySettings,
-           mounts: Sequence[ScannerExtrinsics], cfg: ReplayConfig) -> ReplayResult:
-    """Run the estimator on the bag's odometry and scans (see the module doc)."""
-    est = Estimator(landmarks, mounts, settings.estimator_config(landmarks))
+           mounts: Sequence[ScannerExtrinsics], cfg: ReplayConfig,
+           survey: Survey | None = None) -> ReplayResult:
+    """Run the estimator on the bag's odometry and scans (see the module doc); ``survey``:
+    refine the map from it online."""
+    ecfg = settings.estimator_config(landmarks)
+    est = Estimator(landmarks, mounts, ecfg)
+    if survey is not None:
+        est.refiner = MapRefiner(survey, est.landmarks, ecfg.ekf,
+                                 RefineConfig(bias=ecfg.localizer.bias))
     scan_topics = set(cfg.scan_topics or bag.topics_of("sensor_msgs/msg/LaserScan"))
     names = sorted(m.name for m in mounts)
     follow = any(e.kind == "reset" for e in bag.events())
@@ -114,6 +131,7 @@ def replay(bag: Bag, landmarks: LandmarkMap, settings: ReplaySettings,
     truth: list[tuple[float, float, float, float]] = []
     recorded: list[tuple[float, float, float, float]] = []
     prev_odom: int | None = None
+    twist: tuple[float, float, float] | None = None  # the latest odometry (vx, vy, wz)
     period = settings.odom_period_s
 
     def latest() -> list[Scan]:
@@ -130,7 +148,12 @@ def replay(bag: Bag, landmarks: LandmarkMap, settings: ReplaySettings,
     topics = [cfg.odom_topic, *sorted(scan_topics), C.TOPIC_EVENTS, cfg.truth_topic,
               cfg.estimate_topic]
     stream = bag.messages([t for t in topics if t in bag.types])
+    t0_ns, t1_ns = bag.span_ns
+    bar = tqdm(total=round(max(t1_ns - t0_ns, 0) * 1e-9, 1), desc="replay", unit="s",
+               disable=None, leave=False, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s "
+               "of the bag [{elapsed}<{remaining}]")  # shown on a terminal only
     for ns, group in groupby(stream, key=lambda m: m[1]):
+        bar.update(round(max(ns - t0_ns, 0) * 1e-9, 1) - bar.n)
         odoms: list[object] = []
         scans: list[Scan] = []
         events: list[Event] = []
@@ -159,8 +182,9 @@ def replay(bag: Bag, landmarks: LandmarkMap, settings: ReplaySettings,
                 if period is not None and abs(dt - period) <= _STAMP_TOL_S:
                     dt = period
             prev_odom = t_ns
+            twist = (float(tw.linear.x), float(tw.linear.y), float(tw.angular.z))
             if dt > 0.0:
-                est.predict((float(tw.linear.x), float(tw.linear.y)), float(tw.angular.z), dt)
+                est.predict(twist[:2], twist[2], dt)
         if scans:  # 2. one update with every scanner's scan of this instant
             t_s = max(s.t_s for s in scans)
             for s in scans:
@@ -168,7 +192,7 @@ def replay(bag: Bag, landmarks: LandmarkMap, settings: ReplaySettings,
                 last_seen[s.scanner] = ns
             n_acc = 0
             if tracking:
-                n_acc = est.update(scans)
+                n_acc = est.update(scans, twist)  # as the live loop: the scan tick's odometry
             else:
                 e0 = est.measure(latest(), use_prior=False)
                 if e0.status == "ok":
@@ -191,12 +215,17 @@ def replay(bag: Bag, landmarks: LandmarkMap, settings: ReplaySettings,
                 rows.append(ScanRow(t_s, (math.nan,) * 3, "lost", (), math.nan, n_acc,
                                     tuple(s.scanner for s in scans), ("no initial fix yet",)))
         for e in events:  # 3. the live mission's filter resets (repeated measurements)
+            if e.kind == "map" and est.refiner is not None:  # where the mission adopted its map
+                est.tag = e.station
+                est.arrived()
             if follow and e.kind == "reset":
                 t_s = ns * 1e-9
                 m = est.measure(latest(), use_prior=not e.detail.startswith("global"))
                 est.reset_to(m, t_s)
                 fixed = True
                 keep(t_s)
+    bar.close()
     return ReplayResult(tuple(rows), np.array(traj, float).reshape(-1, 4),
                         np.array(truth, float).reshape(-1, 4),
-                        np.array(recorded, float).reshape(-1, 4), follow)
+                        np.array(recorded, float).reshape(-1, 4), follow,
+                        None if est.refiner is None else est.refiner.result())

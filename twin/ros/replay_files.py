@@ -2,11 +2,13 @@
 settings, calibration, mounts) and the output files.
 
 Output (``DIR``, each file written through a temporary file and a rename):
-  * ``traj_est.tum``: the estimate after each scan instant, TUM ``t x y z qx qy qz qw`` at full
+  * ``traj_est.tum``: the estimate of each scan instant (the last: after a reset at that
+    instant, as the live mission's), TUM ``t x y z qx qy qz qw`` at full
     precision (the replay of a twin bag is compared to the live estimates to 1e-9 m);
   * ``scans.csv``: per scan instant the status, reflectors used, mean residual, accepted
     observations, scanners and reasons;
-  * ``errors.csv`` (when the bag has ground truth): position and heading error per instant;
+  * ``errors.csv`` (when the bag has ground truth, or with a reference TUM file): position and
+    heading error per instant (``summary.json`` ``error_reference`` says against what);
   * ``summary.json``: counts, error statistics and, for a bag with its own ``/pose_estimate``,
     the largest difference between the replayed and the recorded estimates.
 """
@@ -17,45 +19,46 @@ import csv
 import io
 import math
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from twin.core.geometry import wrap_angle
 from twin.core.landmarks import LandmarkMap
 from twin.errors import InputError
+from twin.ros import conventions as C
 from twin.ros.bagread import Bag
+from twin.ros.reference import REFERENCE_MAX_DT_S, associate, load_reference_tum
 from twin.ros.replay import ReplayConfig, ReplayResult, replay
 from twin.ros.settings import ReplaySettings, load_calibration, settings_dict, settings_from_text
+from twin.tools.mapfile import MapFile
+from twin.tools.refinement import write_refinement
 from twin.tools.scanfile import write_json_atomic, write_text_atomic
+from twin.tools.tum import write_tum
 
 SCAN_COLUMNS = ("t_s", "x_m", "y_m", "yaw_rad", "status", "n_reflectors", "reflectors",
                 "residual_m", "n_accepted", "scanners", "reasons")
 TRUTH_TOL_S = 0.005  # assumption: a truth sample this close in time is the same instant
 
 
-def tum_text(traj: np.ndarray) -> str:
-    return "".join(f"{t:.9f} {x!r} {y!r} 0.0 0.0 0.0 {math.sin(0.5 * a)!r} {math.cos(0.5 * a)!r}\n"
-                   for t, x, y, a in traj.tolist())
+@dataclass(frozen=True)
+class Reference:
+    """The trajectory errors are taken against: the bag's ``/ground_truth/pose`` by default,
+    or a TUM file (``twin replay --reference``, :mod:`twin.ros.reference`)."""
+
+    name: str
+    traj: np.ndarray  # (k, 4) t, x, y, yaw, sorted by time
+    max_dt_s: float
 
 
-def errors(result: ReplayResult) -> np.ndarray:
-    """(n, 5) t, ex, ey, |e_xy|, e_yaw at the instants with a truth sample (empty without)."""
-    tr, est = result.truth, result.traj
-    if len(tr) == 0 or len(est) == 0:
-        return np.zeros((0, 5))
-    order = np.argsort(tr[:, 0], kind="stable")
-    tr = tr[order]
-    j = np.clip(np.searchsorted(tr[:, 0], est[:, 0]), 1, len(tr) - 1) if len(tr) > 1 \
-        else np.zeros(len(est), int)
-    if len(tr) > 1:
-        j = np.where(np.abs(tr[j - 1, 0] - est[:, 0]) <= np.abs(tr[j, 0] - est[:, 0]), j - 1, j)
-    ok = np.abs(tr[j, 0] - est[:, 0]) <= TRUTH_TOL_S
-    e, t = est[ok], tr[j[ok]]
-    d = e[:, 1:3] - t[:, 1:3]
-    return np.column_stack([e[:, 0], d, np.hypot(d[:, 0], d[:, 1]),
-                            wrap_angle(e[:, 3] - t[:, 3])])
+def errors(result: ReplayResult, reference: Reference | None = None) -> np.ndarray:
+    """(n, 5) t, ex, ey, |e_xy|, e_yaw at the instants with a reference sample (empty
+    without): the bag's truth within ``TRUTH_TOL_S`` unless ``reference`` is given."""
+    if reference is None:
+        tr = result.truth[np.argsort(result.truth[:, 0], kind="stable")]
+        reference = Reference(C.TOPIC_TRUTH, tr, TRUTH_TOL_S)
+    return associate(result.traj, reference.traj, reference.max_dt_s)
 
 
 def recorded_difference_m(result: ReplayResult) -> float | None:
@@ -68,7 +71,8 @@ def recorded_difference_m(result: ReplayResult) -> float | None:
     return max(d) if d else None
 
 
-def write_replay(result: ReplayResult, out: Path, settings: ReplaySettings) -> dict[str, Any]:
+def write_replay(result: ReplayResult, out: Path, settings: ReplaySettings,
+                 reference: Reference | None = None) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()
     w = csv.writer(buf)
@@ -77,13 +81,13 @@ def write_replay(result: ReplayResult, out: Path, settings: ReplaySettings) -> d
         w.writerow([f"{r.t_s:.9f}", *(repr(float(v)) for v in r.pose), r.status, len(r.used),
                     " ".join(r.used), repr(float(r.residual_m)), r.n_accepted, " ".join(r.scanners),
                     "; ".join(r.reasons)])
-    err = errors(result)
+    err = errors(result, reference)
     counts = Counter(r.status for r in result.rows)
     doc: dict[str, Any] = {"n_scan_instants": len(result.rows), "status": dict(counts),
                            "followed_resets": result.followed_resets,
                            "settings": settings_dict(settings),
                            "max_difference_to_recorded_m": recorded_difference_m(result)}
-    write_text_atomic(out / "traj_est.tum", tum_text(result.traj))
+    write_tum(out / "traj_est.tum", result.traj)
     write_text_atomic(out / "scans.csv", buf.getvalue())
     if len(err):
         eb = io.StringIO()
@@ -92,6 +96,10 @@ def write_replay(result: ReplayResult, out: Path, settings: ReplaySettings) -> d
         for row in err:
             ew.writerow([f"{row[0]:.9f}", *(repr(float(v)) for v in row[1:])])
         write_text_atomic(out / "errors.csv", eb.getvalue())
+        doc["error_reference"] = {
+            "source": C.TOPIC_TRUTH if reference is None else reference.name,
+            "max_dt_s": TRUTH_TOL_S if reference is None else reference.max_dt_s,
+            "n_associated": len(err), "n_estimates": len(result.traj)}
         doc.update(mean_error_m=float(np.mean(err[:, 3])),
                    rms_error_m=float(np.sqrt(np.mean(err[:, 3] ** 2))),
                    max_error_m=float(np.max(err[:, 3])),
@@ -102,9 +110,16 @@ def write_replay(result: ReplayResult, out: Path, settings: ReplaySettings) -> d
 
 def replay_bag(bag_path: str | Path, landmarks: LandmarkMap, out: str | Path,
                calibration: str | Path | None = None, scan_topics: tuple[str, ...] = (),
-               odom_topic: str | None = None) -> tuple[ReplayResult, dict[str, Any]]:
+               odom_topic: str | None = None, reference: str | Path | None = None,
+               reference_max_dt_s: float = REFERENCE_MAX_DT_S, *,
+               refine_from: MapFile | None = None) -> tuple[ReplayResult, dict[str, Any]]:
     """Replay ``bag_path`` with ``landmarks``; mounts from the calibration file, else
-    ``/tf_static``. Writes ``out`` (see the module doc)."""
+    ``/tf_static``; errors against the TUM file ``reference`` when given (nearest sample
+    within ``reference_max_dt_s``), else the bag's ground truth. Writes ``out`` (see the
+    module doc). ``refine_from``: the map file ``landmarks`` came from; its survey refines
+    the map online (``map_final.yaml`` and the rest of :mod:`twin.tools.refinement`)."""
+    ref = None if reference is None else Reference(str(reference), load_reference_tum(reference),
+                                                   reference_max_dt_s)
     with Bag(bag_path) as bag:
         settings = ReplaySettings()
         custom = bag.custom()
@@ -132,6 +147,15 @@ def replay_bag(bag_path: str | Path, landmarks: LandmarkMap, out: str | Path,
             raise InputError(str(bag_path), "/tf_static", "scanner mounts (base_link -> scanner)"
                              " or a --calibration file with scanners")
         cfg = ReplayConfig(scan_topics=topics, odom_topic=odom)
-        result = replay(bag, landmarks, settings, list(mounts.values()), cfg)
-    doc = write_replay(result, Path(out), settings)
+        result = replay(bag, landmarks, settings, list(mounts.values()), cfg,
+                        None if refine_from is None else refine_from.survey())
+    if ref is not None and len(result.traj) and not len(errors(result, ref)):
+        raise InputError(ref.name, "t", f"reference stamps on the bag's clock: none within "
+                         f"{ref.max_dt_s:g} s of an estimate (reference {ref.traj[0, 0]:.3f}.."
+                         f"{ref.traj[-1, 0]:.3f} s, estimates {result.traj[0, 0]:.3f}.."
+                         f"{result.traj[-1, 0]:.3f} s)")
+    doc = write_replay(result, Path(out), settings, ref)
+    if refine_from is not None and result.refinement is not None:
+        doc |= write_refinement(Path(out), result.refinement, refine_from, landmarks, None)
+        write_json_atomic(Path(out) / "summary.json", doc)
     return result, doc

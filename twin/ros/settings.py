@@ -30,8 +30,7 @@ import yaml
 from twin.core.detection import DetectionConfig
 from twin.core.landmarks import LandmarkMap
 from twin.core.scan import ScannerExtrinsics
-from twin.mission.config import MissionConfig
-from twin.mission.estimator import EstimatorConfig
+from twin.robot.estimator import REPEAT_COUNT, EstimatorConfig
 from twin.tools.validate import Node, load_yaml
 from twin.world.schema import IntensityModel, ScannerConfig
 
@@ -41,11 +40,11 @@ _KEYS = ("reflector_threshold", "range_sigma_m", "repeat_count", "map_sigma_m", 
 
 @dataclass(frozen=True)
 class ReplaySettings:
-    """Defaults: the twin's own (world scanner defaults, ``MissionConfig`` defaults)."""
+    """Defaults: the twin's own (world scanner defaults, the robot's estimator defaults)."""
 
     reflector_threshold: float = IntensityModel().threshold
     range_sigma_m: float = ScannerConfig().range_sigma_m
-    repeat_count: int = MissionConfig().repeat_count
+    repeat_count: int = REPEAT_COUNT
     map_sigma_m: float = EstimatorConfig().map_sigma_m
     odom_period_s: float | None = None
     min_range_m: float = DetectionConfig().min_range_m

@@ -1,10 +1,12 @@
-"""The recorder's frequent messages through :class:`~twin.ros.fastcdr.CdrTemplate`: odometry,
-IMU, /tf and truth per control tick, LaserScans and the estimate per scan instant. The bytes are
-those ``twin.ros.messages`` would give (checked in ``tests/test_ros_bag.py``)."""
+"""The recorder's frequent messages through :class:`~twin.ros.fastcdr.CdrTemplate`: odometry
+(with its covariances), IMU, /tf, /clock and truth per control tick, LaserScans and the
+estimate per scan instant. The bytes are those ``twin.ros.messages`` would give (checked in
+``tests/test_ros_bag.py`` and ``tests/test_ros_bag_fields.py``)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -23,15 +25,30 @@ def _pose(f: list[float], k: int) -> Any:
                                         orientation=M.quaternion(f[k + 2], f[k + 3]))
 
 
+_COV_IDX = (0, 1, 5)  # x, y, yaw rows/columns of a 6x6 pose (or twist) covariance
+
+
+def _cov36(f: list[float], k: int) -> Any:
+    """The 6x6 of the row-major 3x3 at ``f[k:k + 9]`` (``messages.cov6`` on floats)."""
+    c = np.zeros(36)
+    for a in range(3):
+        for b in range(3):
+            c[6 * _COV_IDX[a] + _COV_IDX[b]] = f[k + 3 * a + b]
+    return c
+
+
 def _odometry(f: list[float], i: list[int]) -> Any:
+    tw = np.zeros(36)
+    for a in range(3):
+        tw[7 * _COV_IDX[a]] = f[16 + a]
     return _T[M.ODOMETRY](
         header=M.header_at(i[0], i[1], C.FRAME_ODOM), child_frame_id=C.FRAME_BASE,
         pose=_T["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(f, 0),
-                                                         covariance=np.zeros(36)),
+                                                         covariance=_cov36(f, 7)),
         twist=_T["geometry_msgs/msg/TwistWithCovariance"](
             twist=_T["geometry_msgs/msg/Twist"](linear=M.vector(f[4], f[5], 0.0),
                                                 angular=M.vector(0.0, 0.0, f[6])),
-            covariance=np.zeros(36)))
+            covariance=tw))
 
 
 def _transform(f: list[float], i: list[int], k: int, parent: str, child: str) -> Any:
@@ -61,7 +78,9 @@ class TickMessages:
     """Serialized per-tick messages; stamps in ns."""
 
     def __init__(self, gyro_sigma_rad_s: float) -> None:
-        self.odom = CdrTemplate(M.ODOMETRY, _odometry, 7, 2)
+        self.odom = CdrTemplate(M.ODOMETRY, _odometry, 19, 2)
+        self.clock_tpl = CdrTemplate(M.CLOCK, lambda f, i: _T[M.CLOCK](
+            clock=_T["builtin_interfaces/msg/Time"](sec=i[0], nanosec=i[1])), 0, 2)
         self.imu = CdrTemplate(M.IMU, lambda f, i: M.imu_msg(
             M.header_at(i[0], i[1], C.FRAME_BASE), f[0], gyro_sigma_rad_s), 1, 2)
         self.tf = {n: CdrTemplate(M.TF_MESSAGE, _tf(n), 4 * n, 2 * n) for n in (2, 3)}
@@ -69,9 +88,14 @@ class TickMessages:
             header=M.header_at(i[0], i[1], C.FRAME_WORLD), pose=_pose(f, 0)), 4, 2)
 
     def odometry(self, ns: int, T_odom_base: Pose, v_xy: tuple[float, float],
-                 wz: float) -> bytes:
+                 wz: float, pose_cov: Sequence[float] = (0.0,) * 9,
+                 twist_var: Sequence[float] = (0.0,) * 3) -> bytes:
+        """``pose_cov``: row-major 3x3 (x, y, yaw); ``twist_var``: (vx, vy, wz) variances."""
         return self.odom.serialize([*_parts(T_odom_base), float(v_xy[0]), float(v_xy[1]),
-                                    float(wz)], C.split_ns(ns))
+                                    float(wz), *pose_cov, *twist_var], C.split_ns(ns))
+
+    def clock(self, ns: int) -> bytes:
+        return self.clock_tpl.serialize((), C.split_ns(ns))
 
     def gyro(self, ns: int, wz: float) -> bytes:
         return self.imu.serialize([float(wz)], C.split_ns(ns))
@@ -86,17 +110,10 @@ class TickMessages:
         return self.truth.serialize(_parts(T_world_base), C.split_ns(ns))
 
 
-_COV_IDX = (0, 1, 5)  # x, y, yaw rows/columns of the 6x6 pose covariance
-
-
 def _estimate(f: list[float], i: list[int]) -> Any:
-    c = np.zeros(36)
-    for a in range(3):
-        for b in range(3):
-            c[6 * _COV_IDX[a] + _COV_IDX[b]] = f[4 + 3 * a + b]
     return _T[M.POSE_COV](header=M.header_at(i[0], i[1], C.FRAME_MAP),
-                          pose=_T["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(f, 0),
-                                                                           covariance=c))
+                          pose=_T["geometry_msgs/msg/PoseWithCovariance"](
+                              pose=_pose(f, 0), covariance=_cov36(f, 4)))
 
 
 class ScanMessages:

@@ -13,14 +13,16 @@ import mujoco
 import numpy as np
 
 from twin.errors import InputError
+from twin.sim.raycast import GROUP_COLLISION, GROUP_OFF_PLANE, GROUP_STATIC
 from twin.sim.site import scan_band_m, true_reflectors
-from twin.sim.walls import GROUP_OFF_PLANE, GROUP_STATIC, add_walls
+from twin.sim.wall_chunks import add_walls
+from twin.world.limits import DEFAULT_CHUNK_M
 from twin.world.schema import World
 
 ROBOT_ROOT = "base_link"
 ROBOT_REFLECTIVITY = 0.15  # painted steel, diffuse (assumption)
 OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 4, 2
-DEFAULT_CHUNK_M = 0.6
+
 
 
 def _yaw_quat(yaw: float) -> list[float]:
@@ -134,7 +136,6 @@ def _drop_unscannable_robot_geoms(spec: mujoco.MjSpec, scan_height_m: float,
     """Remove robot geoms no beam can meet: collision-only ones (their visual twins stay),
     and geoms fixed to the base whose height range misses the scan plane (the base only
     moves in the plane, so their height never changes). Arm geoms stay: the arm moves."""
-    from twin.sim.walls import GROUP_COLLISION
 
     probe = spec.copy().compile()
     data = mujoco.MjData(probe)
@@ -245,3 +246,11 @@ def _hide_fault_geoms(model: mujoco.MjModel, world: World) -> None:
             g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, fault_geom_name(f.index, k))
             model.geom_contype[g] = 0
             model.geom_conaffinity[g] = 0
+        if f.kind == "reflector_installed":  # a world reflector not yet on site (issue 28)
+            for nm in (f"reflector_{f.reflector}", f"reflector_{f.reflector}_cap"):
+                g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, nm)
+                if g >= 0:  # alpha 0 and no material: rays skip it (as twin.sim.faults hides)
+                    model.geom_matid[g] = -1
+                    model.geom_rgba[g, 3] = 0.0
+                    model.geom_contype[g] = 0
+                    model.geom_conaffinity[g] = 0

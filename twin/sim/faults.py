@@ -8,6 +8,8 @@ station it serves; every fault whose trigger is due starts (and a lasting one en
   simulation model and in the scan model;
 * reflector removed: its geoms hidden (alpha 0: rays skip them; no collision);
 * reflector added / spurious targets: the hidden cylinders the builder prepared shown;
+* reflector installed (a world reflector's ``installed_at``): its geoms, compiled hidden, shown
+  (without their material: the view shows it plain, rays and scans as any reflector);
 * scanner dead: that scanner returns nothing; degraded: extra range noise and dropouts;
 * kidnap: the base teleported by the fault's offset (in the base frame);
 * arm slowed: the arm's drives reach only ``speed_scale`` of their datasheet joint speeds (the
@@ -122,6 +124,11 @@ def _start(sim: Simulation, f: Fault) -> None:
     elif f.kind == "reflector_removed":
         for model, _ in _models(sim):
             _show(model, _reflector_geoms(model, str(f.reflector)), False)
+    elif f.kind == "reflector_installed":
+        for model, _ in _models(sim):
+            _show(model, _geom_ids(model, [f"reflector_{f.reflector}"]), True)
+            for g in _geom_ids(model, [f"reflector_{f.reflector}_cap"]):  # decor: no contacts
+                model.geom_rgba[g, 3] = 1.0
     elif f.kind in ("reflector_added", "spurious_targets"):
         for model, _ in _models(sim):
             _show(model, _geom_ids(model, [fault_geom_name(f.index, k)

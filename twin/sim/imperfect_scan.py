@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from twin.core.scan import Scan
 from twin.sim.r2000_output import wire_amplitudes, wire_ranges
+from twin.sim.raycast import RayHits
 from twin.world.imperfections import ScannerModel, ScannerTerms
 
 FloatArray = NDArray[np.float64]
@@ -74,8 +75,8 @@ def _rz(a: float) -> FloatArray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
 
 
-#: cast(origin, directions) -> (distances, geom ids, surface normals (m, 3))
-Caster = Callable[[FloatArray, FloatArray], tuple[FloatArray, NDArray[np.int32], FloatArray]]
+#: cast(origin, directions (m, 3)) -> first hits (distances, geom ids, surface normals)
+Caster = Callable[[FloatArray, FloatArray], RayHits]
 
 
 def beam_times(samples: int, rate_hz: float) -> FloatArray:
@@ -83,36 +84,56 @@ def beam_times(samples: int, rate_hz: float) -> FloatArray:
     return (np.arange(samples) - (samples - 1)) / (samples * rate_hz)
 
 
-def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_id: int,
-                   base_body: int, angles_rad: FloatArray, cast: Caster,
-                   amplitude: Callable[[NDArray[np.int32], FloatArray, FloatArray], FloatArray],
-                   is_robot: NDArray[np.bool_], cfg_sigma_m: float, rate_hz: float,
-                   range_lim_m: tuple[float, float], threshold: float, noise_rel: float,
-                   mdl: ScannerModel, terms: ScannerTerms, ctx: ScanContext, t_s: float,
+@dataclass(frozen=True, eq=False)
+class ImperfectScanner:
+    """What :func:`imperfect_scan` needs of one scanner: where it sits in the model, its
+    beams, its nominal noise and range limits, its imperfection model and its own terms."""
+
+    name: str
+    site_id: int  # the scanner's site in the model cast against
+    base_body: int  # the robot's root body (the floor tilt turns about it)
+    angles_rad: FloatArray  # (n,) reported beam angles
+    is_robot: NDArray[np.bool_]  # per geom: part of the robot (self hits)
+    range_sigma_m: float  # nominal range noise, 1 sigma (faults' extra noise included)
+    rate_hz: float
+    range_lim_m: tuple[float, float]
+    threshold: float  # reflector flag threshold on the echo amplitude
+    noise_rel: float  # relative echo noise, 1 sigma
+    model: ScannerModel
+    terms: ScannerTerms
+
+
+#: amplitude(gid, dist, cos_inc) -> noise-free echo of each beam
+Amplitude = Callable[[NDArray[np.int32], FloatArray, FloatArray], FloatArray]
+
+
+def imperfect_scan(sc: ImperfectScanner, data: mujoco.MjData, cast: Caster,
+                   amplitude: Amplitude, ctx: ScanContext, t_s: float,
                    rng: np.random.Generator) -> Scan:
-    """One imperfect scan (see the module docstring). ``cast(origin, dirs)`` gives exact
-    distances (inf on miss), geom ids and surface normals; ``amplitude(gid, dist, cos_inc)``
-    the noise-free echo."""
-    n = angles_rad.shape[0]
-    r_min, r_max = range_lim_m
+    """One imperfect scan (see the module docstring) at the kinematics of ``data``.
+    ``cast(origin, dirs)`` gives the rays' first hits (:class:`twin.sim.raycast.RayHits`);
+    ``amplitude(gid, dist, cos_inc)`` the noise-free echo."""
+    mdl, terms = sc.model, sc.terms
+    n = sc.angles_rad.shape[0]
+    r_min, r_max = sc.range_lim_m
     # the ideal scanner's draws first, in its order (range, then echo noise): every case of the
     # error budget then sees the same noise, whatever other random terms are on
     z_range = rng.standard_normal(n)
     z_amp = rng.standard_normal(n)
     jitter = rng.normal(0.0, mdl.angle_jitter_rad, n) if mdl.angle_jitter_rad else 0.0
-    a_true = angles_rad + terms.angle_offset_rad + jitter
-    R_b = data.xmat[base_body].reshape(3, 3)
-    p_b = data.xpos[base_body].copy()
+    a_true = sc.angles_rad + terms.angle_offset_rad + jitter
+    R_b = data.xmat[sc.base_body].reshape(3, 3)
+    p_b = data.xpos[sc.base_body].copy()
     dx, dy, dyaw = terms.mount_error
     roll, pitch = terms.mount_tilt_rad
-    p_s = data.site_xpos[site_id] + R_b @ np.array([dx, dy, 0.0])
-    R_s = data.site_xmat[site_id].reshape(3, 3) @ _rz(dyaw) @ _ry(pitch) @ _rx(roll)
+    p_s = data.site_xpos[sc.site_id] + R_b @ np.array([dx, dy, 0.0])
+    R_s = data.site_xmat[sc.site_id].reshape(3, 3) @ _rz(dyaw) @ _ry(pitch) @ _rx(roll)
     fx, fy = ctx.floor_tilt_rad
     if fx or fy:
         R_f = _ry(fy) @ _rx(fx)
         p_s = p_b + R_f @ (p_s - p_b)
         R_s = R_f @ R_s
-    bt = beam_times(n, rate_hz) if mdl.per_beam_time else np.zeros(n)
+    bt = beam_times(n, sc.rate_hz) if mdl.per_beam_time else np.zeros(n)
     tau = bt - terms.time_offset_s
     vx, vy, wz = ctx.twist_world
     moving = bool((vx or vy or wz) and (mdl.per_beam_time or terms.time_offset_s))
@@ -152,16 +173,17 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
         # the head-on echo of each geom (evaluated per geom id, then looked up per beam)
         g_all = np.arange(int(gid.max()) + 1 if gid.size else 1, dtype=np.int32)
         peak = amplitude(g_all, np.full(g_all.size, 1e-3), np.ones(g_all.size))
-        bright = (peak[np.maximum(gid, 0)] >= threshold) & (gid >= 0)
-        _footprint(dist, gid, amp0, bright, a_true, tau, width, origins, cast, directions,
-                   amplitude, mdl.sub_beams, v_o, moving)
+        bright = (peak[np.maximum(gid, 0)] >= sc.threshold) & (gid >= 0)
+        _footprint(dist, gid, amp0, bright, a_true=a_true, tau=tau, width=width,
+                   origins=origins, cast=cast, directions=directions, amplitude=amplitude,
+                   k=mdl.sub_beams, v_o=v_o, moving=moving)
     hit = np.isfinite(dist) & (dist <= r_max) & (dist >= r_min)
     dd = np.where(hit, dist, 0.0)
-    noisy = dd + z_range * (cfg_sigma_m + mdl.range_sigma_per_m * dd)
-    amp = np.clip(amp0 * (1.0 + noise_rel * z_amp), AMP_MIN, AMP_MAX)
+    noisy = dd + z_range * (sc.range_sigma_m + mdl.range_sigma_per_m * dd)
+    amp = np.clip(amp0 * (1.0 + sc.noise_rel * z_amp), AMP_MIN, AMP_MAX)
     noisy += mdl.range_walk_m * (amp - AMP_MIN) / (AMP_MAX - AMP_MIN)
     noisy = noisy * (1.0 + terms.range_scale) + terms.range_offset_m
-    self_hit = hit & is_robot[np.maximum(gid, 0)]
+    self_hit = hit & sc.is_robot[np.maximum(gid, 0)]
     if mdl.dropout_prob:
         hit &= rng.random(n) >= mdl.dropout_prob
     if mdl.spurious_prob:
@@ -175,10 +197,10 @@ def imperfect_scan(name: str, model: mujoco.MjModel, data: mujoco.MjData, site_i
     R_last = _rz(wz * float(tau[-1]) if moving else 0.0) @ R_s
     pose = np.array([o_last[0], o_last[1], np.arctan2(R_last[1, 0], R_last[0, 0])])
     amp = wire_amplitudes(amp)
-    return Scan(scanner=name, t_s=float(t_s), angles_rad=angles_rad.copy(),
+    return Scan(scanner=sc.name, t_s=float(t_s), angles_rad=sc.angles_rad.copy(),
                 ranges_m=wire_ranges(np.where(hit, noisy, np.nan)),
                 intensity=np.where(hit, amp, np.nan),
-                flag=hit & (amp >= threshold), self_hit=self_hit, pose_world=pose,
+                flag=hit & (amp >= sc.threshold), self_hit=self_hit, pose_world=pose,
                 beam_time_s=bt if mdl.per_beam_time else None)
 
 
@@ -196,7 +218,8 @@ def _cast_grouped(cast: Caster, origins: list[tuple[NDArray[np.intp], FloatArray
     normal = np.empty((m, 3))
     t_group = np.empty(m)
     for g, o, t_g in origins:
-        dist[g], gid[g], normal[g] = cast(o, d[g])
+        hits = cast(o, d[g])
+        dist[g], gid[g], normal[g] = hits.dist_m, hits.geom_id, hits.normal_world
         t_group[g] = t_g
     nd = np.einsum("ij,ij->i", normal, d)
     if moving:
@@ -223,11 +246,10 @@ def _prev(x: _A) -> _A:
 
 
 def _footprint(dist: FloatArray, gid: NDArray[np.int32], amp: FloatArray,
-               bright: NDArray[np.bool_], a_true: FloatArray, tau: FloatArray, width: FloatArray,
-               origins: list[tuple[NDArray[np.intp], FloatArray, float]], cast: Caster,
-               directions: Callable[[FloatArray, FloatArray], FloatArray],
-               amplitude: Callable[[NDArray[np.int32], FloatArray, FloatArray], FloatArray],
-               k: int, v_o: FloatArray, moving: bool) -> None:
+               bright: NDArray[np.bool_], *, a_true: FloatArray, tau: FloatArray,
+               width: FloatArray, origins: list[tuple[NDArray[np.intp], FloatArray, float]],
+               cast: Caster, directions: Callable[[FloatArray, FloatArray], FloatArray],
+               amplitude: Amplitude, k: int, v_o: FloatArray, moving: bool) -> None:
     """Recast the beams next to an edge of a ``bright`` geom as ``k`` sub-beams across their
     footprint and store the mixed return in place (echo-weighted mean range, mean echo,
     strongest sub-beam's geom); all groups' sub-beams in one :func:`_cast_grouped`."""

@@ -1,4 +1,4 @@
-"""Emulation of a Pepperl+Fuchs R2000 360-degree scanner with ``mj_multiRay``.
+"""Emulation of a Pepperl+Fuchs R2000 360-degree scanner (rays: :mod:`twin.sim.raycast`).
 
 Per beam: range to the first surface (Gaussian noise, seeded), whether that surface is the
 robot itself, an echo amplitude from the surface's retro-reflectivity, the incidence angle
@@ -17,9 +17,9 @@ from numpy.typing import NDArray
 
 from twin.core.geometry import wrap_angle
 from twin.core.scan import Scan
-from twin.sim.imperfect_scan import ScanContext, imperfect_scan
+from twin.sim.imperfect_scan import ImperfectScanner, ScanContext, imperfect_scan
 from twin.sim.r2000_output import wire_amplitudes, wire_ranges
-from twin.sim.walls import RAY_GROUPS
+from twin.sim.raycast import RAY_GROUPS, MujocoRayCaster, RayHits
 from twin.world.imperfections import ScannerModel, ScannerTerms
 from twin.world.schema import ScannerConfig
 
@@ -56,38 +56,23 @@ class ScannerSim:
         self.blind = False
         self.extra_sigma_m = 0.0
         self.dropout = 0.0
-        self._geomid = np.empty(n, np.int32)
-        self._dist = np.empty(n)
-        self._normal = np.empty(3 * n)
 
     def cast(self, model: mujoco.MjModel, data: mujoco.MjData
              ) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.float64]]:
         """Exact ray distances (inf on miss), hit geom ids (-1) and cos(incidence)."""
-        n = self.config.samples
         R = data.site_xmat[self.site_id].reshape(3, 3)
         vec = self._local @ R.T
-        mujoco.mj_multiRay(model, data, data.site_xpos[self.site_id], vec.ravel(), RAY_GROUPS, 1,
-                           self.body_id, self._geomid, self._dist, self._normal, n,
-                           self.config.range_max_m)
-        gid = self._geomid.copy()
-        dist = np.where(gid >= 0, self._dist, np.inf)
-        normals = self._normal.reshape(n, 3)
-        cos_inc = np.abs(np.einsum("ij,ij->i", normals, vec))
-        return dist, gid, cos_inc
+        hits = self.cast_from(model, data, data.site_xpos[self.site_id], vec)
+        cos_inc = np.abs(np.einsum("ij,ij->i", hits.normal_world, vec))
+        return hits.dist_m, hits.geom_id, cos_inc
 
     def cast_from(self, model: mujoco.MjModel, data: mujoco.MjData, origin: NDArray[np.float64],
-                  vec: NDArray[np.float64]
-                  ) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.float64]]:
-        """Distances (inf on miss), geom ids and surface normals (m, 3) of rays from any
-        origin along (m, 3) world directions."""
-        m = vec.shape[0]
-        gid = np.empty(m, np.int32)
-        dist = np.empty(m)
-        normal = np.empty(3 * m)
-        mujoco.mj_multiRay(model, data, np.ascontiguousarray(origin, float),
-                           np.ascontiguousarray(vec).ravel(), RAY_GROUPS, 1, self.body_id, gid,
-                           dist, normal, m, self.config.range_max_m)
-        return np.where(gid >= 0, dist, np.inf), gid, normal.reshape(m, 3)
+                  vec: NDArray[np.float64]) -> RayHits:
+        """The scanner's rays from any origin along (m, 3) world directions (its housing
+        left out, its range cut-off): :mod:`twin.sim.raycast`."""
+        return MujocoRayCaster(model, data).cast(origin, vec, groups=RAY_GROUPS,
+                                                 exclude_body=self.body_id,
+                                                 cutoff_m=self.config.range_max_m)
 
     def amplitude(self, gid: NDArray[np.int32], dist: NDArray[np.float64],
                   cos_inc: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -110,12 +95,14 @@ class ScannerSim:
         cfg = self.config
         if self.imperfect is not None:
             im = cfg.intensity
+            sc = ImperfectScanner(
+                self.name, self.site_id, self.base_id, self.angles_rad, self._geom_is_robot,
+                math.hypot(cfg.range_sigma_m, self.extra_sigma_m), cfg.rate_hz,
+                (cfg.range_min_m, cfg.range_max_m), im.threshold, im.noise_rel,
+                self.imperfect[0], self.imperfect[1])
             return self._faulted(imperfect_scan(
-                self.name, model, data, self.site_id, self.base_id, self.angles_rad,
-                lambda o, v: self.cast_from(model, data, o, v), self.amplitude,
-                self._geom_is_robot, math.hypot(cfg.range_sigma_m, self.extra_sigma_m),
-                cfg.rate_hz, (cfg.range_min_m, cfg.range_max_m), im.threshold, im.noise_rel,
-                self.imperfect[0], self.imperfect[1], ctx or ScanContext(), t_s, rng), rng)
+                sc, data, lambda o, v: self.cast_from(model, data, o, v), self.amplitude,
+                ctx or ScanContext(), t_s, rng), rng)
         dist, gid, cos_inc = self.cast(model, data)
         hit = np.isfinite(dist) & (dist <= cfg.range_max_m) & (dist >= cfg.range_min_m)
         sigma = math.hypot(cfg.range_sigma_m, self.extra_sigma_m)
@@ -123,9 +110,7 @@ class ScannerSim:
         ranges = wire_ranges(np.where(hit, noisy, np.nan))
         g = np.maximum(gid, 0)
         im = cfg.intensity
-        amp = (AMPLITUDE_MAX * self._reflectivity[g] * np.clip(cos_inc, 0.0, 1.0)
-               ** im.incidence_exponent
-               * np.minimum(1.0, (im.r_ref_m / np.maximum(dist, 1e-6)) ** im.range_exponent))
+        amp = self.amplitude(gid, dist, cos_inc)
         amp *= 1.0 + im.noise_rel * rng.standard_normal(amp.shape)
         amp = wire_amplitudes(np.clip(amp, AMPLITUDE_MIN, AMPLITUDE_MAX))
         intensity = np.where(hit, amp, np.nan)

@@ -1,12 +1,16 @@
 """The one object that owns MjModel/MjData for a world: robot, walls, scanners.
 
-Everything else (mission, CLI, sweeps) talks to MuJoCo through a :class:`Simulation`.
+Everything else (mission, CLI, sweeps) talks to MuJoCo through a :class:`Simulation`: the
+stepped model (no render-only geoms) and its data here, the lighter scan twin in
+:class:`twin.sim.scan_rig.ScanRig`, the view model (every wall chunk and the decor, for
+cameras) built on its first use (``view_model``, ``view()``: it is most of the compile time, its
+meshes, and a sweep or a test that never renders never pays for it), the printed walls in
+:class:`twin.sim.walls.WallState`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
 import numpy as np
@@ -15,16 +19,15 @@ from numpy.typing import NDArray
 from twin.core.bias import BiasModel
 from twin.core.geometry import compose, inverse
 from twin.core.scan import Scan, ScannerExtrinsics
-from twin.errors import InputError
-from twin.sim.builder import DEFAULT_CHUNK_M, ROBOT_ROOT, build_model
+from twin.sim.builder import DEFAULT_CHUNK_M, build_model
+from twin.sim.ik import ARM_JOINTS
 from twin.sim.imperfect_scan import ScanContext
-from twin.sim.scanner import ScannerSim
+from twin.sim.scan_rig import ScanRig
 from twin.sim.site import floor_tilt
 from twin.sim.walls import WallState
 from twin.world.schema import World
 
 BASE_JOINTS = ("base_x_joint", "base_y_joint", "base_yaw_joint")
-ARM_JOINTS = tuple(f"a{i}_joint" for i in range(1, 7))
 
 
 _GEOM_STATE = ("geom_pos", "geom_quat", "geom_size", "geom_rgba", "geom_matid",
@@ -55,78 +58,40 @@ class Simulation:
                  threads: bool = True) -> None:
         self.world = world
         self.chunk_m = chunk_m
-        # Three compiled twins of one world: the stepped one (no render-only geoms), the one
-        # scans are cast in, and the one cameras see (every wall chunk and the decor), built
-        # on its first use (view_model, view()): it is most of the compile time (its meshes),
-        # and a sweep or a test that never renders never pays for it.
+        # three twins (module docstring); the view model is most of the compile time (meshes)
         self.model = build_model(world, chunk_m, for_physics=True)
         self.data = mujoco.MjData(self.model)
         self._view: tuple[mujoco.MjModel, mujoco.MjData] | None = None
-        # Scans are cast in a lighter twin of the model (see builder.build_spec).
-        self.scan_model = build_model(world, chunk_m, for_scans=True)
-        self.scan_data = mujoco.MjData(self.scan_model)
+        self.rig = ScanRig(world, chunk_m, threads)
+        self.scan_model, self.scan_datas = self.rig.model, self.rig.datas
+        self.scan_data, self.scanners, self.imperfect = (self.rig.datas[0], self.rig.scanners,
+                                                         self.rig.imperfect)
         if self.scan_model.nq != self.model.nq:
             raise RuntimeError("scan model and simulation model disagree on the robot's joints")
         self.walls = WallState(world, chunk_m, self.bound_models())
-        imp = world.imperfections
-        names = world.robot.scanners
-        for name, _ in imp.scanners:
-            if name not in names:
-                raise InputError(world.source, f"imperfections.scanners.{name}",
-                                 f"a scanner body name (one of {', '.join(names)})")
-        self.imperfect = imp.scanner_active
-        self.scanners = [ScannerSim(self.scan_model, b, world.scanner_for(b), ROBOT_ROOT,
-                                    (imp.scanner, imp.terms(b)) if self.imperfect else None)
-                         for b in names]
-        for s in self.scanners:  # `enabled: false` in the world: a scanner without returns
-            s.blind = not world.scanner_enabled(s.name)
-        # One MjData per scanner: mj_multiRay allocates its per-geom bounding angles and
-        # elimination flags on the mjData's stack (mj_markStack/mj_freeStack, not thread-safe
-        # without a bound MuJoCo thread pool). Two scanners casting on the pool into ONE
-        # mjData raced on that stack: rarely, one cast overwrote the other's buffers and a
-        # scan differed between runs of one seed (issue 16, item 5).
-        self.scan_datas = [self.scan_data] + [mujoco.MjData(self.scan_model)
-                                              for _ in self.scanners[1:]]
-        self.base_qpos = np.array([self.model.joint(j).qposadr[0] for j in BASE_JOINTS])
-        self.base_dof = np.array([self.model.joint(j).dofadr[0] for j in BASE_JOINTS])
-        self.arm_qpos = np.array([self.model.joint(j).qposadr[0] for j in ARM_JOINTS])
-        self.arm_dof = np.array([self.model.joint(j).dofadr[0] for j in ARM_JOINTS])
-        self.base_actuators = np.array([self.model.actuator(j).id for j in BASE_JOINTS])
-        self.arm_actuators = np.array([self.model.actuator(j).id for j in ARM_JOINTS])
+        m = self.model
+
+        def adr(kind: str, names: Sequence[str]) -> NDArray[np.int_]:
+            return np.array([getattr(m.joint(j), kind)[0] for j in names])
+
+        self.base_qpos, self.base_dof = adr("qposadr", BASE_JOINTS), adr("dofadr", BASE_JOINTS)
+        self.arm_qpos, self.arm_dof = adr("qposadr", ARM_JOINTS), adr("dofadr", ARM_JOINTS)
+        self.base_actuators = np.array([m.actuator(j).id for j in BASE_JOINTS])
+        self.arm_actuators = np.array([m.actuator(j).id for j in ARM_JOINTS])
         # faults (twin.sim.faults): the arm drives' speed fraction, the nominal joint ranges
         self.arm_speed_scale = 1.0
-        self.nominal_jnt_range = self.model.jnt_range.copy()
+        self.nominal_jnt_range = m.jnt_range.copy()
         #: datasheet max joint speeds of the arm (joint user[0], models/robot/README.md)
-        self.arm_speed_rad_s = np.array([float(self.model.jnt_user[self.model.joint(j).id, 0])
+        self.arm_speed_rad_s = np.array([float(m.jnt_user[m.joint(j).id, 0])
                                          for j in ARM_JOINTS])
-        self._pool = (ThreadPoolExecutor(max_workers=len(self.scanners) - 1)
-                      if threads and len(self.scanners) > 1 else None)
         self.reset()
 
     @property
     def cast_threads(self) -> int:
-        """Threads casting one scan: the calling one, plus the pool's (one per further
-        scanner) when the Simulation was built with ``threads=True``."""
-        return 1 if self._pool is None else len(self.scanners)
+        return self.rig.cast_threads
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
-
-    def __getstate__(self) -> dict[str, object]:
-        """Pickled (a mission checkpoint, twin/mission/checkpoint.py) with its MjModels and
-        MjDatas whole (every buffer, so physics continues bit for bit) but not the scan
-        thread pool: unpickling starts a new one."""
-        state = self.__dict__.copy()
-        state["_pool"] = self._pool is not None
-        return state
-
-    def __setstate__(self, state: dict[str, object]) -> None:
-        threaded = bool(state.pop("_pool"))
-        self.__dict__.update(state)
-        self._pool = (ThreadPoolExecutor(max_workers=len(self.scanners) - 1)
-                      if threaded else None)
+        self.rig.close()
 
     def __enter__(self) -> Simulation:
         return self
@@ -174,11 +139,11 @@ class Simulation:
     # -- sensing -----------------------------------------------------------------------
     def extrinsics(self) -> list[ScannerExtrinsics]:
         """``T_base_scanner`` of each scanner, read from the model's current kinematics."""
-        T_world_base = self.base_pose()
+        T_base_world = inverse(self.base_pose())
         self.sync_scan_model()
         out = []
         for s in self.scanners:
-            x, y, yaw = compose(inverse(T_world_base), s.pose_world(self.scan_data))
+            x, y, yaw = compose(T_base_world, s.pose_world(self.scan_data))
             out.append(ScannerExtrinsics(s.name, (float(x), float(y), float(yaw))))
         return out
 
@@ -222,10 +187,7 @@ class Simulation:
 
     def sync_scan_model(self) -> None:
         """Copy the robot's joint state into the scan model and refresh its kinematics."""
-        for d in self.scan_datas:
-            d.qpos[:] = self.data.qpos
-            d.time = self.data.time
-            mujoco.mj_kinematics(self.scan_model, d)
+        self.rig.sync(self.data.qpos, self.data.time)
 
     def scan_context(self) -> ScanContext | None:
         """Base twist and floor tilt for the imperfect scanners (None when ideal)."""
@@ -238,18 +200,4 @@ class Simulation:
     def scan(self, rng: np.random.Generator) -> list[Scan]:
         """One scan of every scanner at the current state (kinematics refreshed first)."""
         self.sync_scan_model()
-        t = self.time_s
-        seeds = rng.integers(0, 2**63 - 1, size=len(self.scanners))
-        gens = [np.random.default_rng(int(s)) for s in seeds]
-        ctx = self.scan_context()
-        if self._pool is None:
-            return [s.scan(self.scan_model, d, t, g, ctx)
-                    for s, d, g in zip(self.scanners, self.scan_datas, gens, strict=True)]
-        # the first scanner on the calling thread, the others on the pool: the caller is
-        # running already, while waking an idle worker costs ~0.5 ms on this VM (measured:
-        # 2.3 ms per double scan in a tight loop, 3.3 ms with 1.4 ms idle between scans)
-        futures = [self._pool.submit(s.scan, self.scan_model, d, t, g, ctx)
-                   for s, d, g in zip(self.scanners[1:], self.scan_datas[1:], gens[1:],
-                                      strict=True)]
-        first = self.scanners[0].scan(self.scan_model, self.scan_datas[0], t, gens[0], ctx)
-        return [first] + [f.result() for f in futures]
+        return self.rig.scan(self.time_s, rng, self.scan_context())

@@ -1,17 +1,25 @@
-"""Rank a sweep's parameter points and draw its plots (everything from the sweep directory).
+"""Rank a sweep's parameter points (everything from the sweep directory; plots:
+:mod:`twin.sweep.report_plots`).
 
 A point (one layout with one value of every other axis) is summarized over its seeds and over
 all its (station, phase) rows:
 
-* ``not_ok``: rows whose status is not ``ok`` (degraded, lost, ambiguous), out of all rows;
-* ``worst_error_m`` / ``worst_station``: the largest position error of any row with an
-  estimate; ``mean_error_m``: the mean over those rows; ``worst_heading_rad`` likewise;
+* ``no_fix``: rows without a usable fix (status ``lost`` or ``ambiguous``: no estimate, a
+  mission there cannot print); ``no_fix_arrival``: those at the station's arrival phase
+  (phase = station index: what a mission built in this order meets; the other phases are the
+  same station with more or fewer walls standing); ``not_ok``: rows whose status is not ``ok``
+  (``degraded`` too);
+* ``seed_errors``: per seed (run) the mean position error over its rows with an estimate, and
+  their spread over the seeds (mean, 95 % Student t interval: :func:`twin.core.spread.spread`);
+  ``mean_error_m`` is that mean over seeds; ``worst_error_m`` / ``worst_station`` the largest
+  error of any row; ``worst_heading_rad`` likewise;
 * ``mean_visible`` / ``min_visible``: true reflectors seen (see :mod:`twin.sweep.static`).
 
-Ranking: points with a failed run last, then fewest not-ok rows, then smallest worst error,
-then smallest mean error. Plots (matplotlib, Agg) under ``DIR/plots``: error against reflector
-count, a map of each point's layout with the stations coloured by their worst phase, and for the
-best point and the base world's layout a stations x phases heatmap of the visible reflectors.
+Ranking (:data:`RANKING`, printed with the table): points with a failed run last, then the
+fewest arrival rows without a fix (a station the mission would skip, whatever the error
+elsewhere), then the smallest mean error over seeds, then the fewest rows without a fix at
+any phase, then the smallest worst error. ``degraded`` rows have an estimate: their error is in
+the mean, their count is shown, not ranked.
 """
 
 from __future__ import annotations
@@ -25,8 +33,13 @@ from typing import Any
 
 import numpy as np
 
+from twin.core.spread import Spread, spread
 from twin.sweep.store import ResultStore
 
+RANKING = ("ranked by: failed runs last; then fewest stations without a fix (lost/ambiguous) "
+           "at arrival; then mean station error over seeds (lower first; 95 % t interval "
+           "over seeds shown); then fewest rows without a fix at any phase; then worst error")
+NO_FIX = ("lost", "ambiguous")
 QUALITY = ("ok", "degraded", "lost")  # worst-phase classes of a station (ambiguous = lost)
 
 
@@ -43,6 +56,9 @@ class PointSummary:
     runs_failed: int
     n_rows: int
     not_ok: int
+    no_fix: int  # rows lost or ambiguous
+    no_fix_arrival: int  # of those, rows at the station's arrival phase
+    seed_errors: Spread  # per seed: mean error of its rows; mean and t interval over seeds
     worst_error_m: float | None
     worst_station: str | None
     mean_error_m: float | None
@@ -60,10 +76,12 @@ class PointSummary:
         return len(self.reflectors)
 
     def rank_key(self) -> tuple[float, ...]:
-        frac = self.not_ok / self.n_rows if self.n_rows else math.inf
+        """:data:`RANKING`."""
+        frac = self.no_fix / self.n_rows if self.n_rows else math.inf
         worst = self.worst_error_m if self.worst_error_m is not None else math.inf
         mean = self.mean_error_m if self.mean_error_m is not None else math.inf
-        return (float(self.runs_failed > 0 or self.runs_ok == 0), frac, worst, mean,
+        return (float(self.runs_failed > 0 or self.runs_ok == 0),
+                self.no_fix_arrival / max(self.runs_ok, 1), mean, frac, worst,
                 float(self.point_index))
 
 
@@ -121,7 +139,10 @@ def summarize(data: SweepData) -> list[PointSummary]:
         refl = tuple((str(i), float(x), float(y)) for i, x, y in layout["reflectors"])
         order = tuple(p.get("station_order", {}).get("order")
                       or [s["id"] for s in data.geometry.get("stations", [])])
-        rows = [row for r in runs if r["status"] == "ok" for row in rows_by_run[r["run_key"]]]
+        ok_runs = [r for r in runs if r["status"] == "ok"]
+        rows = [row for r in ok_runs for row in rows_by_run[r["run_key"]]]
+        per_seed = spread([_mean([row["pos_error_m"] for row in rows_by_run[r["run_key"]]])
+                           for r in ok_runs])
         errs = [(row["pos_error_m"], row["station"]) for row in rows
                 if row["pos_error_m"] is not None]
         heads = [row["heading_error_rad"] for row in rows if row["heading_error_rad"] is not None]
@@ -157,13 +178,21 @@ def summarize(data: SweepData) -> list[PointSummary]:
             runs_ok=sum(r["status"] == "ok" for r in runs),
             runs_failed=sum(r["status"] != "ok" for r in runs), n_rows=len(rows),
             not_ok=sum(row["status"] != "ok" for row in rows),
+            no_fix=sum(row["status"] in NO_FIX for row in rows),
+            no_fix_arrival=sum(row["status"] in NO_FIX and row["phase"] == row["station_index"]
+                               for row in rows), seed_errors=per_seed,
             worst_error_m=worst[0] if worst else None, worst_station=worst[1] if worst else None,
-            mean_error_m=float(np.mean([e for e, _ in errs])) if errs else None,
+            mean_error_m=per_seed.mean,
             worst_heading_rad=max(heads) if heads else None,
             mean_visible=float(np.mean(vis)) if vis else None,
             min_visible=min(vis) if vis else None, station_quality=quality,
             station_min_visible=minvis, visible_grid=grid, bad_grid=bad, station_order=order))
     return sorted(out, key=PointSummary.rank_key)
+
+
+def _mean(errors: list[float | None]) -> float | None:
+    e = [v for v in errors if v is not None]
+    return float(np.mean(e)) if e else None
 
 
 def _mm(v: float | None) -> str:
@@ -172,22 +201,32 @@ def _mm(v: float | None) -> str:
 
 def format_table(points: list[PointSummary]) -> str:
     w = max([len(p.label) + (7 if p.is_base_layout else 0) for p in points] + [6])
-    head = (f"{'rank':>4}  {'layout':<{w}} {'refl':>4} {'runs':>6} {'worst':>7} {'at':>4} "
-            f"{'mean':>6} {'worst':>7} {'not ok':>9} {'mean':>5} {'min':>4}")
-    unit = (f"{'':>4}  {'':<{w}} {'':>4} {'ok/all':>6} {'[mm]':>7} {'':>4} {'[mm]':>6} "
-            f"{'[deg]':>7} {'rows':>9} {'vis':>5} {'vis':>4}")
-    lines = [head, unit]
+    head = (f"{'rank':>4}  {'layout':<{w}} {'refl':>4} {'runs':>6} {'no fix':>11} "
+            f"{'mean':>6} {'95% over seeds':>15} {'worst':>7} {'at':>4} "
+            f"{'worst':>7} {'not ok':>9} {'mean':>5} {'min':>4}")
+    unit = (f"{'':>4}  {'':<{w}} {'':>4} {'ok/all':>6} {'arr/all rows':>11} {'[mm]':>6} "
+            f"{'[mm]':>15} "
+            f"{'[mm]':>7} {'':>4} {'[deg]':>7} {'rows':>9} {'vis':>5} {'vis':>4}")
+    lines = [RANKING, head, unit]
     for i, p in enumerate(points, 1):
         name = p.label + (" (base)" if p.is_base_layout else "")
         hd = "-" if p.worst_heading_rad is None else f"{math.degrees(p.worst_heading_rad):.3f}"
         lines.append(
             f"{i:>4}  {name:<{w}} {p.n_reflectors:>4} "
             f"{p.runs_ok:>2}/{p.runs_ok + p.runs_failed:<3} "
-            f"{_mm(p.worst_error_m):>7} {p.worst_station or '-':>4} {_mm(p.mean_error_m):>6} "
+            f"{f'{p.no_fix_arrival}/{p.no_fix}/{p.n_rows}':>11} "
+            f"{_mm(p.mean_error_m):>6} {_ci(p.seed_errors):>15} "
+            f"{_mm(p.worst_error_m):>7} {p.worst_station or '-':>4} "
             f"{hd:>7} {f'{p.not_ok}/{p.n_rows}':>9} "
             f"{'-' if p.mean_visible is None else f'{p.mean_visible:.2f}':>5} "
             f"{'-' if p.min_visible is None else p.min_visible:>4}")
     return "\n".join(lines)
+
+
+def _ci(s: Spread) -> str:
+    if s.ci95 is None:
+        return f"({s.n} seed{'s' if s.n != 1 else ''})"
+    return f"[{s.ci95[0] * 1e3:.1f}, {s.ci95[1] * 1e3:.1f}]"
 
 
 def weakest_stations(p: PointSummary, n: int = 5) -> str:
@@ -203,134 +242,3 @@ def weakest_stations(p: PointSummary, n: int = 5) -> str:
     return ", ".join(f"{sid} {a:.1f}->{b:.1f} (phase {k})" if a != b or k == 0 else
                      f"{sid} {b:.1f} (phase {k})" for b, _, sid, a, k in drops[:n])
 
-
-# -- plots ---------------------------------------------------------------------------------
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _safe(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)[:80]
-
-
-def plot_error_vs_count(points: list[PointSummary], path: Path) -> None:
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for p in points:
-        if p.mean_error_m is None:
-            continue
-        ax.scatter(p.n_reflectors, p.mean_error_m * 1e3, color="tab:blue", zorder=3)
-        ax.scatter(p.n_reflectors, (p.worst_error_m or 0.0) * 1e3, color="tab:red", marker="v",
-                   zorder=3)
-        ax.annotate(p.label, (p.n_reflectors, (p.worst_error_m or 0.0) * 1e3), fontsize=7,
-                    xytext=(4, 2), textcoords="offset points")
-    ax.scatter([], [], color="tab:blue", label="mean error over stations and phases")
-    ax.scatter([], [], color="tab:red", marker="v", label="worst station error")
-    ax.set_xlabel("reflectors in the layout")
-    ax.set_ylabel("position error [mm]")
-    ax.set_title("Localization error against reflector count")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_layout_map(p: PointSummary, geometry: dict[str, Any], path: Path, rank: int) -> None:
-    plt = _pyplot()
-    from matplotlib.patches import Polygon, Rectangle
-
-    colours = {"ok": "tab:green", "degraded": "tab:orange", "lost": "tab:red"}
-    fig, ax = plt.subplots(figsize=(8, 8))
-    plan = geometry.get("plan")
-    if plan:
-        ax.add_patch(Rectangle(plan["origin_xy"], *plan["size_xy"], fill=False, lw=1,
-                               ls="--", color="0.4"))
-    for uid, polys in geometry.get("units", {}).items():
-        for poly in polys:
-            a = np.asarray(poly)
-            ax.plot(a[:, 0], a[:, 1], color="0.25", lw=3, solid_capstyle="butt")
-        ax.annotate(uid, polys[0][0], fontsize=6, color="0.35")
-    L, W = geometry.get("footprint_m", [2.4, 1.4])
-    base_ids = {r[0]: (r[1], r[2]) for r in geometry.get("base_reflectors", [])}
-    for s in geometry.get("stations", []):
-        q = p.station_quality.get(s["id"])
-        c, sn = math.cos(s["yaw_rad"]), math.sin(s["yaw_rad"])
-        corners = [(s["xy"][0] + c * dx - sn * dy, s["xy"][1] + sn * dx + c * dy)
-                   for dx, dy in ((L / 2, W / 2), (-L / 2, W / 2), (-L / 2, -W / 2),
-                                  (L / 2, -W / 2))]
-        ax.add_patch(Polygon(corners, closed=True, fill=False, lw=0.4, color="0.75"))
-        ax.scatter(*s["xy"], s=70, color=colours.get(q or "", "0.7"), edgecolor="k", zorder=4)
-        mv = p.station_min_visible.get(s["id"])
-        ax.annotate(f"{s['id']}" + ("" if mv is None else f" ({mv})"), s["xy"], fontsize=6,
-                    xytext=(5, -3), textcoords="offset points", zorder=5)
-    for rid, x, y in p.reflectors:
-        kept = base_ids.get(rid) == (x, y)
-        ax.scatter(x, y, marker="^", s=60, color="tab:blue" if kept else "tab:purple",
-                   edgecolor="k", zorder=4)
-        ax.annotate(rid, (x, y), fontsize=7, xytext=(4, 4), textcoords="offset points")
-    for q, col in colours.items():
-        ax.scatter([], [], color=col, edgecolor="k", label=f"station worst phase: {q}")
-    ax.scatter([], [], marker="^", color="tab:blue", edgecolor="k", label="reflector (base)")
-    ax.scatter([], [], marker="^", color="tab:purple", edgecolor="k", label="reflector (new)")
-    ax.set_aspect("equal")
-    ax.grid(True, alpha=0.2)
-    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax.set_title(f"#{rank} {p.label}: {p.n_reflectors} reflectors, not ok {p.not_ok}/{p.n_rows}\n"
-                 "(n) = fewest reflectors visible at the station over phases", fontsize=8)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_visible_heatmap(p: PointSummary, path: Path, title: str) -> None:
-    plt = _pyplot()
-    g = p.visible_grid
-    fig, ax = plt.subplots(figsize=(1.2 + 0.45 * g.shape[1], 1.2 + 0.35 * g.shape[0]))
-    im = ax.imshow(np.ma.masked_invalid(g), cmap="viridis", aspect="auto",
-                   vmin=0, vmax=max(3.0, float(np.nanmax(g)) if np.isfinite(g).any() else 3.0))
-    for i in range(g.shape[0]):
-        for k in range(g.shape[1]):
-            if np.isfinite(g[i, k]):
-                ax.text(k, i, f"{g[i, k]:.0f}" if g[i, k] == round(g[i, k]) else f"{g[i, k]:.1f}",
-                        ha="center", va="center", fontsize=6,
-                        color="red" if p.bad_grid[i, k] else "white")
-    ax.set_yticks(range(g.shape[0]), p.station_order, fontsize=7)
-    ax.set_xticks(range(g.shape[1]), [str(k) for k in range(g.shape[1])], fontsize=7)
-    ax.set_xlabel("build phase k (units of the first k stations printed)")
-    ax.set_ylabel("station")
-    ax.set_title(f"{title}\nvisible reflectors (red: not ok)", fontsize=8)
-    fig.colorbar(im, ax=ax, label="visible reflectors (mean over seeds)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def write_plots(data: SweepData, points: list[PointSummary], plot_dir: Path) -> list[Path]:
-    plot_dir.mkdir(parents=True, exist_ok=True)
-    out = []
-    path = plot_dir / "error_vs_reflector_count.png"
-    plot_error_vs_count(points, path)
-    out.append(path)
-    for rank, p in enumerate(points, 1):
-        path = plot_dir / f"layout_{rank:02d}_{_safe(p.label)}.png"
-        plot_layout_map(p, data.geometry, path, rank)
-        out.append(path)
-    picks: list[tuple[str, PointSummary]] = []
-    if points:
-        picks.append(("best", points[0]))
-    base = next((p for p in points if p.is_base_layout), None)
-    if base is not None and (not points or base is not points[0]):
-        picks.append(("base", base))
-    for tag, p in picks:
-        path = plot_dir / f"visible_{tag}_{_safe(p.label)}.png"
-        plot_visible_heatmap(p, path, f"{tag}: {p.label} ({p.n_reflectors} reflectors)")
-        out.append(path)
-    return out

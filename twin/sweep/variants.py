@@ -8,7 +8,7 @@ scan plane, ...) applies to every variant exactly as it does to a hand-written w
 
 One rule is added here because the loader has no reason to know it: a reflector must stand
 clear of every station footprint (the robot would stand on it).
-:func:`twin.world.loader.footprint_conflict`
+:func:`twin.world.layout_checks.footprint_conflict`
 checks it with the loader's own footprint distance.
 """
 

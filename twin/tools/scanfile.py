@@ -19,7 +19,7 @@ import numpy as np
 
 from twin.core.scan import Scan
 from twin.errors import InputError
-from twin.tools.validate import MAX_COORD_M, check_float, read_text
+from twin.tools.validate import MAX_COORD_M, check_float, check_ident, read_text
 
 SCAN_KEYS = ("name", "pose_world", "t_s", "angles_rad", "ranges_m", "intensity", "flag",
              "self_hit")
@@ -43,6 +43,14 @@ def scan_to_dict(scan: Scan) -> dict[str, Any]:
     }
 
 
+def file_mode() -> int:
+    """The mode ``open()`` gives a new file under the current umask (0644 under the usual
+    022): what every output file gets, also those written through ``tempfile.mkstemp``."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def write_json_atomic(path: str | Path, payload: Any) -> None:
     """Write JSON through a temporary file and a rename: never a half-written file."""
     write_text_atomic(path, json.dumps(payload))
@@ -56,6 +64,7 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w") as f:
             f.write(text)
+            os.fchmod(f.fileno(), file_mode())  # mkstemp made it private (0600)
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -104,7 +113,7 @@ def read_scans(path: str | Path) -> list[Scan]:
         raise InputError(src, "<file>", "JSON of sane nesting depth") from None
     if not isinstance(raw, dict) or not isinstance(raw.get("scanners"), list):
         raise InputError(src, "scanners", "a list of scans")
-    out = []
+    out: list[Scan] = []
     for i, s in enumerate(raw["scanners"]):
         key = f"scanners[{i}]"
         if not isinstance(s, dict):
@@ -123,6 +132,10 @@ def read_scans(path: str | Path) -> list[Scan]:
         name = s.get("name", f"scanner_{i}")
         if not isinstance(name, str) or not name:
             raise InputError(src, f"{key}.name", "a scanner name (non-empty string)")
+        check_ident(src, f"{key}.name", name)
+        if any(o.scanner == name for o in out):
+            raise InputError(src, f"{key}.name", f"each scanner once ({name!r} is listed "
+                             "twice)")
         pose = s.get("pose_world")
         out.append(Scan(
             scanner=name,

@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 
 from twin.errors import InputError
+from twin.tools.yamlerror import yaml_error
 
 _MISSING = object()
 
@@ -25,8 +26,16 @@ MAX_FILE_BYTES = 64 * 1024 * 1024
 #: Largest magnitude of a coordinate or length in any input (metres). Assumption: a building
 #: site fits in a 10 km square (the R2000 sees 30 m); 1e300 would overflow the geometry.
 MAX_COORD_M = 1.0e4
+#: Largest reflector diameter (m). Assumption: reflector posts are 0.03-0.3 m; 1 m is a drum.
+MAX_REFLECTOR_M = 1.0
 #: Deepest nesting of a YAML/JSON document. Assumption: our formats nest at most 5 levels.
 MAX_DEPTH = 64
+#: Longest id (reflector, station, unit, object, scanner, region). Assumption: ids are short
+#: labels (``l1``, ``S12``, ``scanner_front_left``: 18 characters); 64 leaves room for
+#: generated ones (an IFC GlobalId is 22) and keeps tables and messages one line.
+MAX_ID_CHARS = 64
+#: Longest other string value (a file path: Linux's PATH_MAX is 4096 bytes).
+MAX_TEXT_CHARS = 4096
 
 
 def read_text(path: str | Path) -> str:
@@ -116,9 +125,7 @@ def load_yaml(path: str | Path) -> Any:
     try:
         return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else "<file>"
-        raise InputError(str(p), where, getattr(exc, "expected", "valid YAML")) from None
+        raise yaml_error(str(p), text, exc) from None
     except RecursionError:
         raise InputError(str(p), "<file>", f"a document nested at most {MAX_DEPTH} levels"
                          ) from None
@@ -199,9 +206,19 @@ class Node:
         v = self.raw(k, default)
         if not isinstance(v, str) or not v:
             raise self.error(k, f"a non-empty string, got {_kind(v)}")
+        if len(v) > MAX_TEXT_CHARS:
+            raise self.error(k, f"a string of at most {MAX_TEXT_CHARS} characters, got "
+                             f"{len(v)}")
         if choices is not None and v not in set(choices):
             raise self.error(k, f"one of {', '.join(choices)}, got {v!r}")
         return v
+
+    def ident(self, k: str, default: Any = _MISSING) -> str:
+        """An id: a non-empty string of at most MAX_ID_CHARS characters."""
+        v = self.raw(k, default)
+        if isinstance(v, str) and v:
+            check_ident(self.source, self.sub(k), v)
+        return self.text(k, default)
 
     def boolean(self, k: str, default: Any = _MISSING) -> bool:
         v = self.raw(k, default)
@@ -225,6 +242,12 @@ def spec_header(root: Node, path: Path) -> tuple[str, Path]:
     if not world_path.is_file():
         raise root.error("base_world", f"an existing world file (no file at {world_path})")
     return name, world_path
+
+
+def check_ident(source: str, key: str, v: str) -> None:
+    if len(v) > MAX_ID_CHARS:
+        raise InputError(source, key, f"an id of at most {MAX_ID_CHARS} characters, got "
+                         f"{len(v)}")
 
 
 def check_float(source: str, key: str, v: Any, *, lo: float | None = None,

@@ -20,6 +20,11 @@ A trigger is ``{time_s: T}`` (simulated seconds since the mission start) or ``{s
       - {kind: joint_limit, joint: a1, range_deg: [-20, 20], at: {station: S4},
          until: {station: S5}}                        # A1's limits shrunk (controller and stop)
 
+A reflector of the world with ``installed_at: S`` (issue 28) becomes one more entry of the
+schedule, kind ``reflector_installed`` at ``{station: S}`` (:func:`installations`, not written
+in ``faults:``): the builder compiles it hidden, like an added reflector, and the schedule shows
+it when the mission first serves S.
+
 Validated like the rest of the world (unknown keys, unknown ids, bad magnitudes are one
 :class:`~twin.errors.InputError`); applied in the simulation by :mod:`twin.sim.faults`.
 """
@@ -30,6 +35,7 @@ import dataclasses
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 from twin.errors import InputError
 from twin.tools.validate import Node, check_vec
@@ -96,6 +102,7 @@ class Fault:
         what = {"reflector_moved": f"reflector {self.reflector} moved to {self._xy()}",
                 "reflector_removed": f"reflector {self.reflector} removed",
                 "reflector_added": f"reflector {self.reflector} added at {self._xy()}",
+                "reflector_installed": f"reflector {self.reflector} installed",
                 "scanner_dead": f"scanner {self.scanner} dead",
                 "scanner_degraded": f"scanner {self.scanner} degraded (+{self.range_sigma_m:g} m "
                                     f"range noise, {self.dropout:.0%} dropout)",
@@ -142,7 +149,7 @@ def parse_faults(root: Node, reflectors: dict[str, tuple[float, float, float]],
             if kind == "reflector_moved":
                 f = _with(f, xy=(_xy(n.vec("xy", 2)),))
         elif kind == "reflector_added":
-            rid = n.text("id")
+            rid = n.ident("id")
             if rid in reflectors or rid in added:
                 raise n.error("id", f"a new reflector id ({rid!r} exists)")
             added.add(rid)
@@ -182,6 +189,24 @@ def parse_faults(root: Node, reflectors: dict[str, tuple[float, float, float]],
             f = _with(f, delta_base=(dx, dy, math.radians(n.num("dyaw_deg", 0.0,
                                                                  abs_max=180.0))))
         out.append(f)
+    return tuple(out)
+
+
+def installations(source: str, reflectors: Iterable[Any], stations: Iterable[str],
+                  first_index: int) -> tuple[Fault, ...]:
+    """A ``reflector_installed`` fault per reflector with ``installed_at`` (indices from
+    ``first_index``, after the file's ``faults:``); an unknown station id is an InputError."""
+    station_ids = set(stations)
+    out: list[Fault] = []
+    for j, r in enumerate(reflectors):
+        if r.installed_at is None:
+            continue
+        if r.installed_at not in station_ids:
+            raise InputError(source, f"reflectors[{j}].installed_at",
+                             f"a station id of the world, got {r.installed_at!r}")
+        out.append(Fault(first_index + len(out), "reflector_installed",
+                         Trigger(station=r.installed_at), reflector=r.id, xy=(r.xy,),
+                         diameter_m=r.diameter_m))
     return tuple(out)
 
 

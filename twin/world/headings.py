@@ -8,7 +8,7 @@ every unit, the unit inside the reach band ``robot.reach_m`` and printable by th
 first station; no turn at all) outwards in ``AUTO_STEP_DEG`` steps, from which the station
 passes those checks, no reflector stands in its footprint, and the arm reaching for its unit
 stays clear of the walls of the units printed before it in the world's order (standing at
-full height; the same link model, ``twin.world.arm.arm_conflict``).
+full height; the same link model, ``twin.world.arm_clearance.arm_conflict``).
 """
 
 from __future__ import annotations
@@ -20,8 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import wrap_angle
-from twin.world.arm import WallColumns, a1_world_xy, arm_conflict
-from twin.world.reach import arm_problem, nozzle_heights_m, unit_distances_m
+from twin.world.reach import arm_meets_standing, arm_problem, unit_distances_m
 from twin.world.schema import Station, World
 from twin.world.units import distance_to_footprint, footprint_corners
 
@@ -60,15 +59,7 @@ def _reflector_inside(w: World, s: Station) -> bool:
 def arm_crosses_walls(w: World, s: Station, pts: dict[str, FloatArray],
                       half: dict[str, float], standing: list[str]) -> bool:
     """Whether the arm printing the station's unit meets a wall of ``standing`` units."""
-    z = nozzle_heights_m(w, s.unit)
-    kk = np.unique(np.linspace(0, len(z) - 1, 6).round().astype(int))
-    a1 = a1_world_xy((s.xy[0], s.xy[1], s.yaw_rad), w.robot.arm_base_xy_m)
-    far = w.robot.reach_m[1] + 0.5  # beyond the reach band (+ the link radii): never met
-    walls = [WallColumns(uid, pts[uid], half[uid],
-                         np.full(len(kk), w.unit(uid).wall_height_m(w.walls)))
-             for uid in standing if np.linalg.norm(pts[uid] - a1, axis=1).min() < far]
-    return arm_conflict(w.robot.arm, (s.xy[0], s.xy[1], s.yaw_rad), w.robot.arm_base_xy_m,
-                        pts[s.unit], z[kk], walls) is not None
+    return arm_meets_standing(w, s, pts, half, standing) is not None
 
 
 def auto_heading(w: World, i: int, prev_yaw_rad: float, pts: dict[str, FloatArray],

@@ -8,20 +8,19 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from twin.errors import InputError
-from twin.tools.validate import MAX_COORD_M, Node, check_vec, load_yaml
+from twin.tools.validate import MAX_COORD_M, MAX_REFLECTOR_M, Node, check_vec, load_yaml
 from twin.world.arm import arm_geometry
-from twin.world.faults import parse_faults
-from twin.world.headings import AUTO_STEP_DEG, auto_heading, station_problem
-from twin.world.imperfections import parse_imperfections
+from twin.world.faults import installations, parse_faults
+from twin.world.imperfections_file import parse_imperfections
+from twin.world.layout_checks import auto_headings, check_layout
+from twin.world.limits import check_plan_cells, check_wall_chunks
 from twin.world.scanners import (
     SCANNER_KEYS,
+    check_footprint,
     mjcf_scanners,
     scanner_config,
     scanner_overrides,
@@ -39,25 +38,22 @@ from twin.world.schema import (
     World,
     WorldObject,
 )
+from twin.world.tolerance import parse_print_tolerance
 from twin.world.units import (
+    MIN_SEGMENT_M,
     UNIT_PARAMS,
     UNIT_TYPES,
-    distance_to_footprint,
+    check_unit_shape,
     unit_geometry,
 )
 
 TOP_KEYS = ("name", "description", "robot", "scanner", "scanners", "reflector_defaults",
             "reflectors", "survey", "plan", "walls", "units", "stations", "home", "objects",
-            "faults", "imperfections")
+            "faults", "imperfections", "print_tolerance")
 SIDES = {"left": 1, "right": -1, "gauge": 0}
 #: Largest plan side (m). Assumption: one building of a printing robot, not a city block;
 #: the scanners see 30 m and the builder lays out geoms over the plan.
 MAX_PLAN_M = 1000.0
-#: Smallest wall segment (m): a unit's polyline vertices closer than this are degenerate
-#: (assumption: about half the wall thickness 0.12 m, the nozzle cannot print shorter).
-MIN_SEGMENT_M = 0.05
-#: Largest reflector diameter (m). Assumption: reflector posts are 0.03-0.3 m; 1 m is a drum.
-MAX_REFLECTOR_M = 1.0
 #: Largest angle in degrees (assumption: yaws are within a few turns; 1e300 loses all digits).
 MAX_ANGLE_DEG = 3600.0
 
@@ -70,11 +66,12 @@ def load_world(path: str | Path, preset: str | None = None) -> World:
     robot = _robot(root, p.parent)
     scanner = _scanner(root)
     reflectors = _reflectors(root)
-    survey = _survey(root, {r.id for r in reflectors})
+    survey = _survey(root, {r.id for r in reflectors if r.surveyed})
     pn = root.child("plan", ("origin_m", "size_m"))
     size = pn.vec("size_m", 2)
     if min(size) <= 0 or max(size) > MAX_PLAN_M:
         raise pn.error("size_m", f"two positive lengths of at most {MAX_PLAN_M:g} m")
+    check_plan_cells(pn, size)
     plan = Plan(pn.vec("origin_m", 2), size)  # type: ignore[arg-type]
     wn = root.child("walls", ("thickness_m", "layer_height_m", "height_m", "reflectivity"), {})
     d = WallConfig()
@@ -91,19 +88,26 @@ def load_world(path: str | Path, preset: str | None = None) -> World:
     hn = root.child("home", ("xy", "yaw_deg"))
     hxy = hn.vec("xy", 2)
     home = (hxy[0], hxy[1], math.radians(hn.num("yaw_deg", 0.0, abs_max=MAX_ANGLE_DEG)))
+    if not (plan.origin_xy[0] <= hxy[0] <= plan.origin_xy[0] + plan.size_xy[0]
+            and plan.origin_xy[1] <= hxy[1] <= plan.origin_xy[1] + plan.size_xy[1]):
+        raise hn.error("xy", f"a home inside the plan (origin {list(plan.origin_xy)}, size "
+                       f"{list(plan.size_xy)} m), got {list(hxy)}")
     objects = _objects(root)
     imperfections = parse_imperfections(root, preset=preset)
     overrides = scanner_overrides(root, scanner, robot.scanners)
     faults = parse_faults(root, {r.id: (r.diameter_m, r.height_m, r.reflectivity)
                                  for r in reflectors}, [s.id for s in stations], robot.scanners)
+    faults += installations(root.source, reflectors, [s.id for s in stations], len(faults))
     world = World(
         name=root.text("name"), source=src, robot=robot, scanner=scanner,
         reflectors=tuple(reflectors), survey=survey, plan=plan, walls=walls,
         units=tuple(units), stations=tuple(stations), home=home, objects=tuple(objects),
         imperfections=imperfections, scanner_overrides=overrides, faults=faults,
+        print_tolerance=parse_print_tolerance(root, {r.id for r in reflectors}),
     )
-    world = _auto_headings(world, auto)
-    _check_layout(world)
+    check_wall_chunks(world)
+    world = auto_headings(world, auto)
+    check_layout(world)
     return world
 
 
@@ -118,9 +122,11 @@ def _robot(root: Node, base: Path) -> RobotConfig:
     reach = n.vec("reach_m", 2, list(d.reach_m))
     if not 0 <= reach[0] < reach[1]:
         raise n.error("reach_m", "[min, max] with 0 <= min < max")
+    footprint = n.vec("footprint_m", 2, list(d.footprint_m))
+    check_footprint(n, footprint, xml, scanners)
     return RobotConfig(
         model=str(model),
-        footprint_m=n.vec("footprint_m", 2, list(d.footprint_m)),  # type: ignore[arg-type]
+        footprint_m=footprint,  # type: ignore[arg-type]
         arm_base_xy_m=n.vec("arm_base_xy_m", 2, list(d.arm_base_xy_m)),  # type: ignore[arg-type]
         reach_m=reach,  # type: ignore[arg-type]
         clearance_m=n.num("clearance_m", d.clearance_m, lo=0.0, hi=10.0),
@@ -140,16 +146,20 @@ def _reflectors(root: Node) -> list[Reflector]:
     out: list[Reflector] = []
     for key, raw in root.items("reflectors"):
         n = Node(root.source, key, raw, ("id", "xy", "side", "diameter_m", "height_m",
-                                         "reflectivity"))
+                                         "reflectivity", "surveyed", "installed_at"))
         out.append(Reflector(
-            id=n.text("id"), xy=n.vec("xy", 2),  # type: ignore[arg-type]
+            id=n.ident("id"), xy=n.vec("xy", 2),  # type: ignore[arg-type]
             diameter_m=n.num("diameter_m", dd, lo=0.0, lo_open=True, hi=MAX_REFLECTOR_M),
             height_m=n.num("height_m", dh, lo=0.0, lo_open=True, hi=MAX_REFLECTOR_M * 10),
             reflectivity=n.num("reflectivity", dr, lo=0.0, hi=1.0),
             side=SIDES[n.text("side", choices=tuple(SIDES))],
+            surveyed=n.boolean("surveyed", True),
+            installed_at=n.text("installed_at") if n.has("installed_at") else None,
         ))
     if len(out) < 3:
         raise InputError(root.source, "reflectors", "at least 3 reflectors")
+    if sum(r.surveyed for r in out) < 3:
+        raise InputError(root.source, "reflectors", "at least 3 reflectors with surveyed: true")
     _unique(root.source, "reflectors", [r.id for r in out])
     for (_, a), (j, b) in itertools.combinations(enumerate(out), 2):
         if math.dist(a.xy, b.xy) < 0.5 * (a.diameter_m + b.diameter_m):
@@ -192,7 +202,7 @@ def _units(root: Node, walls: WallConfig) -> list[Unit]:
             raise InputError(root.source, f"{key}.type",
                              f"one of {', '.join(UNIT_TYPES)}, got {typ!r}")
         n = Node(root.source, key, raw, ("id", "type", *UNIT_PARAMS[typ], "thickness_m",
-                                         "height_m", "source"))
+                                         "height_m", "flush_ends", "source"))
         params: dict[str, Any] = {}
         for p in UNIT_PARAMS[typ]:
             if p in ("start", "end", "center"):
@@ -211,35 +221,17 @@ def _units(root: Node, walls: WallConfig) -> list[Unit]:
                 params[p] = n.num(p, abs_max=MAX_PLAN_M)
                 if abs(params[p]) < MIN_SEGMENT_M:
                     raise n.error(p, f"a length of at least {MIN_SEGMENT_M} m")
-        _check_unit_shape(n, params)
+        check_unit_shape(n, params)
         source = None
         if n.has("source"):
             sn = n.child("source", ("file", "entity"))
             source = UnitSource(sn.text("file"), sn.text("entity"))
-        out.append(Unit(id=n.text("id"), type=str(typ), geometry=unit_geometry(str(typ), params),
+        out.append(Unit(id=n.ident("id"), type=str(typ), geometry=unit_geometry(str(typ), params),
                         thickness_m=n.opt_num("thickness_m", lo=0.0, lo_open=True), source=source,
-                        height_m=n.opt_num("height_m", lo=0.0, lo_open=True, hi=walls.height_m)))
+                        height_m=n.opt_num("height_m", lo=0.0, lo_open=True, hi=walls.height_m),
+                        flush_ends=n.boolean("flush_ends", False)))
     _unique(root.source, "units", [u.id for u in out])
     return out
-
-
-def _check_unit_shape(n: Node, params: dict[str, Any]) -> None:
-    """Reject degenerate shapes: coincident ends or vertices, a flat triangle, an empty arc."""
-    if "end" in params and math.dist(params["start"], params["end"]) < MIN_SEGMENT_M:
-        raise n.error("end", f"a point at least {MIN_SEGMENT_M} m from start")
-    if "vertices" in params:
-        a, b, c = (np.asarray(v) for v in params["vertices"])
-        sides = [float(np.linalg.norm(q - r)) for q, r in ((a, b), (b, c), (c, a))]
-        (ux, uy), (vx, vy) = b - a, c - a
-        area2 = abs(float(ux * vy - uy * vx))
-        if min(sides) < MIN_SEGMENT_M or area2 / max(sides) < MIN_SEGMENT_M:
-            raise n.error("vertices", f"three distinct, non-collinear vertices (each side and "
-                          f"height at least {MIN_SEGMENT_M} m)")
-    if "start_deg" in params:
-        sweep = abs(params["end_deg"] - params["start_deg"])
-        if math.radians(sweep) * params["radius_m"] < MIN_SEGMENT_M or sweep > 360.0:
-            raise n.error("end_deg", f"an arc of 0..360 deg from start_deg, at least "
-                          f"{MIN_SEGMENT_M} m long (got {sweep:g} deg)")
 
 
 def _stations(root: Node, unit_ids: set[str]) -> tuple[list[Station], list[int]]:
@@ -256,7 +248,7 @@ def _stations(root: Node, unit_ids: set[str]) -> tuple[list[Station], list[int]]
             yaw_rad = math.nan
         else:
             yaw_rad = math.radians(n.num("yaw_deg", abs_max=MAX_ANGLE_DEG))
-        out.append(Station(n.text("id"), n.vec("xy", 2), yaw_rad, unit))  # type: ignore[arg-type]
+        out.append(Station(n.ident("id"), n.vec("xy", 2), yaw_rad, unit))  # type: ignore[arg-type]
     if not out:
         raise InputError(root.source, "stations", "at least one station")
     _unique(root.source, "stations", [s.id for s in out])
@@ -272,7 +264,7 @@ def _objects(root: Node) -> list[WorldObject]:
         size = n.vec("size", 3 if shape == "box" else 2)
         if min(size) <= 0:
             raise n.error("size", "positive half sizes")
-        out.append(WorldObject(n.text("id"), shape, n.vec("pos", 3), size,  # type: ignore[arg-type]
+        out.append(WorldObject(n.ident("id"), shape, n.vec("pos", 3), size,  # type: ignore[arg-type]
                                math.radians(n.num("yaw_deg", 0.0, abs_max=MAX_ANGLE_DEG)),
                                n.num("reflectivity", lo=0.0, hi=1.0)))
     _unique(root.source, "objects", [o.id for o in out])
@@ -285,68 +277,3 @@ def _unique(source: str, key: str, names: list[str]) -> None:
         if name in seen:
             raise InputError(source, f"{key}[{i}]", f"a unique id ({name!r} is used twice)")
         seen.add(name)
-
-
-def _auto_headings(w: World, auto: list[int]) -> World:
-    """The world with the heading of every ``yaw_deg: auto`` station chosen
-    (:func:`twin.world.headings.auto_heading`, in station order)."""
-    if not auto:
-        return w
-    half = {u.id: 0.5 * u.wall_thickness_m(w.walls) for u in w.units}
-    pts = {u.id: u.geometry.points(0.05) for u in w.units}
-    stations = list(w.stations)
-    for i in range(len(stations)):
-        if i in auto:
-            prev = stations[i - 1].yaw_rad if i else w.home[2]
-            yaw = auto_heading(replace(w, stations=tuple(stations)), i, prev, pts, half)
-            if yaw is None:
-                raise InputError(w.source, f"stations[{i}].yaw_deg", "a station with a heading "
-                                 "(auto: none of the headings every "
-                                 f"{AUTO_STEP_DEG:g} deg passes the station checks)")
-            stations[i] = replace(stations[i], yaw_rad=yaw)
-    return replace(w, stations=tuple(stations))
-
-
-def _check_layout(w: World) -> None:
-    """Stations inside the plan, clear of every wall, each unit within its station's reach."""
-    half = {u.id: 0.5 * u.wall_thickness_m(w.walls) for u in w.units}
-    pts = {u.id: u.geometry.points(0.05) for u in w.units}
-    x0, y0 = w.plan.origin_xy
-    x1, y1 = x0 + w.plan.size_xy[0], y0 + w.plan.size_xy[1]
-    for i, u in enumerate(w.units):
-        p, half_t = pts[u.id], half[u.id]
-        if (p[:, 0].min() - half_t < x0 - 1e-9 or p[:, 0].max() + half_t > x1 + 1e-9
-                or p[:, 1].min() - half_t < y0 - 1e-9 or p[:, 1].max() + half_t > y1 + 1e-9):
-            raise InputError(w.source, f"units[{i}]",
-                             f"a unit {u.id} whose wall lies inside the plan")
-    for i, s in enumerate(w.stations):
-        problem = station_problem(w, s, pts, half)
-        if problem is not None:
-            raise InputError(w.source, f"stations[{i}].{problem[0]}", problem[1])
-    for i, r in enumerate(w.reflectors):
-        for u in w.units:
-            gap = np.linalg.norm(pts[u.id] - np.asarray(r.xy), axis=1).min()
-            if gap < half[u.id] + r.diameter_m / 2:
-                raise InputError(w.source, f"reflectors[{i}].xy", f"a place off wall unit {u.id}")
-    hit = footprint_conflict(w, margin_m=0.0)
-    if hit is not None:
-        i, sid, gap = hit
-        raise InputError(w.source, f"reflectors[{i}]", f"a place clear of the station "
-                         f"footprints (reflector {w.reflectors[i].id} is {-gap:.2f} m inside "
-                         f"station {sid}'s footprint)")
-
-
-def footprint_conflict(world: World, margin_m: float | None = None
-                       ) -> tuple[int, str, float] | None:
-    """(reflector index, station id, gap) of the first reflector closer than the robot's
-    clearance to a station footprint, or None."""
-    L, W = world.robot.footprint_m
-    clear = world.robot.clearance_m if margin_m is None else margin_m
-    for i, r in enumerate(world.reflectors):
-        p = np.array([r.xy], dtype=float)
-        for s in world.stations:
-            gap = float(distance_to_footprint(p, s.xy[0], s.xy[1], s.yaw_rad, L, W)[0])
-            gap -= 0.5 * r.diameter_m
-            if gap < clear:
-                return i, s.id, gap
-    return None

@@ -17,12 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import transform_points
-from twin.world.arm import (
-    A1_MARGIN_RAD,
+from twin.world.arm import A1_MARGIN_RAD, a1_world_xy, reach_band_m
+from twin.world.arm_clearance import (
     CLEARANCE_M,
     ArmConflict,
+    WallColumns,
+    arm_conflict,
     print_check,
-    reach_band_m,
 )
 from twin.world.schema import Station, World
 
@@ -51,7 +52,7 @@ def reach_margin_m(world: World, station: Station) -> float:
 
 def arm_problem(world: World, station: Station, path_xy: FloatArray) -> tuple[str, str] | None:
     """What keeps the arm from printing the station's unit (key suffix, expected ...), or
-    None (:func:`twin.world.arm.print_check`: A1 span, reach at the print heights, links
+    None (:func:`twin.world.arm_clearance.print_check`: A1 span, reach at the print heights, links
     against the unit's own wall). ``path_xy`` (n, 2): the unit's points in print order."""
     arm, w, unit = world.robot.arm, world, world.unit(station.unit)
     T = (station.xy[0], station.xy[1], station.yaw_rad)
@@ -91,3 +92,19 @@ def nozzle_heights_m(world: World, unit_id: str) -> FloatArray:
     lh = world.walls.layer_height_m
     return np.asarray((np.arange(world.unit(unit_id).n_layers(world.walls)) + 0.5) * lh,
                       dtype=float)
+
+
+def arm_meets_standing(w: World, s: Station, pts: dict[str, FloatArray],
+                       half: dict[str, float], standing: list[str]) -> ArmConflict | None:
+    """The first place where the arm printing the station's unit meets a wall of the
+    ``standing`` units (at their full height; six layers of the unit checked, first to last),
+    or None. ``pts``/``half``: every unit's centreline points and half thickness."""
+    z = nozzle_heights_m(w, s.unit)
+    kk = np.unique(np.linspace(0, len(z) - 1, 6).round().astype(int))
+    a1 = a1_world_xy((s.xy[0], s.xy[1], s.yaw_rad), w.robot.arm_base_xy_m)
+    far = w.robot.reach_m[1] + 0.5  # beyond the reach band (+ the link radii): never met
+    walls = [WallColumns(uid, pts[uid], half[uid],
+                         np.full(len(kk), w.unit(uid).wall_height_m(w.walls)))
+             for uid in standing if np.linalg.norm(pts[uid] - a1, axis=1).min() < far]
+    return arm_conflict(w.robot.arm, (s.xy[0], s.xy[1], s.yaw_rad), w.robot.arm_base_xy_m,
+                        pts[s.unit], z[kk], walls)

@@ -19,6 +19,11 @@ MAX_RANGE_M = 250.0
 #: Largest exponent of the intensity model (assumption: physical fits are 0..4).
 MAX_EXPONENT = 10.0
 
+#: Assumption: a corner scanner sits in a pocket of the platform within 0.3 m of its footprint
+#: rectangle (0.15 m in the paper robot's model, models/robot/robot.xml).
+OWN_POCKET_M = 0.3
+
+
 def mjcf_scanners(n: Node, base: Path
                   ) -> tuple[Path, tuple[str, ...], ElementTree.Element]:
     """The robot model path, checked to be an MJCF file (``<mujoco>`` root, well-formed XML),
@@ -29,6 +34,8 @@ def mjcf_scanners(n: Node, base: Path
         exists = model.is_file()
     except (OSError, ValueError):
         raise n.error("model", "a valid file path") from None
+    except RuntimeError as exc:  # Path.resolve on a symlink loop (Python 3.11)
+        raise n.error("model", f"a file path without a symlink loop ({exc})") from None
     if not exists:
         raise n.error("model", f"an existing MJCF file (no file at {model})")
     try:
@@ -120,3 +127,23 @@ def scanner_config(n: Node, d: ScannerConfig) -> ScannerConfig:
     if cfg.range_min_m >= cfg.range_max_m:
         raise n.error("range_min_m", "a value below range_max_m")
     return cfg
+
+
+def check_footprint(n: Node, footprint: tuple[float, ...], xml: ElementTree.Element,
+                     scanners: tuple[str, ...]) -> None:
+    """The footprint is the platform the scanners sit on: positive, and reaching each scanner
+    body of the model to within OWN_POCKET_M (a corner scanner sits in a pocket of the body,
+    twin/mission/monitor.py). A smaller one would let reflectors stand inside the robot."""
+    if min(footprint) <= 0:
+        raise n.error("footprint_m", f"two positive lengths [L, W] in m, got {list(footprint)}")
+    for b in xml.iter("body"):
+        if b.get("name") not in scanners:
+            continue
+        try:
+            x, y = (abs(float(v)) for v in (b.get("pos") or "0 0 0").split()[:2])
+        except ValueError:
+            continue  # the model's own problem, reported by MuJoCo when it is compiled
+        if x > footprint[0] / 2 + OWN_POCKET_M or y > footprint[1] / 2 + OWN_POCKET_M:
+            raise n.error("footprint_m", f"the platform's [L, W] reaching its scanners "
+                          f"(scanner {b.get('name')} sits at ({x:.2f}, {y:.2f}) m from the "
+                          f"centre, outside {list(footprint)} by more than {OWN_POCKET_M} m)")

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from twin.core.robot_dims import ARM_BASE_XY_M, CLEARANCE_M, FOOTPRINT_M, REACH_M
 from twin.world.arm import ArmGeometry
 from twin.world.faults import Fault
 from twin.world.imperfections import Imperfections
+from twin.world.tolerance import PrintTolerance, reference_xy, unit_tolerance_m
 from twin.world.units import UnitGeometry
 
 
@@ -24,6 +26,8 @@ class Reflector:
     height_m: float
     reflectivity: float
     side: int  # +1 left of the directed gauge line l1->l2, -1 right, 0 for gauge reflectors
+    surveyed: bool = True  # False: stands on site but is not in the survey (``twin map``)
+    installed_at: str | None = None  # a station id: absent for the scans until it is served
 
 
 @dataclass(frozen=True)
@@ -71,10 +75,10 @@ class RobotConfig:
     """Robot model file and the planning limits derived from it."""
 
     model: str  # absolute path of robot.xml
-    footprint_m: tuple[float, float] = (2.4, 1.4)
-    arm_base_xy_m: tuple[float, float] = (0.2, 0.0)  # A1 axis in the base frame
-    reach_m: tuple[float, float] = (0.9, 2.7)  # horizontal nozzle reach from A1 (min, max)
-    clearance_m: float = 0.1  # free gap kept between the footprint and any wall
+    footprint_m: tuple[float, float] = FOOTPRINT_M
+    arm_base_xy_m: tuple[float, float] = ARM_BASE_XY_M  # A1 axis in the base frame
+    reach_m: tuple[float, float] = REACH_M  # horizontal nozzle reach from A1 (min, max)
+    clearance_m: float = CLEARANCE_M  # free gap kept between the footprint and any wall
     # scanner bodies of the model (a body NAME with a site NAME_site), in model order
     scanners: tuple[str, ...] = ("scanner_front_left", "scanner_rear_right")
     arm: ArmGeometry = field(default_factory=ArmGeometry)  # read from the model's MJCF
@@ -130,6 +134,10 @@ class Unit:
     thickness_m: float | None = None  # None: the world's walls.thickness_m
     source: UnitSource | None = None  # optional, imported units (twin import)
     height_m: float | None = None  # None: the world's walls.height_m (e.g. a window's sill)
+    #: False: the bead overhangs the path's ends by half the thickness (closes corners
+    #: between units meeting at centreline points); True: the solid ends flush with the
+    #: path's ends (imported units: their paths already run face to face, twin.building.joints)
+    flush_ends: bool = False
 
     def wall_thickness_m(self, walls: WallConfig) -> float:
         return walls.thickness_m if self.thickness_m is None else self.thickness_m
@@ -182,6 +190,13 @@ class World:
     imperfections: Imperfections = field(default_factory=Imperfections)  # default: ideal
     scanner_overrides: tuple[ScannerOverride, ...] = ()
     faults: tuple[Fault, ...] = ()
+    print_tolerance: PrintTolerance = field(default_factory=PrintTolerance)  # DIN 18202
+
+    def unit_tolerance_m(self, uid: str) -> float:
+        """Permissible deviation of unit ``uid`` from the site reference (twin.world.tolerance)."""
+        ref = reference_xy(self.print_tolerance, {r.id: r.xy for r in self.reflectors},
+                           self.survey.gauge)
+        return unit_tolerance_m(self.print_tolerance, ref, self.unit(uid).geometry.points(0.05))
 
     def scanner_for(self, name: str) -> ScannerConfig:
         """The settings of scanner ``name``: :attr:`scanner` with its own entry's keys."""
@@ -192,6 +207,10 @@ class World:
 
     def scanner_enabled(self, name: str) -> bool:
         return all(o.enabled for o in self.scanner_overrides if o.name == name)
+
+    def surveyed_reflectors(self) -> tuple[Reflector, ...]:
+        """The reflectors the survey measures (``surveyed: false`` left out), in world order."""
+        return tuple(r for r in self.reflectors if r.surveyed)
 
     def reflector(self, rid: str) -> Reflector:
         return next(r for r in self.reflectors if r.id == rid)

@@ -7,12 +7,19 @@ thickness and layer height, the wall's solid.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from twin.core.geometry import inverse, transform_points
+from twin.tools.validate import Node
+
+#: Smallest wall segment (m): a unit's polyline vertices closer than this are degenerate
+#: (assumption: about half the wall thickness 0.12 m, the nozzle cannot print shorter).
+MIN_SEGMENT_M = 0.05
 
 UNIT_TYPES = ("straight", "t_shaped", "i_shaped", "triangular", "arc")
 
@@ -101,3 +108,22 @@ def distance_to_footprint(points: NDArray[np.float64], x_m: float, y_m: float, y
     local = transform_points(inverse((x_m, y_m, yaw_rad)), points)  # footprint frame
     q = np.abs(local) - np.array([0.5 * length_m, 0.5 * width_m])
     return np.asarray(np.linalg.norm(np.maximum(q, 0.0), axis=1))
+
+
+def check_unit_shape(n: Node, params: dict[str, Any]) -> None:
+    """Reject degenerate shapes: coincident ends or vertices, a flat triangle, an empty arc."""
+    if "end" in params and math.dist(params["start"], params["end"]) < MIN_SEGMENT_M:
+        raise n.error("end", f"a point at least {MIN_SEGMENT_M} m from start")
+    if "vertices" in params:
+        a, b, c = (np.asarray(v) for v in params["vertices"])
+        sides = [float(np.linalg.norm(q - r)) for q, r in ((a, b), (b, c), (c, a))]
+        (ux, uy), (vx, vy) = b - a, c - a
+        area2 = abs(float(ux * vy - uy * vx))
+        if min(sides) < MIN_SEGMENT_M or area2 / max(sides) < MIN_SEGMENT_M:
+            raise n.error("vertices", f"three distinct, non-collinear vertices (each side and "
+                          f"height at least {MIN_SEGMENT_M} m)")
+    if "start_deg" in params:
+        sweep = abs(params["end_deg"] - params["start_deg"])
+        if math.radians(sweep) * params["radius_m"] < MIN_SEGMENT_M or sweep > 360.0:
+            raise n.error("end_deg", f"an arc of 0..360 deg from start_deg, at least "
+                          f"{MIN_SEGMENT_M} m long (got {sweep:g} deg)")

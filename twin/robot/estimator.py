@@ -4,7 +4,7 @@ Frames: the map frame is the frame of the reflector map (``LandmarkMap``); the E
 ``T_map_base``. Odometry enters as base-frame velocities (``ekf.predict_step``). Each scan
 while driving is reduced to base-frame reflector detections (``Localizer.detections``),
 associated to the map by gated Mahalanobis nearest neighbour around the EKF prior
-(``associate_tracking``) and fused as range/bearing observations (``ekf.update_reflectors``);
+and fused as range/bearing observations by the core's tracker (``twin.core.tracker``);
 the map's own covariance (optimized map) or ``map_sigma_m`` (a map without covariance) is
 folded into each observation. If
 tracking fails for ``relocalize_after`` scans in a row the full localizer (global triangle
@@ -30,16 +30,18 @@ from twin.core.ekf import (
     from_flat,
     predict_flat,
     reset,
-    update_reflectors,
 )
-from twin.core.geometry import transform_points
 from twin.core.integrity import CHI2_GATE_2DOF, IntegrityConfig
 from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import Localizer, LocalizerConfig, PoseEstimate
-from twin.core.matching import associate_tracking
+from twin.core.map_store import MapStore
 from twin.core.scan import Scan, ScannerExtrinsics
+from twin.core.slam.refiner import MapRefiner
+from twin.core.tracker import associate, tracking_update
 
 FloatArray = NDArray[np.float64]
+#: Scans per scanner in the repeated measurement while standing (paper Sec. 3.2.2).
+REPEAT_COUNT = 5
 
 
 def mission_localizer() -> LocalizerConfig:
@@ -85,25 +87,48 @@ def position_sigma_m(cov: FloatArray) -> float:
     return math.sqrt(max(float(np.linalg.eigvalsh(cov[:2, :2]).max()), 0.0))
 
 
+def robot_map(landmarks: LandmarkMap, config: EstimatorConfig) -> MapStore:
+    """The owner of the robot's map: ``landmarks``, a map without covariance (the initial
+    map) with the assumed isotropic error ``config.map_sigma_m``."""
+    return MapStore(landmarks, assumed_sigma_m=config.map_sigma_m)
+
+
 class Estimator:
-    def __init__(self, landmarks: LandmarkMap, extrinsics: Sequence[ScannerExtrinsics],
-                 config: EstimatorConfig) -> None:
-        self.landmarks = landmarks
+    """The robot's filter. ``landmarks``: the map's owner (:class:`MapStore`, read on every
+    use, shared with the localizers and the monitor) or a map (given its own
+    :func:`robot_map`)."""
+
+    def __init__(self, landmarks: LandmarkMap | MapStore,
+                 extrinsics: Sequence[ScannerExtrinsics], config: EstimatorConfig) -> None:
+        self.store = landmarks if isinstance(landmarks, MapStore) else robot_map(landmarks,
+                                                                                 config)
+        if self.store.landmarks.cov_xy is None:
+            raise ValueError("Estimator: a map store whose maps have a covariance "
+                             "(MapStore(..., assumed_sigma_m=...), see robot_map)")
         self.config = config
         self.extr = {e.name: np.asarray(e.T_base_scanner, float) for e in extrinsics}
-        if landmarks.cov_xy is not None:
-            self.map_cov = landmarks.cov_xy
-        else:  # a map without covariance (the initial map): an assumed isotropic error
-            self.map_cov = np.broadcast_to(np.eye(2) * config.map_sigma_m**2,
-                                           (len(landmarks), 2, 2)).copy()
-            landmarks = replace(landmarks, cov_xy=self.map_cov)
-        self.localizer = Localizer(landmarks, extrinsics, config.localizer)
-        self.single = Localizer(landmarks, extrinsics, replace(config.localizer, repeat_count=1))
+        self.localizer = Localizer(self.store, extrinsics, config.localizer)
+        self.single = Localizer(self.store, extrinsics,
+                                replace(config.localizer, repeat_count=1))
         self._state: EkfState | None = EkfState(np.zeros(3), np.eye(3))
         self._flat: FlatState | None = None  # the state predicted since it was last read
         self.misses = 0
         self.n_updates = 0
         self.n_relocalized = 0
+        #: online map refinement (issue 28): fed here, its map adopted by :meth:`arrived`
+        self.refiner: MapRefiner | None = None
+        self.tag = ""  # the station being served, drive included (a learned one's first_seen)
+
+    @property
+    def landmarks(self) -> LandmarkMap:
+        return self.store.landmarks
+
+    @property
+    def map_cov(self) -> FloatArray:
+        """(k, 2, 2) the map's per-reflector covariance (the assumed one for a map without)."""
+        cov = self.store.landmarks.cov_xy
+        assert cov is not None  # the store gives every map a covariance (robot_map)
+        return cov
 
     @property
     def state(self) -> EkfState:
@@ -125,12 +150,23 @@ class Estimator:
     def reset_to(self, est: PoseEstimate, t_s: float) -> None:
         self.state = reset(est.pose, est.cov, t_s)
         self.misses = 0
+        if self.refiner is not None and not self.refiner.started:
+            self.refiner.start(est.pose, est.cov, t_s)  # the first fix starts the smoother
+
+    def arrived(self) -> None:
+        """At the station ``tag`` (the robot has arrived, its own scans are still to come):
+        the refined map, when refining, replaces the map in its owner (every localizer and the
+        monitor read it from there; same frame: the gauge is fixed)."""
+        if self.refiner is not None and self.refiner.started:
+            self.store.replace(self.refiner.snapshot(self.tag))
 
     def predict(self, v_xy_base: Sequence[float], wz_rad_s: float, dt_s: float) -> None:
         f = self._flat if self._flat is not None else flat_state(self.state)
         self._flat = predict_flat(f, float(v_xy_base[0]), float(v_xy_base[1]), wz_rad_s, dt_s,
                                   self.config.ekf)
         self._state = None
+        if self.refiner is not None:
+            self.refiner.predict(float(v_xy_base[0]), float(v_xy_base[1]), wz_rad_s, dt_s)
 
     def update(self, scans: Sequence[Scan], twist_base: Sequence[float] | None = None) -> int:
         """Fuse one set of scans (one per scanner); returns the accepted observations.
@@ -139,15 +175,19 @@ class Estimator:
         d, _ = self.single.detections(scans, twist_base)
         n_acc = 0
         if len(d.batch) >= self.config.min_update_reflectors:
-            pairs = associate_tracking(d.points_base, d.cov_base, self.state.T_map_base,
-                                       self.state.cov, self.landmarks.xy_m,
-                                       self.config.gate_chi2, self.map_cov, d.scan_id)
+            pairs = associate(d, self.state.T_map_base, self.state.cov, self.landmarks.xy_m,
+                              self.config.gate_chi2, self.map_cov)
             if len(pairs) >= self.config.min_update_reflectors:
                 obs = self.single.pair_observations(d, pairs)
-                obs = replace(obs, cov_rb=obs.cov_rb + self._map_cov_rb(obs.T_base_scanner,
-                                                                         obs.landmark_index))
-                self.state, acc, _ = update_reflectors(self.state, obs, self.config.ekf)
+                self.state, acc, _ = tracking_update(self.state, obs, self.map_cov,
+                                                     self.config.ekf)
                 n_acc = int(acc.sum())
+                if self.refiner is not None:
+                    ids: list[str | None] = [None] * len(d.batch)
+                    for (di, mi), ok in zip(pairs, acc.tolist(), strict=True):
+                        ids[di] = self.landmarks.ids[mi] if ok else None
+                    self.refiner.observe(d.T_base_scanner, d.z, d.batch.cov_rb, tuple(ids),
+                                         self.tag)
         if n_acc:
             self.misses = 0
             self.n_updates += 1
@@ -158,19 +198,10 @@ class Estimator:
                 if est.status == "ok":
                     self.reset_to(est, self.state.t_s)
                     self.n_relocalized += 1
+                    if self.refiner is not None:
+                        self.refiner.jump(est.pose)
                 self.misses = 0
         return n_acc
-
-    def _map_cov_rb(self, Tbs: FloatArray, mi: NDArray[np.intp]) -> FloatArray:
-        """Map position covariance mapped into each observation's (range, bearing)."""
-        T = self.state.T_map_base
-        p_s = transform_points(T, Tbs[:, :2])  # scanner positions in the map frame
-        d = self.landmarks.xy_m[mi] - p_s
-        r = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-6)
-        J = np.empty((len(mi), 2, 2))  # d(range, bearing) / d(landmark xy)
-        J[:, 0, 0], J[:, 0, 1] = d[:, 0] / r, d[:, 1] / r
-        J[:, 1, 0], J[:, 1, 1] = -J[:, 0, 1] / r, J[:, 0, 0] / r
-        return np.asarray(J @ self.map_cov[mi] @ J.transpose(0, 2, 1))
 
     def visible(self, scans: Sequence[Scan], est: PoseEstimate) -> tuple[int, int]:
         """(map reflectors seen, distinct detections matching none) in ``scans`` at ``est``:
@@ -187,9 +218,8 @@ class Estimator:
             return 0, np.zeros((0, 2))
         pairs: list[tuple[int, int]] = []
         if np.all(np.isfinite(est.pose)) and np.all(np.isfinite(est.cov)):
-            pairs = associate_tracking(d.points_base, d.cov_base, est.pose, est.cov,
-                                       self.landmarks.xy_m, self.config.gate_chi2, self.map_cov,
-                                       d.scan_id)
+            pairs = associate(d, est.pose, est.cov, self.landmarks.xy_m, self.config.gate_chi2,
+                              self.map_cov)
         matched = {i for i, _ in pairs}
         rest = np.array([p for i, p in enumerate(d.points_base) if i not in matched])
         return len({m for _, m in pairs}), distinct_points(rest.reshape(-1, 2))

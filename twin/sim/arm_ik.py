@@ -1,0 +1,86 @@
+"""The printer's warm-started arm IK: nozzle down at a fixed base pose, on one reused MjData.
+
+The same damped-least-squares step as :func:`twin.sim.ik.solve_ik` (``dls_step``), iterated on
+one private ``MjData`` (``solve_ik`` allocates one per call, 1 ms on the full model, which
+dominates a warm-started solve); the cold start goes through ``solve_ik`` itself with its
+nullspace posture term. :mod:`twin.mission.printing` plans the joint trajectories with it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.sim.ik import DOWN, IKConfig, arm_index, dls_step, solve_ik
+
+FloatArray = NDArray[np.float64]
+
+
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
+
+
+class ArmIK:
+    """Warm-started DLS IK for ``nozzle_site`` (nozzle down) at a fixed base pose."""
+
+    def __init__(self, model: mujoco.MjModel, base_qpos_adr: NDArray[np.intp],
+                 T_world_base: FloatArray, q_ref: FloatArray,
+                 config: IKConfig = IKConfig(),  # noqa: B008 (frozen dataclass)
+                 site: str = "nozzle_site") -> None:
+        self.model = model
+        self.config = config
+        self.idx = arm_index(model, config.joint_names)
+        self.site_id = model.site(site).id
+        self.data = mujoco.MjData(model)
+        self.data.qpos[self.idx.qpos_adr] = q_ref
+        self.data.qpos[base_qpos_adr] = T_world_base
+        mujoco.mj_kinematics(model, self.data)
+        self.lo = self.idx.lower + config.joint_margin_rad
+        self.hi = self.idx.upper - config.joint_margin_rad
+        self._jacp = np.zeros((3, model.nv))
+        self._jacr = np.zeros((3, model.nv))
+        # live views of the private data (the bindings build a new array per attribute read)
+        self._qpos = self.data.qpos
+        self._tip = self.data.site_xpos[self.site_id]
+        self._z = self.data.site_xmat[self.site_id].reshape(3, 3)[:, 2]  # the site's z axis
+        self._J = np.empty((6, len(self.idx.dof_adr)))  # [jacp; w * projected jacr]
+
+    def first(self, target: FloatArray, q_init: FloatArray) -> tuple[FloatArray, bool, float]:
+        """Cold start through ``solve_ik`` (with its nullspace posture term)."""
+        r = solve_ik(self.model, self.data, "nozzle_site", target, DOWN, q_init, self.config)
+        return r.q, r.converged, r.pos_error_m
+
+    def solve(self, target: FloatArray, q0: FloatArray) -> tuple[FloatArray, bool, float]:
+        cfg, d, m, z, J = self.config, self.data, self.model, self._z, self._J
+        q = np.clip(np.asarray(q0, float), self.lo, self.hi)
+        err = math.inf
+        dx, dy, dz = DOWN.tolist()
+        for _ in range(cfg.max_iters):
+            self._qpos[self.idx.qpos_adr] = q
+            mujoco.mj_kinematics(m, d)
+            e_pos = target - self._tip
+            zx, zy, zz = z.tolist()
+            cross = np.array([zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx])  # z x DOWN
+            s = math.sqrt(float(cross @ cross))
+            ang = math.atan2(s, zx * dx + zy * dy + zz * dz)
+            e_rot = cross * (ang / s) if s > 1e-12 else np.zeros(3)
+            err = math.sqrt(float(e_pos @ e_pos))
+            if err <= cfg.tol_pos_m and ang <= cfg.tol_rot_rad:
+                return q, True, err
+            mujoco.mj_comPos(m, d)  # cdof for the Jacobian
+            mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
+            J[:3] = self._jacp[:, self.idx.dof_adr]
+            jr = (_EYE3 - np.outer(z, z)) @ self._jacr[:, self.idx.dof_adr]
+            np.multiply(cfg.rot_weight, jr, out=J[3:])
+            e = np.concatenate([e_pos, cfg.rot_weight * e_rot])
+            q = np.clip(q + dls_step(J, e, cfg.damping, cfg.max_step_rad), self.lo, self.hi)
+        return q, False, err
+
+
+def keyframe_arm_q(model: mujoco.MjModel, arm_qpos_adr: NDArray[np.intp], keyframe: str
+                   ) -> FloatArray:
+    """The arm joints (at ``arm_qpos_adr`` in qpos) of a keyframe posture of the model."""
+    return np.asarray(model.keyframe(keyframe).qpos, float)[arm_qpos_adr]
