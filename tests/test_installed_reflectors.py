@@ -95,3 +95,43 @@ def test_gauge_must_be_surveyed(tmp_path: Path) -> None:
     p.write_text(dump_yaml(doc, sort_keys=False))
     with pytest.raises(InputError, match="gauge"):
         load_world(p)
+
+
+def test_shipped_installed_world_serves_the_closed_in_stations(tmp_path: Path) -> None:
+    """``worlds/paper_installed.yaml``: every installed reflector stands out of the arm's sweep
+    (``arm_fan``, with the importer's ``ARM_GAP_M`` margin) at every station from its
+    installation on (the first version stood one 0.05 m inside S10's sweep: the arm hit it),
+    and each of S10-S15, with the units printed before it standing, sees all three (what
+    they were set up for: the walls hide all but 2-4 surveyed ones there)."""
+    from twin.building.reflectors import ARM_GAP_M, arm_fan
+    from twin.building.stations import a1_positions
+    from twin.experiment.scene import scan_at
+
+    doc = yaml.safe_load((ROOT / "worlds" / "paper_installed.yaml").read_text())
+    doc["robot"]["model"] = str(ROOT / "models" / "robot" / "robot.xml")
+    doc["scanner"]["samples"] = 1800
+    w = load_world(_write(tmp_path, doc, "inst.yaml"))
+    ids = [s.id for s in w.stations]
+    new = [r for r in w.reflectors if r.installed_at is not None]
+    assert len(new) == 3
+    for r in new:
+        for s in w.stations[ids.index(str(r.installed_at)):]:
+            a1 = a1_positions(np.array([s.xy]), s.yaw_rad, w.robot.arm_base_xy_m)[0]
+            fan = arm_fan(a1, w.unit(s.unit).geometry.points(0.05))
+            gap = float(np.linalg.norm(fan - np.asarray(r.xy), axis=1).min())
+            assert gap >= ARM_GAP_M, (r.id, s.id, gap)
+    for r in doc["reflectors"]:
+        r.pop("installed_at", None)  # standing from the start: scan_at shows every reflector
+    shown = load_world(_write(tmp_path, doc, "shown.yaml"))
+    for k in range(ids.index("S10"), len(ids)):
+        s = shown.stations[k]
+        scans = scan_at(shown, [st.unit for st in shown.stations[:k]],
+                        (s.xy[0], s.xy[1], s.yaw_rad), seed=k)
+        seen = [r.id for r in new if _seen_near(scans, r.xy) >= 2]
+        assert seen == [r.id for r in new], (s.id, seen)
+
+
+def _write(tmp_path: Path, doc: dict[str, Any], name: str) -> Path:
+    p = tmp_path / name
+    p.write_text(dump_yaml(doc, sort_keys=False))
+    return p

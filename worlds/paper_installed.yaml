@@ -8,9 +8,10 @@
 name: paper_installed
 description: >-
   The paper workshop (worlds/paper_workshop.yaml) with three reflectors a crew sets up during
-  the build (issue 28): not in the survey, standing from S10 on, on the inner faces of the walls
-  printed by then, at the scan plane, where S12-S15 (closed in by U8, U10, U11, U7) still see
-  them. Run with --refine-map: the robot learns them before it trusts them.
+  the build (issue 28): not in the survey, standing from S8 on (so the robot has S8 and S9 to
+  learn them before the walls close S10-S15 in), where S10-S15 (closed in by U8, U10, U11, U7)
+  still see them and out of the arm's sweep at every station from S8 on. Run with
+  --refine-map: the robot learns them before it trusts them.
 
 robot:
   model: ../models/robot/robot.xml
@@ -48,11 +49,15 @@ reflectors:
   - {id: l7, xy: [0.3780, 12.1500], side: left}
   - {id: l8, xy: [-0.9350, 6.8230], side: left}
   - {id: l9, xy: [-1.1860, 2.8220], side: left}
-  # set up when the robot arrives at S10 (assumption: poles on the floor against the walls'
-  # inner faces, 0.06 m off the face, out of the stations' footprints)
-  - {id: n1, xy: [5.4400, 8.5000], side: left, surveyed: false, installed_at: S10}
-  - {id: n2, xy: [1.4000, 10.0500], side: left, surveyed: false, installed_at: S10}
-  - {id: n3, xy: [1.4400, 8.0000], side: left, surveyed: false, installed_at: S10}
+  # set up when the robot arrives at S8 (assumption: poles on the floor). n1 against U7's
+  # inner face; n2 north of the U11/U12 line, seen through the 0.7 m gap between them; n3 west
+  # of the U5/U8 line, seen through the gap between U5 and U8. Each is at least 0.8 m from
+  # the arm's sweep (the plan area between A1 and the unit, twin.building.reflectors.arm_fan)
+  # of every station from S8 on, and clear of their footprints. (The first version stood n2
+  # against U10's face from S10 on: 0.05 m inside S10's sweep, the arm hit it, 12-14 ticks.)
+  - {id: n1, xy: [5.4400, 8.5000], side: left, surveyed: false, installed_at: S8}
+  - {id: n2, xy: [3.0500, 12.1000], side: left, surveyed: false, installed_at: S8}
+  - {id: n3, xy: [0.6000, 7.1000], side: left, surveyed: false, installed_at: S8}
 
 survey:
   sigma_m: 0.01                   # tape / laser distance meter over up to 15 m (assumption)
