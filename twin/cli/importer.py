@@ -36,6 +36,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "joint cast afterwards) so the arm clears it; default 0: every joint "
                         "flush (exact coverage)")
     p.add_argument("--out", required=True, help="world YAML file to write")
+    p.add_argument("--plan-spec", default=None, metavar="SPEC.yaml",
+                   help="also write a reflector-layout plan spec for the imported world "
+                        "(a band outside the site, the walls' faces inside; for twin "
+                        "plan-layout --world OUT --spec SPEC.yaml)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,9 +64,24 @@ def run(args: argparse.Namespace) -> int:
             dxf = dxf.with_thickness(args.thickness)
         if args.height is not None:
             dxf = dxf.with_height(args.height)
+    if args.plan_spec is not None:
+        from twin.tools.outpaths import check_out_file
+
+        check_out_file(args.plan_spec, "--plan-spec")
+        if Path(args.plan_spec).absolute() == Path(args.out).absolute():
+            raise InputError("--plan-spec", args.plan_spec, "a file other than --out")
     with step_bar("import", 3) as step:
         res = import_building(args.ifc or args.dxf, args.out, storey=args.storey, dxf=dxf,
                               seed=args.seed, cold_joint_m=args.cold_joint_m,
                               progress=sys.stderr.isatty(), step=step)
     print(site_report(res.site, res.world, Path(args.out)))
+    if args.plan_spec is not None:
+        from twin.building.layout_spec import house_plan_spec
+        from twin.tools.scanfile import write_text_atomic
+        from twin.tools.validate import dump_yaml
+
+        spec = house_plan_spec(res.world, Path(args.out), Path(args.plan_spec))
+        write_text_atomic(args.plan_spec, dump_yaml(spec, sort_keys=False))
+        print(f"wrote {args.plan_spec}: plan the reflectors with twin plan-layout --world "
+              f"{args.out} --spec {args.plan_spec} --out DIR")
     return 0

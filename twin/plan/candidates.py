@@ -134,6 +134,15 @@ def _reasons(world: World, spec: PlanSpec, P: FloatArray, in_plan: NDArray[np.bo
             gap = np.min([distance_to_footprint(P, float(c[0]), float(c[1]), yaw, L, W)
                           for c in cs], axis=0) - r
             mark(gap < clear, f"in the driving corridor {name}")
+    if ko.arm_sweeps:
+        from twin.building.reflectors import ARM_GAP_M, arm_fan
+        from twin.building.stations import a1_positions
+
+        for s in world.stations:
+            a1 = a1_positions(np.array([s.xy]), s.yaw_rad, world.robot.arm_base_xy_m)[0]
+            fan = cKDTree(arm_fan(a1, world.unit(s.unit).geometry.points(0.05)))
+            mark(fan.query(P)[0] < ARM_GAP_M, f"in the arm's sweep at station {s.id} "
+                 f"(+{ARM_GAP_M} m)")
     for area in ko.areas:
         mark(inside(area, P), f"in keep-out area {area.name}")
     if len(fixed_xy):

@@ -19,6 +19,7 @@ Format (every key but ``base_world`` and ``candidates`` optional; unknown keys a
       stations: true             # station footprints + the robot's clearance
       corridors: true            # straight drives home -> S1 -> S2 ... swept by the footprint
       wall_margin_m: 0.05        # free gap between a reflector and a wall's face
+      arm_sweeps: false          # also the plan area the arm sweeps at each station
       areas: [{name: gate, polygon: [[...], ...]}]
     fixed: [l1, l2]              # base-world reflector ids kept as they are (the survey gauge)
     requirements:
@@ -157,14 +158,15 @@ def _point(src: str, key: str, raw: Any) -> PointCandidate:
 
 def _keep_out(root: Node) -> KeepOut:
     n = root.child("keep_out", ("plan", "plan_margin_m", "stations", "corridors",
-                                "wall_margin_m", "areas"), {})
+                                "wall_margin_m", "areas", "arm_sweeps"), {})
     areas = []
     for k, raw in n.items("areas", []):
         a = Node(root.source, k, raw, ("name", "polygon"))
         areas.append(_polygon(root.source, k, a, k))
     return KeepOut(n.boolean("plan", True), n.num("plan_margin_m", 0.0, lo=0.0, hi=50.0),
                    n.boolean("stations", True), n.boolean("corridors", True),
-                   n.num("wall_margin_m", DEFAULT_WALL_MARGIN_M, lo=0.0, hi=5.0), tuple(areas))
+                   n.num("wall_margin_m", DEFAULT_WALL_MARGIN_M, lo=0.0, hi=5.0), tuple(areas),
+                   n.boolean("arm_sweeps", False))
 
 
 def _fixed(root: Node, world: World) -> tuple[str, ...]:

@@ -63,6 +63,10 @@ class KeepOut:
     corridors: bool = True
     wall_margin_m: float = DEFAULT_WALL_MARGIN_M
     areas: tuple[Polygon, ...] = ()
+    #: the plan area the arm sweeps at each station (A1 to its unit, with the importer's
+    #: ARM_GAP_M, twin.building.reflectors): a 1.2 m post there is hit by the arm. Off by
+    #: default (specs written before it keep their candidates).
+    arm_sweeps: bool = False
 
 
 @dataclass(frozen=True)
