@@ -72,24 +72,34 @@ def test_a_round_wall_becomes_arc_units_and_its_door_is_the_way_out(tmp_path, do
 
 
 @pytest.mark.parametrize("doors", [(), ((2.0, 4.0), (6.0, 7.5))])
-def test_arm_contacts_with_units_printed_before_are_joints(tmp_path, doors):
-    """A 9 m wall split into touching pieces: the arm printing a piece next to one standing
-    meets it at their joint (the wrist beside a flush wall), reported as a joint contact; the
-    same wall cut by 2 m and 1.5 m doors into pieces far apart: no contact at all."""
+def test_the_tilted_tool_clears_the_units_printed_before_at_their_joints(tmp_path, doors):
+    """A 9 m wall split into touching pieces: with the nozzle held vertical the arm printing
+    a piece next to one standing meets it at their joint (the wrist beside a flush wall); with
+    the tool tilted away (twin.world.tool_tilt, as the printer does) no station meets one. The
+    same wall cut by 2 m and 1.5 m doors into pieces far apart: no contact either way."""
     from twin.building.contacts import standing_contacts
     from twin.building.worldfile import write_world
+    from twin.world.arm_standing import arm_meets_boxes
+    from twin.world.reach import nozzle_heights_m
+    from twin.world.tool_tilt import unit_boxes
 
     ops = tuple(Opening(f"d{k}", "door", a, b, 0.0, 2.0) for k, (a, b) in enumerate(doors))
     w = Wall("w", "w", (0.0, 0.0), (9.0, 0.0), 0.2, 2.0, ops)
     site = plan_site(Building("b", (w,)), seed=1)
     world = write_world(site, tmp_path / "w.yaml")
-    contacts = standing_contacts(world)
+    assert len(world.units) >= 2 and standing_contacts(world) == []
+    vertical = []
+    for i, s in enumerate(world.stations):
+        boxes = [b for st in world.stations[:i] for b in unit_boxes(world, st.unit)]
+        z = nozzle_heights_m(world, s.unit)[[0, -1]]
+        vertical.append(arm_meets_boxes(world.robot.arm, (s.xy[0], s.xy[1], s.yaw_rad),
+                                        world.robot.arm_base_xy_m,
+                                        world.unit(s.unit).geometry.points(0.05), z, boxes, ()))
+    assert vertical[0] is None
     if doors:
-        assert contacts == []
-        return
-    assert len(world.units) >= 2 and contacts
-    assert all(c.joint for c in contacts)
-    assert world.stations[0].id not in {c.station for c in contacts}
+        assert all(v is None for v in vertical)
+    else:
+        assert any(v is not None and v.link == "wrist" for v in vertical[1:])
 
 
 def test_a_cold_joint_lets_the_arm_clear_the_unit_printed_before(tmp_path):

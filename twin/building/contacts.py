@@ -1,14 +1,14 @@
 """Where the arm printing a station's unit meets the walls printed before it (print order).
 
-The loader's link model (``twin.world.reach.arm_meets_standing``: the nozzle-down arm's
-capsules from the MJCF against every earlier unit standing at full height) is run for every
-station of an imported world. A contact with a unit the printed one touches
-(an end-to-end or T-joint) is a **joint** contact: the wrist (a 0.12 m ball 0.515 m above the
-nozzle tip, models/robot) cannot reach down beside a wall that stands flush against the path,
-whatever the pose, and printing the other unit first only moves the contact to it, so no
-station or order avoids it; the remedy is a cold joint (the later unit stopping short by the
-wrist's radius plus clearance, the gap cast afterwards) or printing both units' layers in
-turn. Any other contact is one a different pose or order could avoid.
+The link model (``twin.world.reach.arm_meets_standing``: the arm's links from the MJCF, the
+tool tilted away from the standing walls exactly as the printer's IK tilts it,
+:mod:`twin.world.tool_tilt`, against every earlier unit standing at full height) is run for
+every station of an imported world. With the nozzle vertical the wrist (0.515 m above the tip)
+cannot reach down beside a wall standing flush against the path (an end-to-end, L or
+T-joint); tilted it can (the lean ramps in over the last 0.4 m), and the station planner
+(:mod:`twin.building.standing`) takes poses from which the links clear the pieces a piece
+touches. What is left is reported: a contact (``joint`` when the two units touch) or a posture
+the tilted arm cannot take (``other`` empty: A1's range, reach or A5, unprintable as planned).
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ class StandingContact:
     target_xy: tuple[float, float]
     nozzle_z_m: float
     joint: bool  # the two units touch: an end or T-joint between them (module docstring)
+    # other == "": no wall met, the tilted posture is out of the arm's range (link: "a1",
+    # "reach" or "a5"; gap NaN)
 
 
 def standing_contacts(world: World) -> list[StandingContact]:
@@ -41,6 +43,10 @@ def standing_contacts(world: World) -> list[StandingContact]:
     for i, s in enumerate(world.stations):
         hit = arm_meets_standing(world, s, pts, half, [st.unit for st in world.stations[:i]])
         if hit is None:
+            continue
+        if not hit.wall:
+            out.append(StandingContact(s.id, s.unit, "", hit.link, hit.gap_m, hit.target_xy,
+                                       hit.nozzle_z_m, False))
             continue
         touch = half[s.unit] + half[hit.wall] + REACH_SPACING_M
         apart = float(np.linalg.norm(pts[hit.wall][:, None, :] - pts[s.unit][None], axis=2

@@ -8,7 +8,9 @@ Steps (each its own module): printable pieces (``pieces``), one station per piec
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -20,10 +22,19 @@ from twin.building.model import Building, Wall
 from twin.building.order import OrderItem, check_order, outside_region, plan_order
 from twin.building.pieces import LAYER_HEIGHT_M, Piece, wall_pieces
 from twin.building.reflectors import arm_fan, place_reflectors
-from twin.building.stations import RobotGeometry, StationPose, a1_positions, cover
+from twin.building.standing import replan_in_order
+from twin.building.stations import (
+    Coverage,
+    RobotGeometry,
+    StationPose,
+    a1_positions,
+    cover,
+    find_station,
+)
 from twin.core.robot_dims import ARM_BASE_XY_M, CLEARANCE_M, FOOTPRINT_M, REACH_M
 from twin.robot.occupancy import Obstacle
 from twin.world.arm import reach_band_m
+from twin.world.tool_tilt import WallBox
 
 #: assumption: an outside station's footprint reaches at most ~2.8 m beyond a wall's
 #: centreline (facing it: 0.25 m gap + 2.4 m length + half the thickness); 3 m plan margin.
@@ -112,6 +123,12 @@ def plan_site(building: Building, robot: RobotGeometry = DEFAULT_ROBOT,
              for p, st in zip(cov.pieces, cov.stations, strict=True)]
     inside = list(~outside(np.array([s.xy for s in cov.stations]).reshape(-1, 2)))
     order = plan_order(items, home[:2], yaw0, bounds, fp, cl, inside=inside, progress=progress)
+    if cold_joint_m <= 0.0:  # (a cold joint's gap changes the pieces after the order)
+        cov = replace(cov, stations=tuple(_replanned(
+            cov, order.sequence, robot, (plan_lo, plan_hi, outside), height, items,
+            (home[:2], yaw0, bounds, fp, cl))))
+        items = [OrderItem(st.xy, st.yaw_deg, p.points(0.05), 0.5 * p.wall.thickness_m)
+                 for p, st in zip(cov.pieces, cov.stations, strict=True)]
     drawn = np.array([[x, y] for _, x, y, _ in building.reflectors]).reshape(-1, 2)
     ring = ins = np.zeros((0, 2))
     if with_reflectors:
@@ -143,3 +160,27 @@ def plan_site(building: Building, robot: RobotGeometry = DEFAULT_ROBOT,
                     tuple(dropped) + cov.uncovered + tuple(gaps),
                     order.problems, home, plan_lo, plan_hi, ring, ins, drawn, robot, joints,
                     joined)
+
+
+def _replanned(cov: Coverage, seq: Sequence[int], robot: RobotGeometry,
+               plan: tuple[FloatArray, FloatArray, Any], height: float,
+               items: list[OrderItem], legs: tuple[Any, ...]) -> list[StationPose]:
+    """The stations with those whose arm meets the pieces printed before them moved
+    (:func:`twin.building.standing.replan_in_order`), each move kept only if every leg of the
+    order stays open (``check_order``). ``plan``: the plan's corners and the outside test."""
+    plan_lo, plan_hi, outside = plan
+    walls_pts = [(p.points(0.05), 0.5 * p.wall.thickness_m) for p in cov.pieces]
+    poses = list(cov.stations)
+
+    def find(piece: Piece, boxes: Sequence[WallBox]) -> StationPose | None:
+        i = cov.pieces.index(piece)
+        st, _ = find_station(piece, walls_pts, robot, plan_lo, plan_hi,
+                             (poses[i].yaw_deg,), outside, height, standing=boxes,
+                             strict=True)
+        if st is None:
+            return None
+        trial = list(items)
+        trial[i] = OrderItem(st.xy, st.yaw_deg, items[i].polyline, items[i].half_thickness_m)
+        return None if check_order(trial, seq, *legs) else st
+
+    return replan_in_order(list(cov.pieces), poses, seq, robot, height, find)

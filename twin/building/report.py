@@ -9,6 +9,10 @@ from twin.building.coverage import site_coverage
 from twin.building.plan import SitePlan
 from twin.world import World
 
+#: what an ARM line without a wall names (twin.world.arm_standing.arm_meets_boxes)
+LIMITS = {"a1": "the wrist's A1 path leaves A1's range", "reach": "the wrist out of reach",
+          "a5": "A5 beyond its range"}
+
 
 def site_report(site: SitePlan, world: World, out: Path) -> str:
     b = site.building
@@ -38,14 +42,19 @@ def site_report(site: SitePlan, world: World, out: Path) -> str:
             lines.append(f"COVERED TWICE {c.wall.name} ({c.wall.entity}) s {s0:.3f}..{s1:.3f} m")
     contacts = standing_contacts(world)
     n_joint = sum(c.joint for c in contacts)
-    lines.append(f"arm vs walls printed before: {len(contacts)} of {len(world.stations)} stations "
-                 f"meet one ({n_joint} at a joint: the wrist cannot reach down beside a wall "
-                 "standing flush against the path, see twin/building/contacts.py)")
+    lines.append(f"arm vs walls printed before (the tool tilted away from them): "
+                 f"{len(contacts)} of {len(world.stations)} stations meet one or cannot take "
+                 f"the tilted posture ({n_joint} at a joint; twin/building/contacts.py)")
     for k in contacts:
+        where = (f"reaching for ({k.target_xy[0]:.2f}, {k.target_xy[1]:.2f}) at nozzle height "
+                 f"{k.nozzle_z_m:.2f} m")
+        if not k.other:
+            lines.append(f"ARM {k.station} ({k.unit}): unprintable tilted, {LIMITS[k.link]} "
+                         f"{where}")
+            continue
         lines.append(f"ARM {k.station} ({k.unit}): the {k.link} meets {k.other} "
-                     f"({'joint' if k.joint else 'not at a joint'}) reaching for "
-                     f"({k.target_xy[0]:.2f}, {k.target_xy[1]:.2f}) at nozzle height "
-                     f"{k.nozzle_z_m:.2f} m, gap {k.gap_m:+.3f} m")
+                     f"({'joint' if k.joint else 'not at a joint'}) {where}, gap "
+                     f"{k.gap_m:+.3f} m")
     for prob in site.order_problems:
         lines.append(f"ORDER: {prob}")
     if b.skipped:

@@ -25,7 +25,7 @@ constraint that failed.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,8 +34,10 @@ from tqdm import tqdm
 
 from twin.building.footprint import FloatArray
 from twin.building.pieces import LAYER_HEIGHT_M, Piece, split
+from twin.building.standing import clears_standing, near_boxes
 from twin.world.arm import ArmGeometry
 from twin.world.arm_clearance import print_check
+from twin.world.tool_tilt import WallBox
 
 #: assumption: 10 cm off the reach band's ends: the top layers of 2.7 m walls are printed
 #: at a nozzle height where the measured reach (models/robot/README.md) differs by cm, and
@@ -90,9 +92,12 @@ def a1_positions(centres: FloatArray, yaw_rad: float, arm_xy: tuple[float, float
 def find_station(piece: Piece, walls_pts: list[tuple[FloatArray, float]], robot: RobotGeometry,
                  plan_lo: FloatArray, plan_hi: FloatArray, yaws_deg: tuple[float, ...],
                  outside: Callable[[FloatArray], NDArray[np.bool_]] | None = None,
-                 wall_height_m: float = 0.0) -> tuple[StationPose | None, str]:
+                 wall_height_m: float = 0.0, *, standing: Sequence[WallBox] = (),
+                 strict: bool = False) -> tuple[StationPose | None, str]:
     """The best station for one piece, or None and the reason (``wall_height_m`` > 0: only
-    poses from which the arm prints it, see the module docstring)."""
+    poses from which the arm prints it, see the module docstring; of those the best that
+    also clears the ``standing`` boxes, :mod:`twin.building.standing`, if any does; with
+    ``strict`` only such a pose)."""
     pts = piece.points(0.05)
     L, W = robot.footprint_m
     lo, hi = robot.reach_m[0] + REACH_MARGIN_M, robot.reach_m[1] - REACH_MARGIN_M
@@ -139,9 +144,14 @@ def find_station(piece: Piece, walls_pts: list[tuple[FloatArray, float]], robot:
             h = piece.height_m if piece.height_m is not None else wall_height_m
             n_layers = max(1, int(round(h / LAYER_HEIGHT_M)))
             half_t = 0.5 * piece.wall.thickness_m
-            first = next((int(j) for j in order if print_check(
+            printable = [int(j) for j in order if print_check(
                 robot.arm, (*cand[keep][j], yaw), robot.arm_base_xy_m, pts, LAYER_HEIGHT_M,
-                n_layers, half_t) is None), None)
+                n_layers, half_t) is None]
+            if not printable:
+                continue
+            first = next((j for j in printable if clears_standing(
+                robot.arm, (*cand[keep][j], yaw), robot.arm_base_xy_m, pts, n_layers,
+                standing)), None if strict else printable[0])
             if first is None:
                 continue
             order = np.array([first])
@@ -176,11 +186,20 @@ def cover(pieces: list[Piece], robot: RobotGeometry, plan_lo: FloatArray, plan_h
                                     - (robot.footprint_m[1] / 2 + robot.clearance_m) ** 2))
     for piece in tqdm(pieces, desc="stations", unit="piece", disable=not progress, leave=False):
         n0 = max(1, math.ceil(piece.length_m / reach_len))
-        for yaws, n in [(yaws_deg[:1], n) for n in range(n0, n0 + max_split)] + \
-                [(yaws_deg, n) for n in range(n0, n0 + max_split)]:
+        tries = [(yaws_deg[:1], n) for n in range(n0, n0 + max_split)] + \
+            [(yaws_deg, n) for n in range(n0, n0 + max_split)]
+        # first a split and pose whose arm clears the pieces this one touches (standing, the
+        # tool tilted: twin.building.standing), else the first the arm prints at all
+        for strict, (yaws, n) in [(True, t) for t in tries] + [(False, t) for t in tries]:
+            if strict and wall_height_m <= 0:
+                continue
             parts = split(piece, n)
+            others = [q for q in pieces if q is not piece] + parts
             found = [find_station(p, walls_pts, robot, plan_lo, plan_hi, yaws, outside,
-                                  wall_height_m) for p in parts]
+                                  wall_height_m,
+                                  standing=near_boxes(p, others, wall_height_m)
+                                  if wall_height_m > 0 else (), strict=strict)
+                     for p in parts]
             if all(f[0] is not None for f in found):
                 done.extend(parts)
                 poses.extend(f[0] for f in found if f[0] is not None)

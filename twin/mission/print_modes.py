@@ -11,7 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from twin.mission.deposition import DepositionRecorder, PrintFailure
-from twin.mission.printing import fast_poses, plan_print
+from twin.mission.fast_poses import fast_poses
+from twin.mission.printing import plan_print
 from twin.sim.arm_ik import ArmIK
 
 if TYPE_CHECKING:
@@ -33,7 +34,7 @@ def print_full(p: Printer, uid: str, polys: list[FloatArray], ik: ArmIK, T_est: 
                       speed_m_s=cfg.print_speed_m_s, spacing_m=cfg.ik_spacing_m,
                       q_start=plant.arm_q(), q_ready=p.q_ready, q_end=p.q_stow,
                       travel_speed_rad_s=cfg.travel_speed_rad_s, T_map_base_est=T_est,
-                      arm_base_xy=arm_xy)
+                      arm_base_xy=arm_xy, tilt=p.tilt(uid))
     L = w.unit(uid).geometry.length_m
     rec = DepositionRecorder(plant.sim.walls.chunks[uid], L)
     tol = cfg.nozzle_tolerance_m
@@ -98,8 +99,12 @@ def print_fast(p: Printer, uid: str, polys: list[FloatArray], ik: ArmIK,
     layers = p.layers(uid)
     fp = fast_poses(ik, polys, layers=layers, layer_height_m=w.walls.layer_height_m,
                     q_ready=p.q_ready, T_map_base_est=T_est, arm_base_xy=arm_xy,
-                    approach_m=CLEAR_ABOVE_M, leave_m=LEAVE_ABOVE_M)
+                    approach_m=CLEAR_ABOVE_M, leave_m=LEAVE_ABOVE_M, tilt=p.tilt(uid),
+                    q_stow=p.q_stow)
     length_m = w.unit(uid).geometry.length_m
+    sweeps = dict(fp.sweeps)
+    for q in fp.approach:
+        p.move_arm(q)
     p.move_arm(fp.above_start)
     n = fp.layers.shape[1]
     tol = cfg.nozzle_tolerance_m
@@ -112,6 +117,8 @@ def print_fast(p: Printer, uid: str, polys: list[FloatArray], ik: ArmIK,
             break
         q = fp.layers[k, j]
         if k == 0 or j != min(n - 1, (k - 1) * n // layers):
+            for v in sweeps.get(k, ()):
+                p.move_arm(v)
             p.move_arm(q)
         q0, t0 = plant.arm_command(), loop.time_s
         dq = (q - q0) / cfg.fast_layer_s  # one layer up while the layer is laid
@@ -121,5 +128,7 @@ def print_fast(p: Printer, uid: str, polys: list[FloatArray], ik: ArmIK,
         plant.set_arm_command(q)
         plant.set_wall_layers(uid, k + 1)
     p.move_arm(fp.above_end)
+    for q in fp.leave:
+        p.move_arm(q)
     p.move_arm(p.q_stow)
     return failure

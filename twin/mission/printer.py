@@ -22,9 +22,10 @@ from twin.mission.closed_loop import ClosedLoop
 from twin.mission.config import MissionConfig
 from twin.mission.deposition import DepositionRecorder, PrintReport
 from twin.mission.print_modes import print_fast, print_full
-from twin.mission.printing import placement_error_m
+from twin.mission.printing import Tilt, placement_error_m
 from twin.sim.arm_ik import ArmIK, keyframe_arm_q
 from twin.world.schema import Station, World
+from twin.world.tool_tilt import tall_walls_near, tilt_boxes, unit_boxes
 
 FloatArray = NDArray[np.float64]
 
@@ -51,6 +52,17 @@ class Printer:
         n = (w.unit(uid).n_layers(w.walls) if uid in self.cfg.preprinted_units
              else self.layers(uid))
         return n * w.walls.layer_height_m
+
+    def tilt(self, uid: str) -> Tilt:
+        """The walls standing while unit ``uid`` is printed (every other unit with a layer
+        begun, to the height it stands), which the nozzle tilts away from
+        (:mod:`twin.world.tool_tilt`)."""
+        w, walls = self.world, self.loop.plant.sim.walls
+        lh = w.walls.layer_height_m
+        boxes = [b for u in w.units if u.id != uid and walls.printed_m(u.id) > 0.0
+                 for b in unit_boxes(w, u.id, math.ceil(walls.printed_layers(u.id) - 1e-9) * lh)]
+        return Tilt(tilt_boxes(w, uid, boxes), w.robot.arm.tool_m,
+                    w.unit(uid).geometry.points(0.05), tall_walls_near(w, uid, boxes))
 
     def print_unit(self, st: Station, T_est: FloatArray) -> PrintReport:
         """Print the station's unit (legs already down): placement error, nozzle RMS (NaN in

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import bisect
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +26,7 @@ from numpy.typing import NDArray
 from twin.core.geometry import compose, inverse, transform_points
 from twin.sim.arm_ik import ArmIK
 from twin.world.arm import a1_path_rad, a1_shift_rad
+from twin.world.tool_tilt import WallBox, path_tangents, tool_axis, tool_leans
 from twin.world.units import resample
 
 FloatArray = NDArray[np.float64]
@@ -50,8 +52,8 @@ def placement_error_m(polylines_world: Sequence[FloatArray], offset: FloatArray,
     return float(np.mean(np.linalg.norm(transform_points(offset, pts) - pts, axis=1)))
 
 
-def layer_z_m(layer: int, layer_height_m: float) -> float:
-    """Nozzle height of a layer: its mid-height."""
+def layer_z_m(layer: Any, layer_height_m: float) -> Any:
+    """Nozzle height of a layer (an int or an array of them): its mid-height."""
     return (layer + 0.5) * layer_height_m
 
 
@@ -126,50 +128,41 @@ def a1_start(ik: ArmIK, q: FloatArray, polylines_world: Sequence[FloatArray],
 
 
 @dataclass(frozen=True)
-class FastPoses:
-    """Fast mode's arm postures: per layer (k, 3, 6) at the start, middle and end of the path
-    at the layer's nozzle height, and above the first point (before) and the last (after)."""
+class Tilt:
+    """The walls standing beside the unit (:mod:`twin.world.tool_tilt`) and the tool's length:
+    what the nozzle's axis along the path follows (no boxes: straight down)."""
 
-    layers: FloatArray
-    above_start: FloatArray
-    above_end: FloatArray
-    ik_errors_m: FloatArray  # (k, 3): each posture's IK miss of its target
+    boxes: tuple[WallBox, ...] = ()
+    tool_m: float = 0.515
+    #: the unit's path, densely sampled (its direction at the points asked for)
+    path: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: walls taller than the stowed wrist stand by (the unit's own or one printed before):
+    #: the approach and the leave go through the stowed posture turned to the path
+    tall: bool = False
 
-
-def fast_poses(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
-               layer_height_m: float, q_ready: FloatArray, T_map_base_est: FloatArray,
-               arm_base_xy: FloatArray, approach_m: float, leave_m: float) -> FastPoses:
-    """The postures fast mode visits: every layer at its own nozzle height (the arm rises
-    with the wall, so the wrist stays above what is printed), approached ``approach_m``
-    above the first layer's start and left ``leave_m`` above the top layer's end."""
-    pts = np.concatenate([np.asarray(p, float) for p in polylines_world], axis=0)
-    picks = [pts[0], pts[len(pts) // 2], pts[-1]]
-    out = np.zeros((layers, len(picks), 6))
-    errs = np.zeros((layers, len(picks)))
-    for k in range(layers):
-        z = layer_z_m(k, layer_height_m)
-        for j, p in enumerate(picks):
-            target = np.array([p[0], p[1], z])
-            if k == 0 and j == 0:
-                q0 = a1_start(ik, q_ready, polylines_world, T_map_base_est, arm_base_xy)
-                out[k, j], _, errs[k, j] = ik.first(target, q0)
-            else:
-                out[k, j], _, errs[k, j] = ik.solve(target, out[k - 1, j] if k else out[k, j - 1])
-    z0, z1 = layer_z_m(0, layer_height_m), layer_z_m(layers - 1, layer_height_m)
-    above_start = ik.solve(np.array([*picks[0], z0 + approach_m]), out[0, 0])[0]
-    above_end = ik.solve(np.array([*picks[-1], z1 + leave_m]), out[-1, -1])[0]
-    return FastPoses(out, above_start, above_end, errs)
+    def axes(self, xy: FloatArray, z_m: FloatArray) -> FloatArray:
+        """The nozzle's z axis (k, n, 3) at the points (n, 2) and nozzle heights (k,)."""
+        p = np.asarray(xy, float).reshape(-1, 2)
+        tan = None
+        if len(self.path) > 1:
+            near = np.argmin(np.linalg.norm(self.path[None] - p[:, None], axis=2), axis=1)
+            tan = path_tangents(self.path)[near]
+        lean = tool_leans(p, np.atleast_1d(z_m), self.boxes, self.tool_m, tan)
+        return tool_axis(lean, self.tool_m)
 
 
 def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                layer_height_m: float, speed_m_s: float, spacing_m: float, q_start: FloatArray,
                q_ready: FloatArray, q_end: FloatArray, travel_speed_rad_s: float,
-               T_map_base_est: FloatArray, arm_base_xy: FloatArray) -> ArmTrajectory:
+               T_map_base_est: FloatArray, arm_base_xy: FloatArray,
+               tilt: Tilt = Tilt()) -> ArmTrajectory:  # noqa: B008 (frozen dataclass)
     """Joint trajectory printing ``layers`` layers of the unit, from ``q_start`` to ``q_end``.
 
-    ``q_ready`` is the posture the first IK starts from (A1 is turned towards the target).
+    ``q_ready`` is the posture the first IK starts from (A1 is turned towards the target);
+    the nozzle tilted away from standing walls (``tilt``).
     """
     paths = [resample(np.asarray(p, float), spacing_m) for p in polylines_world]
+    axes = tilt.axes(np.concatenate(paths), layer_z_m(np.arange(layers), layer_height_m))
     seg_len = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
                for p in paths]
     L = float(sum(s[-1] for s in seg_len))
@@ -189,10 +182,11 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                 target = np.array([xy[0], xy[1], z])
                 if q_last is None:
                     q, ok, err = ik.first(target, a1_start(ik, q_ready, polylines_world,
-                                                           T_map_base_est, arm_base_xy))
+                                                           T_map_base_est, arm_base_xy),
+                                          axes[k, j])
                 else:
                     warm = q_prev_layer[j] if (i == 0 and q_prev_layer) else q_last
-                    q, ok, err = ik.solve(target, warm)
+                    q, ok, err = ik.solve(target, warm, axes[k, j])
                 n_fail += not ok
                 max_err = max(max_err, err)
                 if i == 0:  # travel (no material) to the start of the polyline, then settle

@@ -1,4 +1,8 @@
-"""The printer's warm-started arm IK: nozzle down at a fixed base pose, on one reused MjData.
+"""The printer's warm-started arm IK: nozzle down (or tilted) at a fixed base pose, on one MjData.
+
+The nozzle's z axis is held along ``axis`` (default straight down; beside a standing wall the
+tilted axis of :func:`twin.world.tool_tilt.tool_axis`, the same lean the importer's link model
+checks), the roll about it free.
 
 The same damped-least-squares step as :func:`twin.sim.ik.solve_ik` (``dls_step``), iterated on
 one private ``MjData`` (``solve_ik`` allocates one per call, 1 ms on the full model, which
@@ -48,22 +52,26 @@ class ArmIK:
         self._z = self.data.site_xmat[self.site_id].reshape(3, 3)[:, 2]  # the site's z axis
         self._J = np.empty((6, len(self.idx.dof_adr)))  # [jacp; w * projected jacr]
 
-    def first(self, target: FloatArray, q_init: FloatArray) -> tuple[FloatArray, bool, float]:
+    def first(self, target: FloatArray, q_init: FloatArray, axis: FloatArray = DOWN
+              ) -> tuple[FloatArray, bool, float]:
         """Cold start through ``solve_ik`` (with its nullspace posture term)."""
-        r = solve_ik(self.model, self.data, "nozzle_site", target, DOWN, q_init, self.config)
+        r = solve_ik(self.model, self.data, "nozzle_site", target, axis, q_init, self.config)
         return r.q, r.converged, r.pos_error_m
 
-    def solve(self, target: FloatArray, q0: FloatArray) -> tuple[FloatArray, bool, float]:
+    def solve(self, target: FloatArray, q0: FloatArray, axis: FloatArray = DOWN
+              ) -> tuple[FloatArray, bool, float]:
+        """Warm start from ``q0``: (joints, converged, position error [m]); the nozzle's z
+        axis along ``axis`` (a unit vector) within ``tol_rot_rad``."""
         cfg, d, m, z, J = self.config, self.data, self.model, self._z, self._J
         q = np.clip(np.asarray(q0, float), self.lo, self.hi)
         err = math.inf
-        dx, dy, dz = DOWN.tolist()
+        dx, dy, dz = np.asarray(axis, float).tolist()
         for _ in range(cfg.max_iters):
             self._qpos[self.idx.qpos_adr] = q
             mujoco.mj_kinematics(m, d)
             e_pos = target - self._tip
             zx, zy, zz = z.tolist()
-            cross = np.array([zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx])  # z x DOWN
+            cross = np.array([zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx])  # z x axis
             s = math.sqrt(float(cross @ cross))
             ang = math.atan2(s, zx * dx + zy * dy + zz * dz)
             e_rot = cross * (ang / s) if s > 1e-12 else np.zeros(3)

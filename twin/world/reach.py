@@ -18,14 +18,10 @@ from numpy.typing import NDArray
 
 from twin.core.geometry import transform_points
 from twin.world.arm import A1_MARGIN_RAD, a1_world_xy, reach_band_m
-from twin.world.arm_clearance import (
-    CLEARANCE_M,
-    ArmConflict,
-    WallColumns,
-    arm_conflict,
-    print_check,
-)
+from twin.world.arm_clearance import CLEARANCE_M, ArmConflict, print_check
+from twin.world.arm_standing import arm_meets_boxes
 from twin.world.schema import Station, World
+from twin.world.tool_tilt import tilt_boxes, unit_boxes
 
 FloatArray = NDArray[np.float64]
 REACH_SPACING_M = 0.05  # centreline sampling of the check
@@ -98,13 +94,15 @@ def arm_meets_standing(w: World, s: Station, pts: dict[str, FloatArray],
                        half: dict[str, float], standing: list[str]) -> ArmConflict | None:
     """The first place where the arm printing the station's unit meets a wall of the
     ``standing`` units (at their full height; six layers of the unit checked, first to last),
-    or None. ``pts``/``half``: every unit's centreline points and half thickness."""
+    the tool tilted away from them as the printer tilts it
+    (:func:`twin.world.arm_standing.arm_meets_boxes`), or None. ``pts``: every unit's
+    centreline points (``half`` is kept for the callers: the boxes carry the thickness)."""
     z = nozzle_heights_m(w, s.unit)
     kk = np.unique(np.linspace(0, len(z) - 1, 6).round().astype(int))
     a1 = a1_world_xy((s.xy[0], s.xy[1], s.yaw_rad), w.robot.arm_base_xy_m)
     far = w.robot.reach_m[1] + 0.5  # beyond the reach band (+ the link radii): never met
-    walls = [WallColumns(uid, pts[uid], half[uid],
-                         np.full(len(kk), w.unit(uid).wall_height_m(w.walls)))
-             for uid in standing if np.linalg.norm(pts[uid] - a1, axis=1).min() < far]
-    return arm_conflict(w.robot.arm, (s.xy[0], s.xy[1], s.yaw_rad), w.robot.arm_base_xy_m,
-                        pts[s.unit], z[kk], walls)
+    boxes = [b for uid in standing if np.linalg.norm(pts[uid] - a1, axis=1).min() < far
+             for b in unit_boxes(w, uid)]
+    every = [b for uid in standing for b in unit_boxes(w, uid)]
+    return arm_meets_boxes(w.robot.arm, (s.xy[0], s.xy[1], s.yaw_rad), w.robot.arm_base_xy_m,
+                           pts[s.unit], z[kk], boxes, tilt_boxes(w, s.unit, every))
