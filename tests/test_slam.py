@@ -264,3 +264,19 @@ def test_decoys_and_spurious_echoes_not_promoted_and_do_not_steer() -> None:
     assert len(be.candidates) > 1
     _, _, clean, _ = _run(7, unlabelled=_decoy_and_echoes(7), strip=True)
     np.testing.assert_array_equal(poses, clean)  # same bits: candidates never enter the state
+
+
+def test_no_twin_beside_a_learned_reflector() -> None:
+    """Once a reflector is learned, a target 2 cm beside it (the same reflector seen through a
+    pose error, outside the learned one's tight gate, or a decoy) is never learned as a second
+    reflector: the paper_installed mission of survey seed 9 learned n2 twice, 6 mm apart, and
+    the next fix there saw one detection inside two gates (no finite protection level)."""
+    def twin(k: int, T: FloatArray) -> FloatArray:
+        pts = [NEW_XY]
+        if k >= 45:  # from the second station's drive on: by then new1 is learned
+            pts.append(NEW_XY + np.array([0.0, 0.02]))
+        return np.array(pts)
+
+    be = _run(5, unlabelled=twin)[0]
+    assert list(be.learned) == ["new1"], be.learned
+    assert be.learned["new1"].promoted_at < 45  # the case is the one described

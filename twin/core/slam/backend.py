@@ -164,20 +164,24 @@ class SlamBackend:
 
     def _gate(self, xy: FloatArray, cov: FloatArray) -> str | None:
         """"map" (a mapped reflector within the gate, or a target within
-        ``min_separation_m`` of a surveyed one), a learned id, or None."""
+        ``min_separation_m`` of a surveyed one or of a learned one outside its gate), a
+        learned id, or None."""
         allxy = np.vstack([self.sm.map_xy, self.sm.gauge_xy])
         d = allxy - xy
         dist = np.hypot(d[:, 0], d[:, 1])
         k = int(np.argmin(dist))
         rid = (self.ids + list(self.gauge))[k]
-        if rid not in self.learned and float(dist[k]) < self.cfg.min_separation_m:
+        near = float(dist[k]) < self.cfg.min_separation_m
+        if near and rid not in self.learned:
             return "map"  # beside a mapped reflector: its own biased view, or a decoy
         C = cov.copy()
         cov_map = self._current_cov()
         if k < len(self.ids) and cov_map is not None:
             C += cov_map[2 * k:2 * k + 2, 2 * k:2 * k + 2]
         if float(d[k] @ np.linalg.solve(C, d[k])) > self.cfg.gate_chi2:
-            return None
+            # beside a learned reflector but outside its gate: the same reflector seen through
+            # a pose error, or a decoy; never a second candidate (one reflector twice)
+            return "map" if near else None
         return rid if rid in self.learned else "map"
 
     def _track(self, T: FloatArray, xy: FloatArray, meas: FloatArray, posec: FloatArray,
@@ -195,6 +199,11 @@ class SlamBackend:
         best.add(T[:2], xy, meas, posec, cfg.viewpoint_spacing_m)
         if best.promotable(cfg):
             cxy, ccov = best.estimate()
+            mapped = np.vstack([self.sm.map_xy, self.sm.gauge_xy])
+            if float(np.hypot(*(mapped - cxy).T).min()) < self.cfg.min_separation_m:
+                # a twin of a reflector promoted while this one was tracked beside it
+                self.candidates = [c for c in self.candidates if c is not best]
+                return
             taken = {*self.ids, *self.gauge}
             rid = next(f"new{k}" for k in range(1, len(taken) + 2) if f"new{k}" not in taken)
             self.ids.append(rid)
