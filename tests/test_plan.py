@@ -230,3 +230,19 @@ def test_visibility_on_the_executor_equals_in_process() -> None:
     np.testing.assert_array_equal(here.visible, there.visible)
     np.testing.assert_allclose(here.T_base_scanner, there.T_base_scanner, atol=1e-12)
     assert here.n_rays == there.n_rays
+
+
+def test_local_search_stops_at_its_budget() -> None:
+    """A spent budget stops repair and the local moves at once and says so; an ample one
+    repairs the same start to a layout with no deficit (the budget changes nothing then)."""
+    from twin.plan.optimize import Budget, improve, repair
+
+    prob = _tiny_problem(3)
+    start = np.zeros(0, dtype=np.intp)  # nothing chosen: every pose short of k
+    spent = Budget(0.0)
+    got = improve(prob, repair(prob, start, np.random.default_rng(0), budget=spent),
+                  np.random.default_rng(0), 3, spent)
+    assert spent.hit and len(got) == 0
+    ample = Budget(600.0)
+    fixed = repair(prob, start, np.random.default_rng(0), budget=ample)
+    assert not ample.hit and score(prob, fixed).deficit == 0

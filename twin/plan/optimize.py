@@ -37,6 +37,10 @@ from twin.plan.problem import IntArray, Problem, Score, bounds_ok, layout_geomet
 ADD_POOL = 150  # candidates tried per repair step (seeded sample; assumption: time budget)
 MOVE_RADIUS_M = 2.0  # local moves go to candidates within this distance (assumption)
 MOVE_POOL = 12  # nearby candidates tried per reflector and pass
+#: the local search's budget, in units of the IP's time limit (assumption: the search
+#: finishes well within it on the paper world; a planner that runs an hour in silence is
+#: one nobody waits for)
+LOCAL_BUDGET_X = 5.0
 
 
 def greedy_cover(prob: Problem) -> IntArray:
@@ -81,15 +85,31 @@ def _swap(S: IntArray, out: int, c: int) -> IntArray:
     return np.array(sorted([c, *S[S != out].tolist()]), dtype=np.intp)
 
 
-def repair(prob: Problem, S: IntArray, rng: np.random.Generator, max_steps: int = 60
-           ) -> IntArray:
+class Budget:
+    """The local search's time budget (repair and local moves): past its deadline every loop
+    stops at its next step and the result says so (a layout of 30-40 reflectors with the
+    matching margin can otherwise search for hours: each score enumerates its triangles)."""
+
+    def __init__(self, seconds: float) -> None:
+        self.deadline = time.perf_counter() + seconds
+        self.hit = False
+
+    def over(self) -> bool:
+        if time.perf_counter() > self.deadline:
+            self.hit = True
+        return self.hit
+
+
+def repair(prob: Problem, S: IntArray, rng: np.random.Generator, max_steps: int = 60,
+           budget: Budget | None = None) -> IntArray:
     """Add / move until every requirement holds or no step helps (module docstring, step 2)."""
+    budget = budget or Budget(float("inf"))
     S = np.asarray(S, dtype=np.intp)
     cur = score(prob, S)
     fixed = set(prob.fixed.tolist())
     tree = cKDTree(prob.xy)
     for _ in range(max_steps):
-        if cur.violations == 0:
+        if cur.violations == 0 or budget.over():
             break
         trials: list[IntArray] = []
         if cur.conflicts and prob.matching is not None:  # move a confusable triangle's vertex
@@ -109,18 +129,24 @@ def repair(prob: Problem, S: IntArray, rng: np.random.Generator, max_steps: int 
             pool = np.array([c for c in pool if c not in S and _spaced(prob, S, int(c))],
                             dtype=np.intp)
             trials += [_with(S, int(c)) for c in rng.permutation(pool)[:ADD_POOL]]
-        if not trials:
+        scored = []
+        for T in trials:
+            scored.append((score(prob, T), T))
+            if budget.over():
+                break
+        if not scored:
             break
-        best = min(trials, key=lambda T: score(prob, T).key())
-        sb = score(prob, best)
+        sb, best = min(scored, key=lambda st: st[0].key())
         if sb.violations >= cur.violations and sb.key() >= cur.key():
             break
         S, cur = best, sb
     return S
 
 
-def improve(prob: Problem, S: IntArray, rng: np.random.Generator, passes: int) -> IntArray:
+def improve(prob: Problem, S: IntArray, rng: np.random.Generator, passes: int,
+            budget: Budget | None = None) -> IntArray:
     """Drop and move (module docstring, step 3); never makes a feasible layout infeasible."""
+    budget = budget or Budget(float("inf"))
     S = np.asarray(S, dtype=np.intp)
     cur = score(prob, S)
     fixed = set(prob.fixed.tolist())
@@ -128,11 +154,15 @@ def improve(prob: Problem, S: IntArray, rng: np.random.Generator, passes: int) -
     for _ in range(passes):
         changed = False
         for j in sorted(set(S.tolist()) - fixed, key=lambda j: -prob.cost[j]):
+            if budget.over():
+                return S
             T = S[S != j]
             st = score(prob, T)
             if st.violations <= cur.violations and st.key() < cur.key():
                 S, cur, changed = T, st, True
         for j in rng.permutation(sorted(set(S.tolist()) - fixed)):
+            if budget.over():
+                return S
             near = [c for c in tree.query_ball_point(prob.xy[j], MOVE_RADIUS_M) if c not in S]
             for c in rng.permutation(near)[:MOVE_POOL] if near else []:
                 if not _spaced(prob, S, int(c), ignore=int(j)):
@@ -163,6 +193,7 @@ class PlanResult:
     ip_rounds: int = 1
     ip_cuts: int = 0
     ip_feasible: bool = False  # the last IP solution meets every requirement as it is
+    local_budget_hit: bool = False  # the local search stopped at its time budget
 
 
 def optimize(prob: Problem, time_limit_s: float, passes: int, seed: int) -> PlanResult:
@@ -171,10 +202,12 @@ def optimize(prob: Problem, time_limit_s: float, passes: int, seed: int) -> Plan
     rng = np.random.default_rng(seed)
     gc = greedy_cover(prob)
     start = ip.selected if len(ip.selected) else gc  # no IP incumbent within the time limit
-    S = improve(prob, repair(prob, start, rng), rng, passes)
-    G = improve(prob, repair(prob, gc, np.random.default_rng(seed)), np.random.default_rng(seed),
-                passes)
+    budget = Budget(LOCAL_BUDGET_X * time_limit_s)
+    S = improve(prob, repair(prob, start, rng, budget=budget), rng, passes, budget)
+    G = improve(prob, repair(prob, gc, np.random.default_rng(seed), budget=budget),
+                np.random.default_rng(seed), passes, budget)
     s_ip, s_g = score(prob, S), score(prob, G)
     best, s_best, origin = (S, s_ip, "ip") if s_ip.key() <= s_g.key() else (G, s_g, "greedy")
     return PlanResult(best, s_best, ip, score(prob, ip.selected), gc, G, s_g,
-                      time.perf_counter() - t0, origin, S, s_ip, rounds, n_cuts, ip_feasible)
+                      time.perf_counter() - t0, origin, S, s_ip, rounds, n_cuts, ip_feasible,
+                      budget.hit)

@@ -210,6 +210,7 @@ def _report(spec: PlanSpec, cands: CandidateSet, vis: Visibility, prob: Problem,
                          "phases": spec.requirements.phases, "paths": spec.requirements.paths},
         "score": _score_dict(res.score, n),
         "result_from": res.origin,
+        "local_search_budget_hit": res.local_budget_hit,
         "ip_repaired": _score_dict(res.ip_repaired_score, len(res.ip_repaired)),
         "matching_margin": matching_margin(cands.xy[sel], cfg),
         "reflectors": reflectors,
@@ -278,6 +279,9 @@ def _log_result(r: dict[str, Any], log: Callable[[str], None]) -> None:
         f"{r['lower_bound']}, gap {100 * r['gap']:.1f} %, feasible {r['feasible']}, "
         f"min visible {r['min_visible']}, worst GDOP {r['worst_gdop']:.2f}, matching margin "
         f"{r['matching_margin']:.2f} (> 1 holds); from the {r['result_from']} start")
+    if r.get("local_search_budget_hit"):
+        log("warning: the local search (repair, moves) stopped at its time budget "
+            "(optimizer.time_limit_s x 5): the layout is the best found by then")
     log(f"greedy baseline: {r['greedy_n_reflectors']} reflectors after repair "
         f"({r['greedy_cover_n_reflectors']} for coverage alone), worst GDOP "
         f"{r['greedy']['worst_gdop'] or float('inf'):.2f}, violations "
