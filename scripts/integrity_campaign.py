@@ -14,7 +14,8 @@ the optimized map) on the paper workshop:
 * ``spurious``: 1-4 reflective targets anywhere on the plan; ``kidnap``: the robot pushed
   0.2-1 m, 2-15 deg at a random station.
 
-Per station (a fix: a measurement with status other than lost) it counts hazardously misleading
+Per fix (a station's measurement with status other than lost, the initial global fix at the
+start pose and every relocalization while driving: ``GlobalFixes``) it counts hazardously misleading
 fixes (status ok, position error above the protection level), wrong prints (printed with
 status ok, placement error above the station's ``print_tolerance_m``) and availability
 (stations printed), per case and per survey seed, with Clopper-Pearson intervals on the miss
@@ -118,6 +119,48 @@ def draw_faults(case: Case, doc: dict[str, Any], rng: np.random.Generator
     raise ValueError(f"unknown fault kind {k!r}")
 
 
+class GlobalFixes:
+    """Mission observer: the fixes that are no station's measurement (the initial global fix,
+    heard as the ``reset`` event "global ...", and the relocalizations while driving, heard as
+    ``relocalized`` events), each with the true pose of its instant (map frame = world frame
+    in the twin: the station rows compare the same way)."""
+
+    def __init__(self) -> None:
+        self.rows: list[dict[str, Any]] = []
+        self._truth = np.full(3, np.nan)
+        self._pl = math.nan
+        self._pending: tuple[str, str, float] | None = None
+
+    def on_truth(self, t_s: float, pose_world: Any) -> None:
+        if pose_world is not None:
+            self._truth = np.asarray(pose_world, float)
+
+    def on_fix(self, t_s: float, protection_level_m: float) -> None:
+        self._pl = protection_level_m
+
+    def on_event(self, t_s: float, station: str, kind: str, detail: str) -> None:
+        if kind == "reset" and detail.startswith("global"):
+            self._pending = ("initial", detail.split()[-1], self._pl)
+        elif kind == "relocalized":  # "<status> <protection level m>"
+            status, pl = detail.split()
+            self._pending = (f"reloc@{t_s:.1f}", status, float(pl))
+
+    def on_estimate(self, t_s: float, pose_map: Any, cov: Any, status: str) -> None:
+        if self._pending is None:
+            return
+        name, st, pl = self._pending
+        self._pending = None
+        err = float(np.hypot(*(np.asarray(pose_map, float)[:2] - self._truth[:2])))
+        self.rows.append({"station": name, "status": st, "printed": False, "pos_err_m": err,
+                          "pl_m": pl, "placement_m": math.nan, "tol_m": math.nan,
+                          "measured": st not in ("lost", "ambiguous")})
+
+    def __getattr__(self, name: str) -> Any:  # every other observer callback: a no-op
+        if name.startswith("on_"):
+            return lambda *a, **k: None
+        raise AttributeError(name)
+
+
 def run_case(case: Case) -> dict[str, Any]:
     """One reduced mission; per-station rows (or the failure)."""
     from twin.tools.threads import limit_blas_threads
@@ -157,15 +200,16 @@ def run_case(case: Case) -> dict[str, Any]:
     cfg = MissionConfig(fast_print=True, layers=1, samples=720, scan_hz_driving=10.0,
                         station_order=case.stations, refine_map=case.refine)
     failure = ""
+    extra = GlobalFixes()
     try:
         res = run_mission(world, lm, cfg, case.seed % 100000, progress=False,
-                          survey=mres.survey())
+                          survey=mres.survey(), observers=[extra])  # type: ignore[list-item]
     except MissionFailed as exc:
         failure, res = exc.reason, exc.result
     rows = [{"station": s.id, "status": s.status, "printed": bool(s.printed),
              "pos_err_m": s.pos_error_m, "pl_m": s.protection_level_m,
              "placement_m": s.placement_error_m, "tol_m": s.print_tolerance_m,
-             "measured": bool(s.measured)} for s in res.stations]
+             "measured": bool(s.measured)} for s in res.stations] + extra.rows
     return {"case": case.name, "preset": case.preset, "survey_seed": case.survey_seed,
             "kind": case.kind, "faults": d["faults"], "failure": failure, "stations": rows,
             "wall_s": time.perf_counter() - t0}
@@ -179,19 +223,34 @@ def clopper_pearson(k: int, n: int, conf: float = 0.95) -> tuple[float, float]:
 
 
 def tally(rows: list[dict[str, Any]]) -> dict[str, int]:
-    t = {"stations": 0, "fixes": 0, "ok": 0, "hmi": 0, "printed": 0, "wrong_prints": 0}
+    """Counts over station rows and the global-fix rows (``GlobalFixes``: no station, never
+    printed). A PL miss: a fix with a finite protection level (any status) whose error
+    exceeds it; HMI: one with status ok."""
+    t = {"stations": 0, "fixes": 0, "ok": 0, "hmi": 0, "printed": 0, "wrong_prints": 0,
+         "global_fixes": 0, "finite_pl": 0, "pl_miss": 0}
     for r in rows:
-        t["stations"] += 1
+        is_station = not (r["station"] == "initial" or r["station"].startswith("reloc@"))
+        t["stations"] += is_station
         if not r["measured"]:
             continue
         t["fixes"] += 1
+        t["global_fixes"] += not is_station
         ok = r["status"] == "ok"
         t["ok"] += ok
         pl = r["pl_m"] if r["pl_m"] is not None else math.nan
-        t["hmi"] += bool(ok and not (r["pos_err_m"] <= pl))
+        err = r["pos_err_m"] if r["pos_err_m"] is not None else math.nan
+        finite = math.isfinite(pl)
+        t["finite_pl"] += finite
+        t["pl_miss"] += bool(finite and not (err <= pl))
+        t["hmi"] += bool(ok and not (err <= pl))
         t["printed"] += r["printed"]
         t["wrong_prints"] += bool(r["printed"] and ok and r["placement_m"] > r["tol_m"])
     return t
+
+
+def _cp(k: int, n: int) -> str:
+    lo, hi = clopper_pearson(k, max(n, 1))
+    return f"{k}/{n} (95 % CP [{lo:.5f}, {hi:.5f}])"
 
 
 def report(results: list[dict[str, Any]], risk: float) -> str:
@@ -199,28 +258,41 @@ def report(results: list[dict[str, Any]], risk: float) -> str:
     by: dict[str, list[dict[str, Any]]] = {}
     for r in results:
         by.setdefault(f"{r.get('preset')}/{r.get('kind')}", []).extend(r.get("stations", []))
-    head = f"{'preset/kind':<26}{'st':>5}{'fixes':>6}{'ok':>5}{'HMI':>5}{'printed':>8}{'wrong':>6}"
+    head = (f"{'preset/kind':<26}{'st':>5}{'fixes':>6}{'glob':>5}{'ok':>5}{'HMI':>5}"
+            f"{'finPL':>6}{'miss':>5}{'printed':>8}{'wrong':>6}")
     lines.append(head)
     allrows: list[dict[str, Any]] = []
     for key in sorted(by):
         t = tally(by[key])
         allrows += by[key]
-        lines.append(f"{key:<26}{t['stations']:>5}{t['fixes']:>6}{t['ok']:>5}{t['hmi']:>5}"
+        lines.append(f"{key:<26}{t['stations']:>5}{t['fixes']:>6}{t['global_fixes']:>5}"
+                     f"{t['ok']:>5}{t['hmi']:>5}{t['finite_pl']:>6}{t['pl_miss']:>5}"
                      f"{t['printed']:>8}{t['wrong_prints']:>6}")
     seeds: dict[str, list[dict[str, Any]]] = {}
+    presets: dict[str, list[dict[str, Any]]] = {}
     for r in results:
         seeds.setdefault(f"{r.get('preset')}/s{r.get('survey_seed')}", []).extend(
             r.get("stations", []))
+        presets.setdefault(str(r.get("preset")), []).extend(r.get("stations", []))
     lines.append("availability per survey seed (printed / stations):")
     lines.append("  " + ", ".join(f"{k} {tally(v)['printed']}/{tally(v)['stations']}"
                                   for k, v in sorted(seeds.items())))
+    lines.append("availability per preset: " + ", ".join(
+        f"{k} {tally(v)['printed']}/{tally(v)['stations']}" for k, v in sorted(presets.items())))
     t = tally(allrows)
-    lo, hi = clopper_pearson(t["hmi"], max(t["ok"], 1))
     lines.append(f"TOTAL: {len(results)} missions, {t['stations']} stations, {t['fixes']} fixes "
-                 f"({t['ok']} ok), HMI {t['hmi']} (rate {t['hmi'] / max(t['ok'], 1):.4f}, "
-                 f"95 % CP [{lo:.4f}, {hi:.4f}] vs stated risk {risk:g}), wrong prints "
-                 f"{t['wrong_prints']}, printed {t['printed']} "
-                 f"({t['printed'] / max(t['stations'], 1):.1%} availability)")
+                 f"({t['global_fixes']} initial/relocalization, {t['ok']} ok), stated risk "
+                 f"{risk:g} per fix")
+    lines.append(f"  HMI (ok, error > PL): {_cp(t['hmi'], t['ok'])}")
+    lines.append(f"  PL misses (finite PL, error > PL): {_cp(t['pl_miss'], t['finite_pl'])}")
+    lines.append(f"  wrong prints: {_cp(t['wrong_prints'], t['printed'])}, printed "
+                 f"{t['printed']} ({t['printed'] / max(t['stations'], 1):.1%} availability)")
+    bad = [(r["case"], s) for r in results for s in r.get("stations", [])
+           if s["measured"] and s["pl_m"] is not None and math.isfinite(s["pl_m"])
+           and not ((s["pos_err_m"] if s["pos_err_m"] is not None else math.inf) <= s["pl_m"])]
+    for name, s in bad:
+        lines.append(f"  miss: {name} {s['station']} {s['status']} error "
+                     f"{(s['pos_err_m'] or math.nan) * 1e3:.1f} mm > PL {s['pl_m'] * 1e3:.1f} mm")
     failed = [r["case"] for r in results if r.get("failure") or r.get("error")]
     if failed:
         lines.append(f"failed missions: {', '.join(failed)}")
@@ -234,6 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="a subset for ~25 min on 2 cores: each seed one fault kind (rotating)")
     ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--survey-seeds", default="",
+                    help="comma-separated survey seeds (instead of 0 .. --seeds - 1)")
     ap.add_argument("--presets", default="ideal,datasheet,paper")
     ap.add_argument("--kinds", default=",".join(KINDS))
     ap.add_argument("--stations", default="S1,S2,S3,S4,S5,S6")
@@ -246,13 +320,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="the missions refine the map online (MissionConfig.refine_map)")
     a = ap.parse_args(argv)
     presets, kinds = a.presets.split(","), a.kinds.split(",")
-    n_seeds, stations = a.seeds, tuple(a.stations.split(","))
+    stations = tuple(a.stations.split(","))
+    seed_list = ([int(v) for v in a.survey_seeds.split(",")] if a.survey_seeds
+                 else list(range(a.seeds)))
     if a.quick:  # every seed once, the fault kinds in turn (preset-shifted)
         cases = [Case(p, s, kinds[(s + i) % len(kinds)], stations, a.refine_map)
-                 for s in range(n_seeds) for i, p in enumerate(presets)]
+                 for s in seed_list for i, p in enumerate(presets)]
     else:  # every kind on every seed
         cases = [Case(p, s, k, stations, a.refine_map)
-                 for s in range(n_seeds) for k in kinds for p in presets]
+                 for s in seed_list for k in kinds for p in presets]
     a.out.mkdir(parents=True, exist_ok=True)
     todo = [] if a.report_only else [c for c in cases
                                      if not (a.out / f"{c.name}.json").is_file()]

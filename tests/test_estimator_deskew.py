@@ -20,7 +20,13 @@ TWIST = (0.5, 0.0, 0.3)  # base frame while scanning: the mission's driving limi
 
 
 def _estimator() -> Estimator:
-    est = Estimator(paper_map(), EXTRINSICS, EstimatorConfig())
+    # the range-noise check (twin.core.range_noise) reads the wall beams, which the twist
+    # path leaves raw and a pre-deskewed scan does not: off, so both see the same noise
+    cfg = EstimatorConfig()
+    loc = cfg.localizer
+    cfg = dataclasses.replace(cfg, localizer=dataclasses.replace(
+        loc, detection=dataclasses.replace(loc.detection, noise_check=False)))
+    est = Estimator(paper_map(), EXTRINSICS, cfg)
     cov = np.diag([0.01**2, 0.01**2, np.radians(0.5) ** 2])
     est.reset_to(PoseEstimate(*T_TRUE, cov, "ok", (), 0.0, 0), 0.0)
     return est

@@ -11,6 +11,7 @@ import pytest
 from synthetic import EXTRINSICS, World, paper_map, paper_stations, synth_robot_scans
 
 from twin.core.integrity import IntegrityConfig
+from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import Localizer, LocalizerConfig
 from twin.core.raim import RaimConfig, fault_modes, k_of, solution_separation
 from twin.core.trilateration import Observations, predict, refine_pose
@@ -139,3 +140,46 @@ def test_localizer_never_drops_a_datum_reflector_it_disagrees_with() -> None:
                        (T, np.diag([0.03**2, 0.03**2, 1e-4])))
     assert "l1" in est.used and "l1" not in est.excluded
     assert est.status != "ok"
+
+
+def _datum_map() -> LandmarkMap:
+    """The paper's map with the gauge pair as its datum (zero map covariance), 5 mm on the
+    others."""
+    cov = np.tile(np.eye(2) * 0.005**2, (len(LMAP.ids), 1, 1))
+    cov[:2] = 0.0
+    return LandmarkMap(LMAP.ids, LMAP.xy_m.copy(), LMAP.diameter_m, cov)
+
+
+@pytest.mark.parametrize("which", [(0,), (1,), (0, 1)])
+def test_a_decoy_beside_a_datum_reflector_has_no_finite_bound_it_breaks(which: tuple[int, ...]
+                                                                         ) -> None:
+    """Retro-reflective poles 0.1-0.25 m beside the gauge reflectors l1/l2 (the campaign's
+    case, issue 27): the global fix (no prior) and the tracking fix are each either bounded by
+    a finite protection level or have none (PL infinite, status not ok); never a finite PL
+    below the error. Fewer than three reflectors never have a finite PL."""
+    loc = Localizer(_datum_map(), EXTRINSICS, LocalizerConfig(integrity=IntegrityConfig(
+        raim=True)))
+    rng = np.random.default_rng(27 + sum(which))
+    n_finite = 0
+    for _, x, y in paper_stations()[:8]:
+        T = np.array([x, y, rng.uniform(-np.pi, np.pi)])
+        decoys = [LMAP.xy_m[j] + rng.uniform(0.1, 0.25)
+                  * np.array([np.cos(a), np.sin(a)]) for j in which
+                  for a in [rng.uniform(-np.pi, np.pi)]]
+        world = World(np.vstack([LMAP.xy_m, *decoys]))
+        scans = synth_robot_scans(world, T, rng, n_beams=720)
+        for prior in (None, (T + np.array([0.02, -0.01, 0.003]),
+                             np.diag([0.05**2, 0.05**2, np.deg2rad(1.0) ** 2]))):
+            est = loc.localize(scans, prior)
+            if est.status in ("lost", "ambiguous"):
+                continue
+            err = float(np.hypot(est.x - T[0], est.y - T[1]))
+            if len(est.used) < 3:
+                assert not np.isfinite(est.protection_level_m)
+            if np.isfinite(est.protection_level_m):
+                n_finite += 1
+                assert err <= est.protection_level_m + 1e-4, (err, est.protection_level_m,
+                                                             est.used, est.decoys)
+            else:
+                assert est.status != "ok"
+    assert n_finite >= 4  # the decoys are left out where enough others stand: still bounded

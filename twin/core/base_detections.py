@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,6 +13,7 @@ from numpy.typing import NDArray
 from twin.core.deskew import deskew
 from twin.core.detection import detect_batch
 from twin.core.pose_estimate import Detections, LocalizerConfig
+from twin.core.range_noise import range_noise
 from twin.core.scan import Scan
 
 FloatArray = NDArray[np.float64]
@@ -33,16 +35,24 @@ def base_detections(scans: Sequence[Scan], extrinsics: Mapping[str, FloatArray],
     chosen: list[Scan] = []
     is_latest: list[bool] = []
     rc = config.repeat_count
-    for _, group in sorted(by_scanner.items()):
+    dc = config.detection
+    scale: dict[str, float] = {}
+    for name, group in sorted(by_scanner.items()):
         if len(group) > 1:
             group = sorted(group, key=lambda s: s.t_s)[-rc:]
         chosen += group
         is_latest += [False] * (len(group) - 1) + [True]
+        if dc.noise_check:  # the scanner's noise as its own scans show it (raw, not de-skewed)
+            scale[name] = range_noise(group, dc.range_sigma_m, dc.range_sigma_per_m,
+                                      confidence=dc.noise_confidence).scale
     if twist_base is not None:
         # only the beams detect_batch reads (flagged, not the robot's own body)
         chosen = [deskew(s, twist_base, tuple(extrinsics[s.scanner]),
                          beams=s.flag > s.self_hit) for s in chosen]
-    b = detect_batch(chosen, config.detection)
+    b = detect_batch(chosen, dc)
+    if any(v > 1.0 for v in scale.values()):  # sigma s times nominal: covariance s^2 times
+        f = np.array([scale.get(s.scanner, 1.0) ** 2 for s in chosen])[b.scan_index]
+        b = replace(b, cov_rb=b.cov_rb * f[:, None, None])
     Tbs_scan = np.array([extrinsics[s.scanner] for s in chosen], float).reshape(-1, 3)
     k = b.scan_index
     Tbs = Tbs_scan[k]
@@ -64,4 +74,4 @@ def base_detections(scans: Sequence[Scan], extrinsics: Mapping[str, FloatArray],
     spacing = np.array([abs(float(s.angles_rad[1] - s.angles_rad[0]))
                         if len(s.angles_rad) > 1 else 0.0 for s in chosen])
     return Detections(b, names, Tbs, pts, cov, np.array(is_latest, bool)[k], k.astype(np.intp),
-                      z, spacing[k]), counts
+                      z, spacing[k], tuple(sorted(scale.items()))), counts

@@ -54,6 +54,12 @@ class DetectionConfig:
     # Newton stops after a step below this: the remaining centre error is then below 1.3e-5 m,
     # 2 % of the centre's range sigma (measured at 0.5-25 m, 800 synthetic scans)
     fit_tol_m: float = 1e-3
+    # The range noise measured on each scanner's own wall beams (twin.core.range_noise): its
+    # upper confidence bound, when above the nominal model, scales that scanner's detection
+    # covariances (the fix, the EKF update and the protection level all read them; issue 27,
+    # the scanner-noise fault mode). Off: the nominal noise is assumed.
+    noise_check: bool = True
+    noise_confidence: float = 0.95
 
 
 @dataclass(frozen=True)

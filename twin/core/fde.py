@@ -5,6 +5,7 @@ protection level; reflectors associated but left out are named."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -60,12 +61,22 @@ def fault_checks(loc: Localizer, dets: Detections,
                                cfg.detection.diameter_m)
         doubled = sorted(set(doubled) | {m for d, m in pairs if wide[d]})
     decoys: list[str] = []
+    unbounded = False  # a fault no mode covers: the protection level is infinite
     if doubled:
-        kept = [p for p in pairs if p[1] not in doubled]
+        # a doubled datum reflector: the fix was solved with the datum kept at any cost (the
+        # outlier test never drops its last observation), so the reflectors the decoy made
+        # look inconsistent may be gone; start again from every associated pair
+        base = cand if datum_doubled(loc, doubled) else pairs
+        kept = [p for p in base if p[1] not in doubled]
         if len({m for _, m in kept}) >= icfg.min_reflectors:
             decoys = [ids[m] for m in doubled]
             res, pairs, obs = loc._solve(dets, kept, res.T_map_base, prior)
+            in_fix = {ids[m] for _, m in pairs}
+            excluded = [x for x in excluded if x not in in_fix and x not in decoys]
         else:
+            # a second target inside the gate of a reflector that stays in the fix: which
+            # of the two is the reflector is a fault no mode bounds (issue 27 item 2)
+            unbounded = True
             reasons.append("a second target beside reflector(s) "
                            f"{', '.join(ids[m] for m in doubled)} (decoy?) and too few "
                            "other reflectors to leave them out")
@@ -78,7 +89,8 @@ def fault_checks(loc: Localizer, dets: Detections,
     n_excl = 0
     while True:
         rr = separation(loc, obs, res, prior)
-        if rr.datum_suspect:  # the map frame itself in doubt: never ok, nothing excluded
+        if rr.datum_suspect:  # the map frame itself in doubt: never ok, nothing excluded,
+            unbounded = True  # and no bound (a datum mode is not in the protection level)
             h = rr.datum_suspect[0]
             reasons.append(f"datum reflector(s) {', '.join(ids[m] for m in h.landmarks)} "
                            f"inconsistent with the map (separation "
@@ -100,8 +112,15 @@ def fault_checks(loc: Localizer, dets: Detections,
         pairs = [p for p in pairs if p[1] not in bad]
         res, pairs, obs = loc._solve(dets, pairs, res.T_map_base, prior)
     # excluded reflectors are named in PoseEstimate.excluded; the fix without them may be ok
-    return (res, pairs, obs), Checks(rr.protection_level_m, tuple(excluded), tuple(decoys),
+    pl = math.inf if unbounded else rr.protection_level_m
+    return (res, pairs, obs), Checks(pl, tuple(excluded), tuple(decoys),
                                       tuple(reasons), _at(loc, res, T_fix, d2, dets))
+
+
+def datum_doubled(loc: Localizer, doubled: list[int]) -> bool:
+    """Whether a datum reflector (the gauge pair, twin/core/raim.py) has a second target
+    inside its decoy radius."""
+    return bool(loc._datum.intersection(doubled))
 
 def separation(loc: Localizer, obs: Observations, res: RefineResult,
                prior: tuple[FloatArray, FloatArray] | None) -> RaimResult:

@@ -105,3 +105,5 @@ class Detections:
     scan_id: NDArray[np.intp]  # which scan (association is unique per scan)
     z: FloatArray  # (n, 2) measured (range_m, bearing_rad) of each centre, scanner frame
     spacing_rad: FloatArray | None = None  # (n,) beam spacing of each detection's scan
+    # the range-noise scale applied to each scanner's covariances (twin.core.range_noise)
+    noise_scale: tuple[tuple[str, float], ...] = ()

@@ -196,7 +196,10 @@ def solution_separation(obs: Observations, full: RefineResult,
 
     landmarks = sorted(set(obs.landmark_index.tolist()))
     sigma0 = sigma_max_m(full.cov)
-    if full.singular or not math.isfinite(sigma0):
+    if full.singular or not math.isfinite(sigma0) or len(landmarks) < 3:
+        # fewer than three reflectors: no fault of one of them can be detected (a datum pair
+        # alone included: a decoy beside a datum reflector is an association fault, not the
+        # rare disturbance of a survey mark its prior is for)
         return RaimResult(math.inf, ())
     c0 = sigma_max_m(honest(obs, full))
     b0 = math.sqrt(max(c0**2 - sigma0**2, 0.0))

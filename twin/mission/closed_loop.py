@@ -73,7 +73,12 @@ class ClosedLoop:
             o.on_odometry(t, s.v_xy_base_m_s, s.wz_rad_s, s.dt_s)
             o.on_truth(t, truth)  # type: ignore[arg-type]
         if s.scans is not None:
+            n_reloc = est.n_relocalized
             est.update(s.scans, (*s.v_xy_base_m_s, s.wz_rad_s))
+            if est.n_relocalized != n_reloc and est.last_relocalization is not None:
+                fix = est.last_relocalization  # a fix of its own: heard before the estimate
+                self.event("", "relocalized",
+                           f"{fix.status} {float(fix.protection_level_m)!r}")
             self.recent = (self.recent + list(s.scans))[-2 * len(s.scans) * self.repeat_count:]
             for o in self.observers:
                 o.on_scans(t, s.scans)

@@ -115,6 +115,8 @@ class Estimator:
         self.misses = 0
         self.n_updates = 0
         self.n_relocalized = 0
+        #: the fix of the latest relocalization (a fix like a station's: the campaign counts it)
+        self.last_relocalization: PoseEstimate | None = None
         #: online map refinement (issue 28): fed here, its map adopted by :meth:`arrived`
         self.refiner: MapRefiner | None = None
         self.tag = ""  # the station being served, drive included (a learned one's first_seen)
@@ -198,6 +200,7 @@ class Estimator:
                 if est.status == "ok":
                     self.reset_to(est, self.state.t_s)
                     self.n_relocalized += 1
+                    self.last_relocalization = est
                     if self.refiner is not None:
                         self.refiner.jump(est.pose)
                 self.misses = 0
