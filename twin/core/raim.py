@@ -50,7 +50,10 @@ reported (``RaimResult.datum_suspect``: the fix cannot be ok, nothing is exclude
 do not enter the protection level.
 
 Fewer than two reflectors left without a monitored mode: nothing rules that fault out, PL is
-infinite. A single reflector seen by both scanners or in repeated scans is one reflector: its
+infinite; so is it for a fix of fewer than three reflectors (the datum pair alone included).
+The datum's small prior is for a survey mark disturbed, not for an association fault: a
+second target inside a datum reflector's decoy radius, or a suspect datum mode, leaves the fix
+without a finite bound (twin.core.fde). A single reflector seen by both scanners or in repeated scans is one reflector: its
 rows leave together.
 """
 
