@@ -144,7 +144,12 @@ def test_bias_moves_stations_as_the_linear_model_predicts(paper_world, kind, val
     for world in (base, w):
         out = []
         with Simulation(world, threads=False) as sim:
-            loc = Localizer(lm, sim.extrinsics(), localizer_config(base, lm))
+            cfg = localizer_config(base, lm)
+            # the same weights in both runs: the measured range-noise scale
+            # (twin.core.range_noise) depends on each run's beams (here at 0.1 mm nominal
+            # noise, below the wire format's 1 mm rounding), the linear model does not
+            cfg = replace(cfg, detection=replace(cfg.detection, noise_check=False))
+            loc = Localizer(lm, sim.extrinsics(), cfg)
             for k in stations:
                 st = paper_world.stations[k]
                 sim.walls.set_all(0)

@@ -83,7 +83,9 @@ class Recorded:
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
     world, lm = reduced_paper_site(SEED)
-    cfg = MissionConfig(fast_print=True, station_order=STATIONS)
+    # a fixed 20 mm print gate: the bag must hold a printed wall (/walls), and S1's PL (12.2 mm
+    # with the measured range noise, twin.core.range_noise) sits at its DIN 12 mm gate
+    cfg = MissionConfig(fast_print=True, station_order=STATIONS, print_tolerance_m=0.02)
     bag = tmp_path_factory.mktemp("bag") / "mission"
     rec = mission_recorder(bag, mission_world(world, cfg), cfg)
     live = Capture()
