@@ -53,8 +53,8 @@ Fewer than two reflectors left without a monitored mode: nothing rules that faul
 infinite; so is it for a fix of fewer than three reflectors (the datum pair alone included).
 The datum's small prior is for a survey mark disturbed, not for an association fault: a
 second target inside a datum reflector's decoy radius, or a suspect datum mode, leaves the fix
-without a finite bound (twin.core.fde). A single reflector seen by both scanners or in repeated scans is one reflector: its
-rows leave together.
+without a finite bound (twin.core.fde). A single reflector seen by both scanners or in
+repeated scans is one reflector: its rows leave together.
 """
 
 from __future__ import annotations
