@@ -50,8 +50,11 @@ reported (``RaimResult.datum_suspect``: the fix cannot be ok, nothing is exclude
 do not enter the protection level.
 
 Fewer than two reflectors left without a monitored mode: nothing rules that fault out, PL is
-infinite. A single reflector seen by both scanners or in repeated scans is one reflector: its
-rows leave together.
+infinite; so is it for a fix of fewer than three reflectors (the datum pair alone included).
+The datum's small prior is for a survey mark disturbed, not for an association fault: a
+second target inside a datum reflector's decoy radius, or a suspect datum mode, leaves the fix
+without a finite bound (twin.core.fde). A single reflector seen by both scanners or in
+repeated scans is one reflector: its rows leave together.
 """
 
 from __future__ import annotations
@@ -196,7 +199,10 @@ def solution_separation(obs: Observations, full: RefineResult,
 
     landmarks = sorted(set(obs.landmark_index.tolist()))
     sigma0 = sigma_max_m(full.cov)
-    if full.singular or not math.isfinite(sigma0):
+    if full.singular or not math.isfinite(sigma0) or len(landmarks) < 3:
+        # fewer than three reflectors: no fault of one of them can be detected (a datum pair
+        # alone included: a decoy beside a datum reflector is an association fault, not the
+        # rare disturbance of a survey mark its prior is for)
         return RaimResult(math.inf, ())
     c0 = sigma_max_m(honest(obs, full))
     b0 = math.sqrt(max(c0**2 - sigma0**2, 0.0))
