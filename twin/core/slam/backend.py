@@ -179,9 +179,7 @@ class SlamBackend:
         if k < len(self.ids) and cov_map is not None:
             C += cov_map[2 * k:2 * k + 2, 2 * k:2 * k + 2]
         if float(d[k] @ np.linalg.solve(C, d[k])) > self.cfg.gate_chi2:
-            # beside a learned reflector but outside its gate: the same reflector seen through
-            # a pose error, or a decoy; never a second candidate (one reflector twice)
-            return "map" if near else None
+            return "map" if near else None  # beside a learned one: never its twin
         return rid if rid in self.learned else "map"
 
     def _track(self, T: FloatArray, xy: FloatArray, meas: FloatArray, posec: FloatArray,
@@ -201,8 +199,7 @@ class SlamBackend:
             cxy, ccov = best.estimate()
             mapped = np.vstack([self.sm.map_xy, self.sm.gauge_xy])
             if float(np.hypot(*(mapped - cxy).T).min()) < self.cfg.min_separation_m:
-                # a twin of a reflector promoted while this one was tracked beside it
-                self.candidates = [c for c in self.candidates if c is not best]
+                self.candidates = [c for c in self.candidates if c is not best]  # a twin
                 return
             taken = {*self.ids, *self.gauge}
             rid = next(f"new{k}" for k in range(1, len(taken) + 2) if f"new{k}" not in taken)
@@ -222,14 +219,20 @@ class SlamBackend:
         cov = self._current_cov()
         assert cov is not None
         ids = (*self.gauge, *self.ids)
-        xy = np.vstack([self.sm.gauge_xy, self.sm.map_xy])
-        m = 2 * len(self.ids)
-        joint = np.zeros((4 + m, 4 + m))
-        joint[4:, 4:] = cov[:m, :m]
-        joint = 0.5 * (joint + joint.T)
-        cov = np.stack([joint[2 * i:2 * i + 2, 2 * i:2 * i + 2] for i in range(len(ids))])
         diam = np.array([diameters_m.get(i, self.cfg.new_diameter_m) for i in ids], float)
-        return LandmarkMap(ids, xy, diam, cov, joint)
+        return _landmark_map(ids, np.vstack([self.sm.gauge_xy, self.sm.map_xy]), diam, cov)
+
+
+def _landmark_map(ids: tuple[str, ...], xy: FloatArray, diam: FloatArray, cov: FloatArray
+                  ) -> LandmarkMap:
+    """The map of ``ids`` (the two gauge reflectors first, exact) with the joint covariance
+    ``cov`` of the others (its leading rows)."""
+    m = 2 * (len(ids) - 2)
+    joint = np.zeros((4 + m, 4 + m))
+    joint[4:, 4:] = cov[:m, :m]
+    joint = 0.5 * (joint + joint.T)
+    per = np.stack([joint[2 * i:2 * i + 2, 2 * i:2 * i + 2] for i in range(len(ids))])
+    return LandmarkMap(ids, xy, diam, per, joint)
 
 
 def _invert(T: FloatArray, P: FloatArray, Tbs: FloatArray, z: FloatArray, R: FloatArray
