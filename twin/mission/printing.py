@@ -178,15 +178,16 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
         row: list[FloatArray] = []
         j = 0
         for p, sl in zip(paths, seg_len, strict=True):
-            for i, xy in enumerate(p):
-                target = np.array([xy[0], xy[1], z])
-                if q_last is None:
-                    q, ok, err = ik.first(target, a1_start(ik, q_ready, polylines_world,
-                                                           T_map_base_est, arm_base_xy),
-                                          axes[k, j])
-                else:
-                    warm = q_prev_layer[j] if (i == 0 and q_prev_layer) else q_last
-                    q, ok, err = ik.solve(target, warm, axes[k, j])
+            targets = np.column_stack([p, np.full(len(p), z)])
+            target = targets[0]
+            if q_last is None:
+                first = ik.first(target, a1_start(ik, q_ready, polylines_world,
+                                                  T_map_base_est, arm_base_xy), axes[k, j])
+            else:
+                first = ik.solve(target, q_prev_layer[j] if q_prev_layer else q_last,
+                                 axes[k, j])
+            path_q = zip(*ik.solve_path(targets, axes[k, j:j + len(p)], first), strict=True)
+            for i, (target, (q, ok, err)) in enumerate(zip(targets, path_q, strict=True)):
                 n_fail += not ok
                 max_err = max(max_err, err)
                 if i == 0:  # travel (no material) to the start of the polyline, then settle

@@ -23,6 +23,11 @@ from twin.sim.ik import DOWN, IKConfig, arm_index, dls_step, solve_ik
 FloatArray = NDArray[np.float64]
 
 
+A4 = 3  # the wrist roll's index in the arm joints (A1..A6); A5 follows it
+#: Further warm-started rounds (of ``max_iters`` each) for a path point that misses: next to
+#: the wrist singularity A4's column of the rotation Jacobian is ~sin(A5), far below the
+#: damping, so each damped step turns A4 little (paper-world paths never need one).
+SINGULAR_ROUNDS = 4
 _EYE3 = np.eye(3)
 _EYE3.setflags(write=False)
 
@@ -86,6 +91,56 @@ class ArmIK:
             e = np.concatenate([e_pos, cfg.rot_weight * e_rot])
             q = np.clip(q + dls_step(J, e, cfg.damping, cfg.max_step_rad), self.lo, self.hi)
         return q, False, err
+
+    def wrist_branches(self, q: FloatArray) -> list[FloatArray]:
+        """Postures that hold the axisymmetric nozzle exactly where ``q`` holds it, inside the
+        limits: A4 turned by +-2 pi (the same pose, A4 unwound) and the wrist flip (A4 +- pi,
+        A5 -> -A5: the nozzle lies on A6's axis, which the flip leaves in place; only the
+        nozzle's roll about its own axis, which is free, turns by pi)."""
+        out = []
+        for d4, s5 in ((2 * math.pi, 1.0), (-2 * math.pi, 1.0), (math.pi, -1.0),
+                       (-math.pi, -1.0)):
+            b = np.array(q, float)
+            b[A4] += d4
+            b[A4 + 1] *= s5
+            if np.all(b >= self.lo) and np.all(b <= self.hi):
+                out.append(b)
+        return out
+
+    def solve_path(self, targets: FloatArray, axes: FloatArray,
+                   first: tuple[FloatArray, bool, float]
+                   ) -> tuple[list[FloatArray], list[bool], list[float]]:
+        """The warm-started chain along one polyline whose first point ``targets[0]`` is
+        solved already (``first``: joints, converged, error): (joints, converged, position
+        error [m]) per point. Near the wrist
+        singularity (A5 near 0) the chain turns A4 around the forearm as the tilted axis
+        circles it, and on one branch that runs into A4's stop; so when a point misses, the
+        chain is run again from each of the first point's :meth:`wrist_branches` and the best
+        kept (fewest misses, then the smallest largest miss; ties keep the first). The branch
+        is chosen at the polyline's start, reached by a travel move, never mid-path, where a
+        flip would swing the nozzle off its path by up to tool length x 2 sin(A5 / 2)."""
+        def chain(q0: FloatArray | None) -> tuple[list[FloatArray], list[bool], list[float]]:
+            q, ok, err = first if q0 is None else self.solve(targets[0], q0, axes[0])
+            qs, oks, errs = [q], [ok], [err]
+            for t, a in zip(targets[1:], axes[1:], strict=True):
+                q, ok, err = self.solve(t, q, a)
+                for _ in range(SINGULAR_ROUNDS):  # passing the singularity: A5 changes
+                    if ok:  # sign while A4 swings, in damped steps: more rounds from here
+                        break
+                    q, ok, err = self.solve(t, q, a)
+                qs.append(q), oks.append(ok), errs.append(err)
+            return qs, oks, errs
+
+        best = chain(None)
+        if all(best[1]):
+            return best
+        for b in self.wrist_branches(best[0][0]):
+            alt = chain(b)
+            if (best[1].count(False), max(best[2])) > (alt[1].count(False), max(alt[2])):
+                best = alt
+            if all(best[1]):
+                break
+        return best
 
 
 def keyframe_arm_q(model: mujoco.MjModel, arm_qpos_adr: NDArray[np.intp], keyframe: str
