@@ -24,10 +24,13 @@ FloatArray = NDArray[np.float64]
 
 
 A4 = 3  # the wrist roll's index in the arm joints (A1..A6); A5 follows it
-#: Further warm-started rounds (of ``max_iters`` each) for a path point that misses: next to
-#: the wrist singularity A4's column of the rotation Jacobian is ~sin(A5), far below the
-#: damping, so each damped step turns A4 little (paper-world paths never need one).
+#: Further warm-started rounds (of ``max_iters`` each) for a path point that misses, with the
+#: damping scaled down: next to the wrist singularity A4's column of the rotation Jacobian is
+#: ~sin(A5), its squared singular value far below the damping, so a damped step turns A4
+#: little and the chain stalls 0.1-2 mm off (the trust region ``max_step_rad`` still bounds
+#: the undamped step). Paper-world paths never need one.
 SINGULAR_ROUNDS = 4
+SINGULAR_DAMPING_FACTOR = 1e-3
 _EYE3 = np.eye(3)
 _EYE3.setflags(write=False)
 
@@ -63,10 +66,12 @@ class ArmIK:
         r = solve_ik(self.model, self.data, "nozzle_site", target, axis, q_init, self.config)
         return r.q, r.converged, r.pos_error_m
 
-    def solve(self, target: FloatArray, q0: FloatArray, axis: FloatArray = DOWN
-              ) -> tuple[FloatArray, bool, float]:
+    def solve(self, target: FloatArray, q0: FloatArray, axis: FloatArray = DOWN,
+              damping: float | None = None) -> tuple[FloatArray, bool, float]:
         """Warm start from ``q0``: (joints, converged, position error [m]); the nozzle's z
-        axis along ``axis`` (a unit vector) within ``tol_rot_rad``."""
+        axis along ``axis`` (a unit vector) within ``tol_rot_rad``; ``damping`` replaces the
+        config's."""
+        lam = self.config.damping if damping is None else damping
         cfg, d, m, z, J = self.config, self.data, self.model, self._z, self._J
         q = np.clip(np.asarray(q0, float), self.lo, self.hi)
         err = math.inf
@@ -89,7 +94,7 @@ class ArmIK:
             jr = (_EYE3 - np.outer(z, z)) @ self._jacr[:, self.idx.dof_adr]
             np.multiply(cfg.rot_weight, jr, out=J[3:])
             e = np.concatenate([e_pos, cfg.rot_weight * e_rot])
-            q = np.clip(q + dls_step(J, e, cfg.damping, cfg.max_step_rad), self.lo, self.hi)
+            q = np.clip(q + dls_step(J, e, lam, cfg.max_step_rad), self.lo, self.hi)
         return q, False, err
 
     def wrist_branches(self, q: FloatArray) -> list[FloatArray]:
@@ -127,10 +132,11 @@ class ArmIK:
                 for _ in range(SINGULAR_ROUNDS):  # passing the singularity: A5 changes
                     if ok:  # sign while A4 swings, in damped steps: more rounds from here
                         break
-                    q, ok, err = self.solve(t, q, a)
+                    q, ok, err = self.solve(t, q, a, SINGULAR_DAMPING_FACTOR * lam)
                 qs.append(q), oks.append(ok), errs.append(err)
             return qs, oks, errs
 
+        lam = self.config.damping
         best = chain(None)
         if all(best[1]):
             return best
