@@ -117,13 +117,17 @@ class ArmIK:
                    ) -> tuple[list[FloatArray], list[bool], list[float]]:
         """The warm-started chain along one polyline whose first point ``targets[0]`` is
         solved already (``first``: joints, converged, error): (joints, converged, position
-        error [m]) per point. Near the wrist
-        singularity (A5 near 0) the chain turns A4 around the forearm as the tilted axis
-        circles it, and on one branch that runs into A4's stop; so when a point misses, the
-        chain is run again from each of the first point's :meth:`wrist_branches` and the best
-        kept (fewest misses, then the smallest largest miss; ties keep the first). The branch
-        is chosen at the polyline's start, reached by a travel move, never mid-path, where a
-        flip would swing the nozzle off its path by up to tool length x 2 sin(A5 / 2)."""
+        error [m]) per point.
+
+        Near the wrist singularity (A5 near 0; the tilted tool's axis close to the forearm's)
+        the chain turns A4 around the forearm as the axis circles it, on one branch into A4's
+        stop; so when a point misses, the chain is run again from each of the first point's
+        :meth:`wrist_branches` and the best kept (fewest misses, then the smallest largest
+        miss; ties keep the first). The branch is chosen at the polyline's start, reached by a
+        travel move, never mid-path, where a flip would swing the nozzle off its path by up to
+        tool length x 2 sin(A5 / 2). A point where the axis passes (almost) through the
+        forearm's gets :data:`SINGULAR_ROUNDS` more rounds: A5 changes sign there while A4
+        swings, which moves the nozzle by at most tool length x |A5|."""
         def chain(q0: FloatArray | None) -> tuple[list[FloatArray], list[bool], list[float]]:
             q, ok, err = first if q0 is None else self.solve(targets[0], q0, axes[0])
             qs, oks, errs = [q], [ok], [err]
@@ -133,7 +137,9 @@ class ArmIK:
                     if ok:  # sign while A4 swings, in damped steps: more rounds from here
                         break
                     q, ok, err = self.solve(t, q, a, SINGULAR_DAMPING_FACTOR * lam)
-                qs.append(q), oks.append(ok), errs.append(err)
+                qs.append(q)
+                oks.append(ok)
+                errs.append(err)
             return qs, oks, errs
 
         lam = self.config.damping
