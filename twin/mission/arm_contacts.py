@@ -40,6 +40,20 @@ def _contacts(sim: Simulation) -> list[tuple[str, str]]:
             for i in range(d.ncon)]
 
 
+def _at_station(sim: Simulation, world: World, i: int
+                ) -> tuple[FloatArray, FloatArray, ArmIK]:
+    """The base at station ``i`` with every earlier station's unit standing whole: (its pose,
+    the print-ready arm posture, the IK there)."""
+    s = world.stations[i]
+    sim.walls.set_all(0)
+    for st in world.stations[:i]:
+        sim.walls.set_layers(st.unit, None)
+    T = np.array([s.xy[0], s.xy[1], s.yaw_rad])
+    sim.set_base_pose(T.tolist())
+    q_ready = keyframe_arm_q(sim.model, sim.arm_qpos, "print_ready")
+    return T, q_ready, ArmIK(sim.model, sim.base_qpos, T, q_ready)
+
+
 def station_contacts(sim: Simulation, world: World, i: int, tilt: bool = True
                      ) -> tuple[list[PoseContact], int, float]:
     """Contacts of station ``i`` (its earlier stations' units standing whole): (contacts,
@@ -47,14 +61,8 @@ def station_contacts(sim: Simulation, world: World, i: int, tilt: bool = True
     s = world.stations[i]
     uid = s.unit
     walls = sim.walls
-    walls.set_all(0)
-    for st in world.stations[:i]:
-        walls.set_layers(st.unit, None)
-    T = np.array([s.xy[0], s.xy[1], s.yaw_rad])
-    sim.set_base_pose(T.tolist())
-    q_ready = keyframe_arm_q(sim.model, sim.arm_qpos, "print_ready")
+    T, q_ready, ik = _at_station(sim, world, i)
     q_stow = keyframe_arm_q(sim.model, sim.arm_qpos, "home")
-    ik = ArmIK(sim.model, sim.base_qpos, T, q_ready)
     boxes = tuple(b for st in world.stations[:i] for b in unit_boxes(world, st.unit)) \
         if tilt else ()
     n_layers = world.unit(uid).n_layers(world.walls)
@@ -102,13 +110,7 @@ def station_contacts_full(sim: Simulation, world: World, i: int, spacing_m: floa
     s = world.stations[i]
     uid = s.unit
     walls = sim.walls
-    walls.set_all(0)
-    for st in world.stations[:i]:
-        walls.set_layers(st.unit, None)
-    T = np.array([s.xy[0], s.xy[1], s.yaw_rad])
-    sim.set_base_pose(T.tolist())
-    q_ready = keyframe_arm_q(sim.model, sim.arm_qpos, "print_ready")
-    ik = ArmIK(sim.model, sim.base_qpos, T, q_ready)
+    T, q_ready, ik = _at_station(sim, world, i)
     boxes = tuple(b for st in world.stations[:i] for b in unit_boxes(world, st.unit))
     n_layers = world.unit(uid).n_layers(world.walls)
     traj = plan_print(ik, list(world.unit(uid).geometry.polylines), layers=n_layers,
