@@ -31,10 +31,10 @@ import numpy as np
 from twin.world import World
 
 BAND_M = (0.3, 2.0)  # assumption: beside the ring's 0.5 m, inside a fence 2 m out
-BAND_SPACING_M = 0.75
+BAND_SPACING_M = 0.75  # assumption: finer than the 1 m minimum spacing, a few hundred candidates
 FACE_GAP_M = 0.2  # off the wall face: the importer's inside reflectors stand 0.15-0.30 m off
-FACE_SPACING_M = 0.5
-OUTLINE_MARGIN_M = 0.1  # face candidates this far inside the outline's box
+FACE_SPACING_M = 0.5  # assumption: half the minimum spacing along a face
+OUTLINE_MARGIN_M = 0.1  # assumption: face candidates this far inside the outline box
 
 
 def _band(x0: float, y0: float, x1: float, y1: float) -> list[dict[str, Any]]:
