@@ -86,3 +86,19 @@ def reduced_paper_site(seed: int) -> tuple[Any, Any]:
     world = dataclasses.replace(world, scanner=dataclasses.replace(world.scanner, samples=720,
                                                                    rate_hz=10))
     return world, landmark_maps(world, survey_map(world, seed))["optimized"]
+
+
+@pytest.fixture(scope="session")
+def fzk(tmp_path_factory):  # type: ignore[no-untyped-def]
+    """The FZK-Haus ground floor imported (shared/data/ifc) as a world, once a session."""
+    pytest.importorskip("ifcopenshell")
+    from twin.building.ifc import read_ifc
+    from twin.building.plan import plan_site
+    from twin.building.worldfile import write_world
+    from twin.tools.shared import shared_data_dir
+
+    data = shared_data_dir()
+    path = None if data is None else data / "ifc" / "AC20-FZK-Haus.ifc"
+    if path is None or not path.is_file():
+        pytest.skip("shared/data not found")
+    return write_world(plan_site(read_ifc(path)), tmp_path_factory.mktemp("fzk") / "house.yaml")

@@ -8,7 +8,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from twin.world import load_world
 
@@ -49,21 +48,6 @@ def test_the_wrist_branches_hold_the_nozzle_and_its_axis():
         bt, ba = nozzle(b)
         np.testing.assert_allclose(bt, tip, atol=1e-9)
         np.testing.assert_allclose(ba, axis, atol=1e-9)
-
-
-@pytest.fixture(scope="module")
-def fzk(tmp_path_factory):
-    pytest.importorskip("ifcopenshell")
-    from twin.building.ifc import read_ifc
-    from twin.building.plan import plan_site
-    from twin.building.worldfile import write_world
-    from twin.tools.shared import shared_data_dir
-
-    data = shared_data_dir()
-    path = None if data is None else data / "ifc" / "AC20-FZK-Haus.ifc"
-    if path is None or not path.is_file():
-        pytest.skip("shared/data not found")
-    return write_world(plan_site(read_ifc(path)), tmp_path_factory.mktemp("fzk") / "house.yaml")
 
 
 def test_the_full_ik_reaches_the_lowest_layers_next_to_the_wrist_singularity(fzk):

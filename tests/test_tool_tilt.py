@@ -116,20 +116,6 @@ def test_the_ik_reaches_the_tilted_pose_with_the_wrist_where_the_model_has_it():
 
 
 # -- the FZK-Haus ---------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def fzk(tmp_path_factory):
-    pytest.importorskip("ifcopenshell")
-    from twin.building.ifc import read_ifc
-    from twin.building.plan import plan_site
-    from twin.building.worldfile import write_world
-    from twin.tools.shared import shared_data_dir
-
-    data = shared_data_dir()
-    path = None if data is None else data / "ifc" / "AC20-FZK-Haus.ifc"
-    if path is None or not path.is_file():
-        pytest.skip("shared/data not found")
-    site = plan_site(read_ifc(path))
-    return write_world(site, tmp_path_factory.mktemp("fzk") / "house.yaml")
 
 
 def test_the_importer_predicts_no_arm_contact_on_the_fzk_haus(fzk):
