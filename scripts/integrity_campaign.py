@@ -59,11 +59,13 @@ class Case:
     kind: str
     stations: tuple[str, ...]
     refine: bool = False  # online map refinement (--refine-map)
+    calibrate: bool = False  # the drawn robot calibrated first (--calibrate, twin calibrate)
 
     @property
     def name(self) -> str:
-        return f"{self.preset}-s{self.survey_seed}-{self.kind}" + ("-refine" if self.refine
-                                                                    else "")
+        return (f"{self.preset}-s{self.survey_seed}-{self.kind}"
+                + ("-refine" if self.refine else "")
+                + ("-cal" if self.calibrate and self.preset != "ideal" else ""))
 
     @property
     def seed(self) -> int:  # the case's own draws (fault layout, robot, mission noise)
@@ -201,15 +203,28 @@ def run_case(case: Case) -> dict[str, Any]:
                         station_order=case.stations, refine_map=case.refine)
     failure = ""
     extra = GlobalFixes()
+    sim = None
+    if case.calibrate and case.preset != "ideal":  # the robot's scanners calibrated on its
+        # own pattern past the reflectors (the map it has), as a crew does before printing
+        from twin.experiment.calibrate import calibrate_world
+        from twin.mission.loop import mission_world
+        from twin.sim.calibrated import CalibratedSimulation
+
+        cal = calibrate_world(world, lm, case.seed % 100000 + 1, 10.0)
+        sim = CalibratedSimulation(mission_world(world, cfg), cal.result.scanners)
     try:
-        res = run_mission(world, lm, cfg, case.seed % 100000, progress=False,
+        res = run_mission(world, lm, cfg, case.seed % 100000, progress=False, sim=sim,
                           survey=mres.survey(), observers=[extra])  # type: ignore[list-item]
     except MissionFailed as exc:
         failure, res = exc.reason, exc.result
+    finally:
+        if sim is not None:
+            sim.close()
     rows = [{"station": s.id, "status": s.status, "printed": bool(s.printed),
              "pos_err_m": s.pos_error_m, "pl_m": s.protection_level_m,
              "placement_m": s.placement_error_m, "tol_m": s.print_tolerance_m,
-             "measured": bool(s.measured)} for s in res.stations] + extra.rows
+             "measured": bool(s.measured), "skip_reason": s.skip_reason}
+            for s in res.stations] + extra.rows
     return {"case": case.name, "preset": case.preset, "survey_seed": case.survey_seed,
             "kind": case.kind, "faults": d["faults"], "failure": failure, "stations": rows,
             "wall_s": time.perf_counter() - t0}
@@ -318,16 +333,19 @@ def main(argv: list[str] | None = None) -> int:
                     help="run the cases last first (a second process on the same --out)")
     ap.add_argument("--refine-map", action="store_true",
                     help="the missions refine the map online (MissionConfig.refine_map)")
+    ap.add_argument("--calibrate", action="store_true",
+                    help="calibrate each drawn robot's scanners first (twin calibrate's pattern "
+                         "on the case's map) and run its mission with the calibration applied")
     a = ap.parse_args(argv)
     presets, kinds = a.presets.split(","), a.kinds.split(",")
     stations = tuple(a.stations.split(","))
     seed_list = ([int(v) for v in a.survey_seeds.split(",")] if a.survey_seeds
                  else list(range(a.seeds)))
     if a.quick:  # every seed once, the fault kinds in turn (preset-shifted)
-        cases = [Case(p, s, kinds[(s + i) % len(kinds)], stations, a.refine_map)
+        cases = [Case(p, s, kinds[(s + i) % len(kinds)], stations, a.refine_map, a.calibrate)
                  for s in seed_list for i, p in enumerate(presets)]
     else:  # every kind on every seed
-        cases = [Case(p, s, k, stations, a.refine_map)
+        cases = [Case(p, s, k, stations, a.refine_map, a.calibrate)
                  for s in seed_list for k in kinds for p in presets]
     a.out.mkdir(parents=True, exist_ok=True)
     todo = [] if a.report_only else [c for c in cases

@@ -207,3 +207,23 @@ def test_monitor_names_moved_on_a_majority_of_the_window(early_exclusions: int,
     for _ in range(5 - early_exclusions):
         mon.update({"l1": 2.0, "l2": 1.0}, expected_visible=("l1", "l2"))
         assert ("l1" in mon.moved()) == named
+
+
+@pytest.mark.parametrize("station", [2, 6, 10])
+def test_more_faults_than_the_modes_cover_leave_no_bound(station: int) -> None:
+    """Three reflectors moved 0.06 m at once (inside the tracking gate, so associated, then
+    left out entirely by the residual test): more faults than ``max_exclusions`` (2), so the
+    kept reflectors may be the faulty group; no finite protection level, never ok, the three
+    named (issue 27 item 2: the miss of the campaign's paper/survey-8/decoys case)."""
+    rng = np.random.default_rng(station)
+    _, x, y = STATIONS[station]
+    T = np.array([x, y, 0.3])
+    xy = LMAP.xy_m.copy()
+    moved = (3, 5, 7)
+    for j in moved:
+        xy[j] += 0.06 * _unit(rng.uniform(-np.pi, np.pi))
+    est = LOC.localize(synth_robot_scans(World(xy), T, rng), _prior(T))
+    assert RAIM.max_exclusions == 2
+    assert est.protection_level_m == np.inf and est.status != "ok"
+    assert {LMAP.ids[j] for j in moved} <= set(est.excluded)
+    assert any("residual test left out 3" in r for r in est.reasons), est.reasons

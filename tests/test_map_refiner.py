@@ -171,3 +171,32 @@ def test_a_map_without_its_surveyed_reflectors_is_refused() -> None:
     short = LandmarkMap(lm.ids[:-1], lm.xy_m[:-1], lm.diameter_m[:-1], lm.cov_xy[:-1])
     with pytest.raises(ValueError, match="no row for surveyed"):
         MapRefiner(survey, short, EKF)
+
+
+def test_the_smoother_starts_at_the_first_bounded_fix() -> None:
+    """The estimator starts the refiner at a reset only from a fix the integrity checks
+    bound: an infinite protection level (faults no mode covers) would have it learn the map
+    from a wrong pose (issue 27's one campaign miss); NaN (RAIM off) starts it."""
+    from twin.core.localizer import PoseEstimate
+    from twin.robot.estimator import Estimator, EstimatorConfig, robot_map
+
+    survey, lm = _survey_and_map(0)
+    cfg = EstimatorConfig()
+    est = Estimator(robot_map(lm, cfg), [], cfg)
+    est.refiner = MapRefiner(survey, lm, EKF)
+    cov = np.diag([1e-4, 1e-4, 1e-6])
+
+    def fix(pl: float, status: str = "degraded") -> PoseEstimate:
+        return PoseEstimate(3.0, 4.0, 0.5, cov, status, IDS[:4], 0.001, 8,  # type: ignore[arg-type]
+                            protection_level_m=pl)
+
+    est.reset_to(fix(math.inf), 0.0)
+    assert not est.refiner.started
+    est.reset_to(fix(0.03, "lost"), 1.0)
+    assert not est.refiner.started
+    est.reset_to(fix(0.03), 2.0)
+    assert est.refiner.started
+    est2 = Estimator(robot_map(lm, cfg), [], cfg)
+    est2.refiner = MapRefiner(survey, lm, EKF)
+    est2.reset_to(fix(math.nan, "ok"), 0.0)
+    assert est2.refiner.started

@@ -86,7 +86,17 @@ def fault_checks(loc: Localizer, dets: Detections,
         return (res, pairs, obs), Checks(float("nan"), tuple(excluded), tuple(decoys),
                                           tuple(reasons), _at(loc, res, T_fix, d2, dets))
 
-    n_excl = 0
+    # reflectors the residual test left out entirely (all their observations) count as faults
+    # excluded: more than the protection level's fault modes cover (``max_exclusions``) means
+    # the reflectors kept may be the faulty ones (decoys the matcher took for reflectors, a
+    # wrong initial match): no bound then (issue 27 item 2)
+    dropped = sorted({m for _, m in cand} - {m for _, m in pairs} - set(doubled))
+    if len(dropped) > icfg.max_exclusions:
+        unbounded = True
+        reasons.append(f"the residual test left out {len(dropped)} reflectors "
+                       f"({', '.join(ids[m] for m in dropped)}), more than the "
+                       f"{icfg.max_exclusions} faults the protection level covers")
+    n_excl = len(dropped)
     while True:
         rr = separation(loc, obs, res, prior)
         if rr.datum_suspect:  # the map frame itself in doubt: never ok, nothing excluded,

@@ -31,7 +31,7 @@ from twin.core.ekf import (
     predict_flat,
     reset,
 )
-from twin.core.integrity import CHI2_GATE_2DOF, IntegrityConfig
+from twin.core.integrity import CHI2_GATE_2DOF, NO_FIX, IntegrityConfig
 from twin.core.landmarks import LandmarkMap
 from twin.core.localizer import Localizer, LocalizerConfig, PoseEstimate
 from twin.core.map_store import MapStore
@@ -85,6 +85,12 @@ def position_sigma_m(cov: FloatArray) -> float:
     if not np.all(np.isfinite(cov)):
         return float("inf")
     return math.sqrt(max(float(np.linalg.eigvalsh(cov[:2, :2]).max()), 0.0))
+
+
+def bounded(est: PoseEstimate) -> bool:
+    """Whether ``est`` is a fix the integrity checks bound: measured, and its protection level
+    not infinite (NaN: RAIM off, nothing computed, the fix taken as it is)."""
+    return est.status not in NO_FIX and est.protection_level_m != math.inf
 
 
 def robot_map(landmarks: LandmarkMap, config: EstimatorConfig) -> MapStore:
@@ -152,8 +158,10 @@ class Estimator:
     def reset_to(self, est: PoseEstimate, t_s: float) -> None:
         self.state = reset(est.pose, est.cov, t_s)
         self.misses = 0
-        if self.refiner is not None and not self.refiner.started:
-            self.refiner.start(est.pose, est.cov, t_s)  # the first fix starts the smoother
+        if self.refiner is not None and not self.refiner.started and bounded(est):
+            # the first bounded fix starts the smoother: one whose faults no mode covers (an
+            # infinite protection level) would have it learn the map from a wrong pose
+            self.refiner.start(est.pose, est.cov, t_s)
 
     def arrived(self) -> None:
         """At the station ``tag`` (the robot has arrived, its own scans are still to come):
