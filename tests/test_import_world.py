@@ -239,3 +239,25 @@ def test_inside_reflectors_stand_out_of_the_arms_way(house):
         g = footprint_gaps(np.array([st.xy]), refl, math.radians(st.yaw_deg),
                            *world.robot.footprint_m)
         assert g.min() >= STATION_GAP_M - 1e-3
+
+
+def test_inside_reflectors_unsurveyed_or_installed_mid_build(house, tmp_path):
+    """``InsideReflectors`` (``twin import --inside-unsurveyed / --inside-installed-at``): the
+    inside reflectors (ids i*) carry ``surveyed: false`` and ``installed_at``; the ring keeps
+    none (it is the survey and the gauge); an unknown station is the option's error, nothing
+    written."""
+    from twin.building.worldfile import InsideReflectors
+    from twin.errors import InputError
+
+    _, site, _, _ = house
+    w = write_world(site, tmp_path / "a.yaml", inside=InsideReflectors(installed_at="S2"))
+    inside = [r for r in w.reflectors if r.id.startswith("i")]
+    assert inside and all(not r.surveyed and r.installed_at == "S2" for r in inside)
+    assert all(r.surveyed and r.installed_at is None for r in w.reflectors
+               if not r.id.startswith("i"))
+    w = write_world(site, tmp_path / "b.yaml", inside=InsideReflectors(surveyed=False))
+    assert all(not r.surveyed and r.installed_at is None for r in w.reflectors
+               if r.id.startswith("i"))
+    with pytest.raises(InputError, match="--inside-installed-at"):
+        write_world(site, tmp_path / "c.yaml", inside=InsideReflectors(installed_at="S99"))
+    assert not (tmp_path / "c.yaml").exists()

@@ -116,3 +116,34 @@ def test_run_and_compare_refine_map_cli(tmp_path: Path, capsys: pytest.CaptureFi
         assert (cmp / name / "map_final.yaml").is_file()
         # the compare's figure (and so --runs and regress) is the map the mission ended with
         np.testing.assert_allclose(top[name]["map_error_m"], d["map_error_after_m"], rtol=1e-12)
+
+
+def test_the_mapping_lap_refines_the_map_before_the_first_print() -> None:
+    """``mapping_lap``: the robot drives S1-S3 once before printing; the map it measures S1 with
+    is already the refined one (at most a quarter of the survey's error, the issue's goal: the
+    lap sees every reflector hundreds of times at 5 mm), the lap's stops are no station of the
+    result, and nothing prints out of tolerance or above its protection level."""
+    world = load_world(PAPER_WORLD)
+    world = dataclasses.replace(world, scanner=dataclasses.replace(world.scanner, samples=720,
+                                                                   rate_hz=10))
+    mres = survey_map(world, SEED)
+    start = landmark_maps(world, mres)["optimized"]
+    truth = np.array([r.xy for r in world.reflectors], float)
+    before = float(np.mean(np.hypot(*(start.xy_m - truth).T)))
+    cfg = MissionConfig(fast_print=True, refine_map=True, mapping_lap=True,
+                        station_order=("S1", "S2", "S3"))
+    res = run_mission(world, start, cfg, SEED, progress=False, survey=mres.survey())
+    assert [s.id for s in res.stations] == ["S1", "S2", "S3"]
+    tags = [h[1] for h in res.refinement.history]
+    assert tags[-3:] == ["S1", "S2", "S3"] and set(tags[:-3]) == {"lap"} and len(tags) >= 6
+    at_s1 = res.refinement.history[-3][3]
+    assert float(np.mean(np.hypot(*(at_s1 - truth).T))) <= 0.25 * before
+    for s in res.stations:
+        if s.printed:
+            assert s.placement_error_m <= s.print_tolerance_m, s.id
+            assert s.pos_error_m <= s.protection_level_m, s.id
+
+
+def test_the_mapping_lap_needs_refinement() -> None:
+    with pytest.raises(ValueError, match="mapping_lap needs refine_map"):
+        MissionConfig(mapping_lap=True)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from twin.building.dxf import DxfOptions
 from twin.building.plan import SitePlan
+from twin.building.worldfile import InsideReflectors
 from twin.world import World
 
 
@@ -21,8 +22,8 @@ class ImportResult:
 
 def import_building(source: str | Path, out: str | Path, *, storey: str | None = None,
                     dxf: DxfOptions | None = None, seed: int = 0, cold_joint_m: float = 0.0,
-                    progress: bool = False, step: Callable[[str], object] = lambda _: None
-                    ) -> ImportResult:
+                    progress: bool = False, step: Callable[[str], object] = lambda _: None,
+                    inside: InsideReflectors | None = None) -> ImportResult:
     """Import ``source`` (IFC when ``dxf`` is None, its ``storey`` or the lowest; else a DXF
     plan read with ``dxf``) and write the world to ``out``; ``step`` hears each of the three
     steps, ``progress``: bars on stderr for the long ones."""
@@ -42,4 +43,4 @@ def import_building(source: str | Path, out: str | Path, *, storey: str | None =
 
     site = plan_site(building, seed=seed, progress=progress, cold_joint_m=cold_joint_m)
     step(f"writing {out}")
-    return ImportResult(site, write_world(site, out))
+    return ImportResult(site, write_world(site, out, inside=inside or InsideReflectors()))

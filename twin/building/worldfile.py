@@ -12,6 +12,7 @@ import json
 import math
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ import numpy as np
 from twin.building.model import Building
 from twin.building.pieces import LAYER_HEIGHT_M
 from twin.building.plan import SitePlan
+from twin.errors import InputError
 from twin.world import World, load_world
 
 REPO = Path(__file__).resolve().parents[2]
@@ -37,7 +39,23 @@ def _xy(p: np.ndarray | tuple[float, float]) -> str:
     return f"[{_num(p[0])}, {_num(p[1])}]"
 
 
-def world_text(site: SitePlan, name: str, out_dir: Path) -> str:
+@dataclass(frozen=True)
+class InsideReflectors:
+    """How the reflectors inside the outline stand (issue 28): in the survey (default), or
+    not surveyed (``surveyed: false``: the robot learns them online, ``--refine-map``), and
+    optionally set up only when the robot arrives at station ``installed_at``."""
+
+    surveyed: bool = True
+    installed_at: str | None = None
+
+    def keys(self) -> str:
+        """The optional world-file keys of an inside reflector ('' by default)."""
+        out = "" if self.surveyed and self.installed_at is None else ", surveyed: false"
+        return out + ("" if self.installed_at is None else f", installed_at: {self.installed_at}")
+
+
+def world_text(site: SitePlan, name: str, out_dir: Path,
+               inside: InsideReflectors = InsideReflectors()) -> str:
     b = site.building
     src_name = Path(b.file).name
     walls = [p.wall for p in site.pieces] or list(b.walls)
@@ -96,7 +114,8 @@ def world_text(site: SitePlan, name: str, out_dir: Path) -> str:
     for k, (rid, p) in enumerate(zip(refl, pts, strict=True)):
         cross = (bb[0] - a[0]) * (p[1] - a[1]) - (bb[1] - a[1]) * (p[0] - a[0])
         side = "gauge" if k < 2 else ("left" if cross > 0 else "right")
-        lines.append(f"  - {{id: {rid}, xy: {_xy(p)}, side: {side}}}")
+        extra = inside.keys() if rid.startswith("i") else ""
+        lines.append(f"  - {{id: {rid}, xy: {_xy(p)}, side: {side}{extra}}}")
     lo, hi = site.plan_lo, site.plan_hi
     lines += [
         "", f"survey: {{sigma_m: 0.01, gauge: [{refl[0]}, {refl[1]}]}}", "",
@@ -134,11 +153,16 @@ def _lintel_lines(b: Building) -> list[str]:
         f"{w.height_m:.3f} m)" for w, o in wins]
 
 
-def write_world(site: SitePlan, out: str | Path, name: str | None = None) -> World:
+def write_world(site: SitePlan, out: str | Path, name: str | None = None,
+                inside: InsideReflectors = InsideReflectors()) -> World:
     """Write the world file (checked by the loader first) and return the loaded world."""
+    ids = [f"S{k + 1}" for k in range(len(site.stations))]
+    if inside.installed_at is not None and inside.installed_at not in ids:
+        raise InputError("--inside-installed-at", inside.installed_at,
+                         f"a station of the import, S1..S{len(ids)}")
     out_p = Path(out)
     out_p.parent.mkdir(parents=True, exist_ok=True)
-    text = world_text(site, name or out_p.stem, out_p.parent)
+    text = world_text(site, name or out_p.stem, out_p.parent, inside)
     fd, tmp = tempfile.mkstemp(suffix=".yaml", dir=out_p.parent)
     try:
         with os.fdopen(fd, "w") as f:

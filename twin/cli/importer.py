@@ -35,6 +35,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="where a unit touches one printed before, stop this short of it (a "
                         "joint cast afterwards) so the arm clears it; default 0: every joint "
                         "flush (exact coverage)")
+    p.add_argument("--inside-unsurveyed", action="store_true",
+                   help="the reflectors inside the outline are not in the survey "
+                        "(surveyed: false): the robot learns them online (--refine-map, "
+                        "--mapping-lap)")
+    p.add_argument("--inside-installed-at", default=None, metavar="STATION",
+                   help="the inside reflectors are set up when the robot arrives at STATION "
+                        "(installed_at; implies --inside-unsurveyed)")
     p.add_argument("--out", required=True, help="world YAML file to write")
     p.add_argument("--plan-spec", default=None, metavar="SPEC.yaml",
                    help="also write a reflector-layout plan spec for the imported world "
@@ -46,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from twin.building.dxf import UNIT_NAMES, DxfOptions, parse_layers
     from twin.building.importer import import_building
     from twin.building.report import site_report
+    from twin.building.worldfile import InsideReflectors
     from twin.tools.progress import step_bar
 
     if not 0.0 <= args.cold_joint_m <= 1.0:
@@ -70,10 +78,13 @@ def run(args: argparse.Namespace) -> int:
         check_out_file(args.plan_spec, "--plan-spec")
         if Path(args.plan_spec).absolute() == Path(args.out).absolute():
             raise InputError("--plan-spec", args.plan_spec, "a file other than --out")
+    inside = InsideReflectors(surveyed=not (args.inside_unsurveyed
+                                            or args.inside_installed_at is not None),
+                              installed_at=args.inside_installed_at)
     with step_bar("import", 3) as step:
         res = import_building(args.ifc or args.dxf, args.out, storey=args.storey, dxf=dxf,
                               seed=args.seed, cold_joint_m=args.cold_joint_m,
-                              progress=sys.stderr.isatty(), step=step)
+                              progress=sys.stderr.isatty(), step=step, inside=inside)
     print(site_report(res.site, res.world, Path(args.out)))
     if args.plan_spec is not None:
         from twin.building.layout_spec import house_plan_spec

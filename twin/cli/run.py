@@ -49,6 +49,9 @@ def add_mission_options(p: argparse.ArgumentParser, resumable: bool = False) -> 
                    help="refine the map online from the robot's own scans and the map's "
                         "survey (OUT/map_final.yaml, map_history.csv, "
                         "renders/map_refinement.png; docs/slam.md)")
+    p.add_argument("--mapping-lap", action="store_true",
+                   help="before the first print, drive the stations once refining the map "
+                        "from the robot's scans (implies --refine-map; docs/slam.md)")
     p.add_argument("--bag-epoch", default=None, metavar="ISO8601",
                    help="stamp the bag from this UTC time, e.g. 2026-12-22T10:00:00Z (default: "
                         "simulation time from the 1970 epoch)")

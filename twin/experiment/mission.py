@@ -64,6 +64,7 @@ class MissionOptions:
     bag: str | None = None
     bag_epoch: str | None = None
     refine_map: bool = False
+    mapping_lap: bool = False
 
     @classmethod
     def of(cls, options: Mapping[str, Any]) -> MissionOptions:
@@ -107,7 +108,8 @@ def mission_config(opts: MissionOptions, world: World) -> MissionConfig:
     check_video_options(world, bool(opts.video), opts.camera, opts.stills)
     return MissionConfig(fast_print=bool(opts.fast), samples=opts.samples, layers=opts.layers,
                          scan_hz_driving=opts.scan_rate, station_order=order,
-                         refine_map=bool(opts.refine_map))
+                         refine_map=bool(opts.refine_map) or bool(opts.mapping_lap),
+                         mapping_lap=bool(opts.mapping_lap))
 
 
 @contextlib.contextmanager

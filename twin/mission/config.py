@@ -74,6 +74,9 @@ class MissionConfig:
     # online map refinement (issue 28): the robot's scans refine the surveyed map (needs the
     # map's survey: run_mission(survey=...)); the refined map is adopted at each station
     refine_map: bool = False
+    # before the first print, drive the stations once refining the map (needs refine_map;
+    # twin/mission/mapping_lap.py)
+    mapping_lap: bool = False
 
     def __post_init__(self) -> None:
         for name in ("control_hz", "scan_hz_printing", "print_speed_m_s", "grid_m",
@@ -88,6 +91,8 @@ class MissionConfig:
             raise ValueError("MissionConfig.print_tolerance_m must be > 0 or None")
         if self.layers is not None and self.layers < 1:
             raise ValueError("MissionConfig.layers must be >= 1 or None")
+        if self.mapping_lap and not self.refine_map:
+            raise ValueError("MissionConfig.mapping_lap needs refine_map")
 
 
 def override_keys(cls: type = MissionConfig, prefix: str = "") -> list[str]:

@@ -26,6 +26,7 @@ from twin.mission.closed_loop import ClosedLoop
 from twin.mission.config import MissionConfig
 from twin.mission.drive import Driver
 from twin.mission.faults import MissionFaults
+from twin.mission.mapping_lap import mapping_lap
 from twin.mission.plant import Plant
 from twin.mission.printer import Printer
 from twin.mission.results import MissionResult
@@ -237,6 +238,8 @@ def run_mission(world: World, landmarks: LandmarkMap, config: MissionConfig, see
     try:
         try:
             _initial_fix(run)
+            if config.mapping_lap:
+                mapping_lap(run)
             run.wall_s = clock() - wall0
             if checkpoint_dir is not None:
                 save_checkpoint(run, checkpoint_dir)
