@@ -147,3 +147,24 @@ def test_the_mapping_lap_refines_the_map_before_the_first_print() -> None:
 def test_the_mapping_lap_needs_refinement() -> None:
     with pytest.raises(ValueError, match="mapping_lap needs refine_map"):
         MissionConfig(mapping_lap=True)
+
+
+def test_run_mapping_lap_cli(tmp_path: Path) -> None:
+    """``twin run --mapping-lap`` implies the refinement: the refined map is written and the
+    map is adopted at the lap's stops before S1 (map_history.csv's station column)."""
+    import csv
+    import json
+
+    from twin.cli.main import main
+
+    assert main(["map", "--world", str(PAPER_WORLD), "--seed", str(SEED),
+                 "--out", str(tmp_path / "map.yaml")]) == 0
+    out = tmp_path / "run"
+    assert main(["run", "--world", str(PAPER_WORLD), "--map", str(tmp_path / "map.yaml"),
+                 "--fast", "--samples", "720", "--scan-rate", "10", "--stations", "S1",
+                 "--no-progress", "--mapping-lap", "--seed", str(SEED), "--out", str(out)]) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["map_error_after_m"] <= 0.25 * doc["map_error_before_m"], doc
+    with (out / "map_history.csv").open() as f:
+        tags = [r["station"] for r in csv.DictReader(f)]
+    assert "lap" in tags and tags.index("lap") < tags.index("S1")
