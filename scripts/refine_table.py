@@ -56,6 +56,7 @@ def run_case(world_path: str, seed: int, variant: str, samples: int) -> dict[str
     st = res.stations
     return {"seed": seed, "variant": variant, "failure": failure,
             "printed": sum(s.printed for s in st),
+            "skipped": [s.id for s in st if not s.printed],
             "mean_error_m": (sum(s.pos_error_m for s in st) / len(st)) if st else math.nan,
             "map_error_start_m": map_error_m(start, truth, gauge),
             "map_error_m": map_error_m(final, truth, gauge | learned),
