@@ -31,7 +31,7 @@ from twin.mission.plant import Plant
 from twin.mission.printer import Printer
 from twin.mission.results import MissionResult
 from twin.mission.station import run_station
-from twin.robot.estimator import Estimator, bounded, robot_map
+from twin.robot.estimator import Estimator, robot_map
 from twin.robot.monitor import MissionMonitor
 from twin.robot.observer import MissionObserver
 from twin.robot.policy import StationPolicy, arrival_limits, print_tolerance_m
@@ -142,10 +142,6 @@ def _initial_fix(run: MissionRun) -> None:
     est0 = loop.measure(use_prior=False)
     if est0.status in ("lost", "ambiguous"):
         raise RuntimeError(f"no initial fix at the start pose: {est0.status}")
-    if not bounded(est0):  # no protection level: the robot would drive on a pose it cannot
-        # vouch for (a wrong match on reflectors the map does not have, issue 27 item 4)
-        raise RuntimeError("no bounded initial fix at the start pose ("
-                           + "; ".join(est0.reasons or (est0.status,)) + ")")
     loop.reset_to(est0, "", "global")
 
 
