@@ -69,7 +69,9 @@ demo-fast: venv osmesa
 # layout planner hooks in at twin/building/reflectors.py), surveyed, then the closed-loop
 # mission with video and the station report, plus the reflectors in view as the house rises.
 # HOUSE_RUN is the mission's fidelity: the default is the reduced one (fast printing, 720 beams
-# at 10 Hz, about 2 min under load); `make demo-house HOUSE_RUN=` runs full fidelity (slow).
+# at 10 Hz, about 4 min under load); `make demo-house HOUSE_RUN=` runs full fidelity (slow).
+# The mission first drives its stations once refining the map (--mapping-lap, docs/slam.md):
+# the survey's map alone leaves the first stations' protection level above DIN 18202.
 HOUSE_DIR := renders/demo-house
 HOUSE_RUN ?= --fast --samples 720 --scan-rate 10
 demo-house: venv osmesa
@@ -80,8 +82,8 @@ demo-house: venv osmesa
 	$(TWIN) map --world $(HOUSE_DIR)/house.yaml --seed 1 --out $(HOUSE_DIR)/map.yaml
 	$(PY) scripts/house_view.py $(HOUSE_DIR)/house.yaml $(HOUSE_DIR)
 	$(TWIN) run --world $(HOUSE_DIR)/house.yaml --map $(HOUSE_DIR)/map.yaml \
-		--map-source optimized --seed 1 $(HOUSE_RUN) --video --camera top --stills S5,S19 \
-		--out $(HOUSE_DIR)/run
+		--map-source optimized --seed 1 $(HOUSE_RUN) --mapping-lap --video --camera top \
+		--stills S5,S19 --out $(HOUSE_DIR)/run
 
 # The suite, then its numeric part (goldens, determinism, replay: marker `numeric`) again as on
 # another host: numpy's kernels above its baseline disabled (scripts/npy_other_host.py names
