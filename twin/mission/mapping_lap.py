@@ -40,17 +40,20 @@ def mapping_lap(run: MissionRun) -> int:
             loop.event(LAP, "lap", f"{st.id} not reached: {failure}")
             continue
         reached += 1
-        version = est.store.version
-        est.arrived()
-        if est.store.version != version:
-            loop.map_changed(LAP)
+        _adopt(run)
         fix = settle_and_measure(loop, run.config.settle_s, driver.scan_hz)
         if bounded(fix):
             loop.reset_to(fix, LAP)
-    version = est.store.version
-    est.arrived()
-    if est.store.version != version:
-        loop.map_changed(LAP)
+    _adopt(run)
     loop.event(LAP, "lap", f"mapping lap done: {reached} of {len(run.stations)} stations "
                f"reached, map version {est.store.version}")
     return reached
+
+
+def _adopt(run: MissionRun) -> None:
+    """The refined map into its owner, as a station adopts it; observers hear a change."""
+    est = run.loop.estimator
+    version = est.store.version
+    est.arrived()
+    if est.store.version != version:
+        run.loop.map_changed(LAP)
