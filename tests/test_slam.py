@@ -280,3 +280,35 @@ def test_no_twin_beside_a_learned_reflector() -> None:
     be = _run(5, unlabelled=twin)[0]
     assert list(be.learned) == ["new1"], be.learned
     assert be.learned["new1"].promoted_at < 45  # the case is the one described
+
+
+def test_a_relocalization_jump_does_not_associate_by_guess() -> None:
+    """After a relocalization the odometry is unknown (1 m, 1 rad): a detection of a reflector
+    not yet learned, 1.7 m from a learned one (and farther from any surveyed one), is inside
+    that one's gate at the vague prediction.
+    Taken as its observation it dragged pose and map (the FZK-Haus mission, 12 reflectors set
+    up at S1: a learned reflector 176 mm in one update, the pose 0.85 m off); a prediction
+    vaguer than targets are apart associates nothing unlabelled."""
+    rng = np.random.default_rng(5)
+    survey = simulate_survey(IDS, TRUTH, rng, sigma_m=0.01)
+    mres = build_map(survey, SIDES)
+    path = station_path(STATIONS, 30, 10)
+    steps = simulate_steps(path, dict(zip(IDS, TRUTH, strict=True)), rng,
+                           unlabelled=_new_reflector)
+    be = SlamBackend(survey, mres.optimized_xy_m, path[0], COV0)
+    for s in steps:
+        be.update(s)
+    assert list(be.learned) == ["new1"]
+    before = be.sm.map_xy.copy()
+    T_true = path[-1] + np.array([0.6, -0.4, 0.0])  # the robot moved while tracking was lost
+    other = NEW_XY + np.array([1.7, 0.0])  # a reflector set up later, not learned yet
+    jump = simulate_steps(np.array([path[-1], T_true]), dict(zip(IDS, TRUTH, strict=True)),
+                          rng, unlabelled=lambda k, T: other[None])[0]
+    labels = tuple(None if i is None else i for i in jump.ids)
+    assert labels.count(None) == 2  # the other reflector, by both scanners
+    # the odometry as the refiner gives it after a jump: the relocalized pose, 1 m / 1 rad
+    rel = jump.odometry + np.array([0.02, -0.02, 0.01])  # a relocalization a few cm off
+    be.update(replace(jump, odometry=rel, odometry_cov=np.eye(3)))
+    moved = np.hypot(*(be.sm.map_xy - before).T)
+    assert moved.max() <= 0.003, moved  # the map holds: 3 mm, a few of its sigmas
+    assert math.dist(be.pose()[0][:2], T_true[:2]) <= 0.01  # the surveyed ones fix the pose
