@@ -273,13 +273,13 @@ def test_no_twin_beside_a_learned_reflector() -> None:
     the next fix there saw one detection inside two gates (no finite protection level)."""
     def twin(k: int, T: FloatArray) -> FloatArray:
         pts = [NEW_XY]
-        if k >= 45:  # from the second station's drive on: by then new1 is learned
+        if k >= 80:  # from the third station on: by then new1 is learned
             pts.append(NEW_XY + np.array([0.0, 0.02]))
         return np.array(pts)
 
     be = _run(5, unlabelled=twin)[0]
     assert list(be.learned) == ["new1"], be.learned
-    assert be.learned["new1"].promoted_at < 45  # the case is the one described
+    assert be.learned["new1"].promoted_at < 80  # the case is the one described
 
 
 def test_a_relocalization_jump_does_not_associate_by_guess() -> None:

@@ -5,10 +5,15 @@ Each detection is inverted through the localizer's measurement model (its Jacobi
 with centre ranges): ``m = t_map_scanner + r e^{i(yaw_map_scanner + b)}``, ``d m = Jl^-1 (d z -
 Jp d T)``, so its covariance has a measurement part ``Jl^-1 R Jl^-T`` and a pose part
 ``Jl^-1 Jp P Jp^T Jl^-T`` (P the smoother's pose covariance). Views from one place share their
-pose error: they are grouped into *viewpoints* (robot positions closer than
-``viewpoint_spacing_m``) whose mean has covariance ``mean pose part + measurement part / n``;
+pose error and their measurement's systematic part (the centre fit of the same few beams of the
+same post from the same side: at 720 beams an 8 cm post spans two or three beams at 4-5 m, and
+the quantization of its centre bearing repeats from scan to scan): they are grouped into
+*viewpoints* (robot positions closer than ``viewpoint_spacing_m``) whose mean has covariance
+``mean pose part + mean measurement part``, neither averaged down by the number of views;
 viewpoints are fused by information (treated as independent: the pose errors of places metres
-apart are, to first order, only correlated through the map).
+apart are, to first order, only correlated through the map). Averaging the measurement part
+down (``/ n``, as white noise) promoted the FZK-Haus's inside reflectors 5-10 mm off under a
+3-sigma of 10 mm, and their prior then bent the refined ring by 4-7 mm.
 
 Promotion (:meth:`Candidate.promotable`), all of:
 
@@ -56,7 +61,7 @@ class Viewpoint:
         return self.sum_xy / self.n
 
     def cov(self) -> FloatArray:
-        return self.sum_pose_cov / self.n + self.sum_meas_cov / self.n**2
+        return (self.sum_pose_cov + self.sum_meas_cov) / self.n  # see the module doc
 
 
 @dataclass(eq=False)
