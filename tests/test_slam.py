@@ -312,3 +312,30 @@ def test_a_relocalization_jump_does_not_associate_by_guess() -> None:
     moved = np.hypot(*(be.sm.map_xy - before).T)
     assert moved.max() <= 0.003, moved  # the map holds: 3 mm, a few of its sigmas
     assert math.dist(be.pose()[0][:2], T_true[:2]) <= 0.01  # the surveyed ones fix the pose
+
+
+def test_a_viewpoints_repeated_views_count_once() -> None:
+    """A candidate seen 30 times from each of 3-5 places, each place's views sharing one
+    measurement error (the same beams on the same post) and one pose error: its fused
+    covariance covers the fused error (mean NEES of 2 dof over 400 draws within its 99.9 %
+    chi2 band). Averaging a place's measurement part down by its view count (white noise)
+    claimed a covariance 8-17x too small: mean NEES 25.6."""
+    from twin.core.slam.candidates import Candidate
+
+    rng = np.random.default_rng(11)
+    truth = np.array([5.0, 5.0])
+    meas = np.diag([0.006**2, 0.003**2])  # one view: 6 mm along the ray, 3 mm across
+    pose = np.diag([0.001**2, 0.001**2])
+    nees = []
+    for _ in range(400):
+        c = Candidate("S1")
+        for k in range(int(rng.integers(3, 6))):
+            place = np.array([1.5 * k, 0.0])
+            shared = rng.multivariate_normal(np.zeros(2), meas + pose)
+            for _ in range(30):
+                c.add(place, truth + shared, meas, pose, 1.0)
+        xy, cov = c.estimate()
+        e = xy - truth
+        nees.append(float(e @ np.linalg.solve(cov, e)))
+    lo, hi = chi2.ppf([0.0005, 0.9995], 2 * len(nees)) / len(nees)
+    assert lo <= np.mean(nees) <= hi, np.mean(nees)

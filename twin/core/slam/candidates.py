@@ -69,6 +69,9 @@ class Candidate:
     first_seen: str
     viewpoints: list[Viewpoint] = field(default_factory=list)
     views: int = 0
+    #: :meth:`estimate` of the views so far (every detection of every scan is gated against
+    #: every candidate: recomputed only when a view is added)
+    _fused: tuple[FloatArray, FloatArray] | None = field(default=None, repr=False)
 
     def add(self, robot_xy: FloatArray, xy: FloatArray, meas_cov: FloatArray,
             pose_cov: FloatArray, spacing_m: float) -> None:
@@ -84,13 +87,16 @@ class Candidate:
         v.sum_meas_cov = v.sum_meas_cov + meas_cov
         v.sum_pose_cov = v.sum_pose_cov + pose_cov
         self.views += 1
+        self._fused = None
 
     def estimate(self) -> tuple[FloatArray, FloatArray]:
         """Fused centre and its covariance (information-weighted viewpoint means)."""
-        infos = [np.linalg.inv(v.cov()) for v in self.viewpoints]
-        cov = np.linalg.inv(sum(infos))
-        xy = cov @ sum(i @ v.mean() for i, v in zip(infos, self.viewpoints, strict=True))
-        return xy, cov
+        if self._fused is None:
+            infos = [np.linalg.inv(v.cov()) for v in self.viewpoints]
+            cov = np.linalg.inv(sum(infos))
+            xy = cov @ sum(i @ v.mean() for i, v in zip(infos, self.viewpoints, strict=True))
+            self._fused = (xy, cov)
+        return self._fused
 
     def chi2_stat(self) -> float:
         xy, _ = self.estimate()
