@@ -68,12 +68,13 @@ demo-fast: venv osmesa
 # parent directories) imported, print planned, reflectors placed (default ring + inside; the
 # layout planner hooks in at twin/building/reflectors.py), surveyed, then the closed-loop
 # mission with video and the station report, plus the reflectors in view as the house rises.
-# HOUSE_RUN is the mission's fidelity: the default is the reduced one (fast printing, 720 beams
-# at 10 Hz, about 4 min under load); `make demo-house HOUSE_RUN=` runs full fidelity (slow).
+# HOUSE_RUN is the mission's fidelity: the default is the reduced one (fast printing, 1440 beams
+# at 10 Hz, about 7 min under load: at 720 beams an 8 cm reflector is seen only to ~4.6 m and
+# S24 keeps 2 in view); `make demo-house HOUSE_RUN=` runs full fidelity (slow).
 # The mission first drives its stations once refining the map (--mapping-lap, docs/slam.md):
 # the survey's map alone leaves the first stations' protection level above DIN 18202.
 HOUSE_DIR := renders/demo-house
-HOUSE_RUN ?= --fast --samples 720 --scan-rate 10
+HOUSE_RUN ?= --fast --samples 1440 --scan-rate 10
 demo-house: venv osmesa
 	$(TWIN) import --ifc "$$($(PY) -m twin.tools.shared ifc/AC20-FZK-Haus.ifc)" \
 		--out $(HOUSE_DIR)/house.yaml

@@ -233,3 +233,34 @@ def test_a_common_map_shift_is_not_averaged_down() -> None:
     blockdiag = np.kron(np.eye(k), np.eye(2) * s**2)
     np.testing.assert_allclose(refine_pose(o, T_true, map_cov=marg, map_cov_joint=blockdiag).cov,
                                indep, rtol=1e-9, atol=1e-15)
+
+
+def test_joint_weights_by_woodbury_equal_the_dense_inverse(monkeypatch: pytest.MonkeyPatch
+                                                           ) -> None:
+    """With the map's joint covariance every observation is correlated with every other; above
+    GROUPED_INVERSE_MIN_OBS the weights are Woodbury products (never the 2n x 2n inverse):
+    the same solution as the dense inverse to rounding (1e-9 m and 1e-9 relative), with the
+    gauge's zero rows in the joint covariance (a singular S)."""
+    import twin.core.trilateration as tri
+
+    rng = np.random.default_rng(6)
+    T_true = np.array([3.5, 7.0, 0.7])
+    parts = [_obs(T_true, rng) for _ in range(5)]
+    o = Observations(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                       ("T_base_scanner", "landmark_xy_m", "z", "cov_rb", "landmark_index")),
+                     tuple(s for p in parts for s in p.scanner))
+    assert len(o) > tri.GROUPED_INVERSE_MIN_OBS
+    k = len(LMAP)
+    a = rng.normal(0.0, 0.01, (2 * k, 2 * k))
+    joint = a @ a.T / (2 * k)
+    joint[:4, :] = joint[:, :4] = 0.0  # l1, l2: the gauge, exact
+    per = np.stack([joint[2 * i:2 * i + 2, 2 * i:2 * i + 2] for i in range(k)])
+    T0 = T_true + [0.02, -0.01, 0.003]
+    fast = refine_pose(o, T0, map_cov=per, map_cov_joint=joint, iterations=10, tol=1e-12)
+    monkeypatch.setattr(tri, "GROUPED_INVERSE_MIN_OBS", 10**9)
+    dense = refine_pose(o, T0, map_cov=per, map_cov_joint=joint, iterations=10, tol=1e-12)
+    np.testing.assert_allclose(fast.T_map_base, dense.T_map_base, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(fast.cov, dense.cov, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(fast.nis, dense.nis, rtol=1e-9, atol=1e-12)
+    assert fast.chi2 == pytest.approx(dense.chi2, rel=1e-9)
+    assert fast.iterations == dense.iterations

@@ -96,6 +96,57 @@ def meas_cov_joint(obs: Observations, Jm: FloatArray, joint: FloatArray) -> Floa
     return full.reshape(2 * n, 2 * n)
 
 
+class JointWeights:
+    """Products with ``R^-1`` for ``R`` of :func:`meas_cov_joint`, never forming it.
+
+    ``R = D + G S G^T``: D block diagonal (each observation's ``cov_rb``), G (2n, 2m) the
+    landmark Jacobians placed at their reflector's columns, S (2m, 2m) the joint map
+    covariance of the m reflectors seen (PSD, zero in the gauge's rows). Woodbury in its
+    push-through form, valid for a singular S: ``R^-1 = D^-1 - D^-1 G C G^T D^-1`` with ``C =
+    S (I + K S)^-1``, ``K = G^T D^-1 G``. Cost O(n m + m^3) per product instead of the dense
+    inverse's O(n^3): a station's repeated measurement sees tens of reflectors (the FZK-Haus
+    at 1440 beams: 90 s a fix, almost all in the dense inverses of its fault-mode subsets).
+    """
+
+    def __init__(self, obs: Observations, Jm: FloatArray, joint: FloatArray) -> None:
+        uniq, self.group = np.unique(obs.landmark_index, return_inverse=True)
+        self.m = int(uniq.size)
+        cols = (2 * uniq[:, None] + np.arange(2)).ravel()
+        self.S = joint[np.ix_(cols, cols)]
+        self.Jm = Jm
+        self.Dinv = inv2(obs.cov_rb)
+        blk = np.einsum("iba,ibc,icd->iad", Jm, self.Dinv, Jm)  # Jm^T D^-1 Jm
+        K4 = np.zeros((self.m, self.m, 2, 2))
+        np.add.at(K4, (self.group, self.group), blk)
+        K = K4.transpose(0, 2, 1, 3).reshape(2 * self.m, 2 * self.m)
+        A = np.eye(2 * self.m) + K @ self.S
+        self.C = np.linalg.solve(A.T, self.S.T).T  # S A^-1 (S symmetric)
+        self.cov_rb = obs.cov_rb
+
+    def _gt_dinv(self, X: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(D^-1 X as (n, 2, p), G^T D^-1 X as (2m, p)) for X (2n, p)."""
+        n = self.Dinv.shape[0]
+        DX = self.Dinv @ X.reshape(n, 2, -1)
+        per = np.einsum("iba,ibp->iap", self.Jm, DX)
+        out = np.zeros((self.m, 2, per.shape[2]))
+        np.add.at(out, self.group, per)
+        return DX, out.reshape(2 * self.m, -1)
+
+    def quad(self, X: FloatArray, Y: FloatArray) -> FloatArray:
+        """``X^T R^-1 Y`` for X (2n, p), Y (2n, q): (p, q)."""
+        n = self.Dinv.shape[0]
+        _, GX = self._gt_dinv(X)
+        DY, GY = self._gt_dinv(Y)
+        direct = np.einsum("iap,iaq->pq", X.reshape(n, 2, -1), DY)
+        return np.asarray(direct - GX.T @ self.C @ GY, dtype=np.float64)
+
+    def diagonal_blocks(self) -> FloatArray:
+        """(n, 2, 2) each observation's own block of R."""
+        Sd = self.S.reshape(self.m, 2, self.m, 2)[self.group, :, self.group, :]
+        return np.asarray(self.cov_rb + np.einsum("iab,ibc,idc->iad", self.Jm, Sd, self.Jm),
+                          dtype=np.float64)
+
+
 def inv_or_pinv(A: FloatArray) -> FloatArray:
     """Inverse of a symmetric matrix; its pseudo-inverse when singular (a zero-variance prior
     or measurement carries no usable weight), NaN/inf entries replaced by zero weight."""

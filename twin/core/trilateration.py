@@ -27,6 +27,7 @@ from twin.core.paper_trilateration import (  # the paper's closed form: its home
 from twin.core.paper_trilateration import paper_pose as paper_pose
 from twin.core.paper_trilateration import trilaterate_linear as trilaterate_linear
 from twin.core.rb_covariance import (
+    JointWeights,
     inv2,
     inv_by_reflector,
     inv_or_pinv,
@@ -193,8 +194,13 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         same = np.eye(n, dtype=bool)  # the full path
     Pi = None if prior is None else inv_or_pinv(np.asarray(prior[1], float))
     M_fixed = whitener(obs.cov_rb) if map_cov is None else None
+    # the joint map covariance over many observations: R^-1 products by Woodbury (below the
+    # threshold the dense inverse is cheap and keeps the static figures bit for bit)
+    woodbury = (joint is not None and n > GROUPED_INVERSE_MIN_OBS
+                and bool(np.isfinite(joint).all()) and bool(np.isfinite(obs.cov_rb).all()))
     it = 0
     W = M = None
+    jw: JointWeights | None = None
     singular = False
     while True:
         res, J, u, v = _linearize(T, B, L, zr, E)
@@ -203,6 +209,9 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         elif same is None:
             Jm = _landmark_jacobian(u, v)
             M = whitener(obs.cov_rb + Jm @ map_cov[obs.landmark_index] @ Jm.transpose(0, 2, 1))
+        elif woodbury:
+            assert joint is not None
+            jw = JointWeights(obs, _landmark_jacobian(u, v), joint)
         else:
             Rf = full_cov(u, v)
             # per-reflector blocks only while reflectors are independent (no joint map cov)
@@ -213,6 +222,9 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
             Jw = (M @ J).reshape(2 * n, 3)
             H = Jw.T @ Jw
             g = Jw.T @ (M @ res[:, :, None]).reshape(2 * n)
+        elif jw is not None:
+            H = jw.quad(Jf, Jf)
+            g = jw.quad(Jf, res.reshape(2 * n, 1))[:, 0]
         else:
             assert W is not None
             WJ = W @ Jf
@@ -239,6 +251,10 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         ew = (M @ res[:, :, None])[:, :, 0]
         nis = (ew * ew).sum(axis=1)
         chi2 = float(nis.sum())
+    elif jw is not None:
+        nis = np.einsum("na,nab,nb->n", res, inv2(jw.diagonal_blocks()), res)
+        e = res.reshape(2 * n, 1)
+        chi2 = float(jw.quad(e, e)[0, 0])
     else:
         assert W is not None and map_cov is not None
         ii = np.arange(n)

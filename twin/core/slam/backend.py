@@ -8,6 +8,12 @@ localizer's association gave it or ``None`` (matched nothing). Unlabelled detect
 them), against the map (then they are dropped: the localizer rejected them, e.g. a moved
 reflector the integrity monitor excluded) and else tracked as candidates
 (:mod:`twin.core.slam.candidates`) that join the map only when promoted.
+
+A prediction vaguer than targets are apart (3 sigma above ``min_separation_m``: right after a
+relocalization, whose odometry is unknown, 1 m) associates nothing unlabelled: the nearest
+learned reflector would be a guess, and a wrong one pulls pose and map together (the FZK-Haus
+on its way to S1: a learned reflector 176 mm in one update, the pose 0.85 m). Those detections
+are dropped from that update; the next scan's prediction is tight again.
 """
 
 from __future__ import annotations
@@ -163,9 +169,8 @@ class SlamBackend:
         return self.sm.poses[-1].T.copy(), cov[np.ix_(c, c)].copy()
 
     def _gate(self, xy: FloatArray, cov: FloatArray) -> str | None:
-        """"map" (a mapped reflector within the gate, a target within ``min_separation_m``
-        of a surveyed one or of a learned one outside its gate, or a prediction too vague to
-        tell targets ``min_separation_m`` apart), a learned id, or None."""
+        """"map" (a mapped reflector in the gate, a target within ``min_separation_m`` of
+        a surveyed one or a learned one outside its gate, vague), a learned id, or None."""
         allxy = np.vstack([self.sm.map_xy, self.sm.gauge_xy])
         d = allxy - xy
         dist = np.hypot(d[:, 0], d[:, 1])
@@ -179,11 +184,7 @@ class SlamBackend:
         if k < len(self.ids) and cov_map is not None:
             C += cov_map[2 * k:2 * k + 2, 2 * k:2 * k + 2]
         if 3.0 * math.sqrt(float(np.linalg.eigvalsh(C)[-1])) > self.cfg.min_separation_m:
-            # the predicted position is vaguer than targets are apart (after a relocalization
-            # jump: 1 m odometry): the nearest learned reflector is a guess, and a wrong one
-            # pulls pose and map together (the FZK-Haus S1: a learned reflector 176 mm in one
-            # update); dropped from this update (the next scan's prediction is tight again)
-            return "map"
+            return "map"  # too vague to tell targets apart (module doc): dropped this once
         if float(d[k] @ np.linalg.solve(C, d[k])) > self.cfg.gate_chi2:
             return "map" if near else None  # beside a learned one: never its twin
         return rid if rid in self.learned else "map"
