@@ -253,8 +253,8 @@ def refine_pose(obs: Observations, T0: FloatArray, *, map_cov: FloatArray | None
         chi2 = float(nis.sum())
     elif jw is not None:
         nis = np.einsum("na,nab,nb->n", res, inv2(jw.diagonal_blocks()), res)
-        e = res.reshape(2 * n, 1)
-        chi2 = float(jw.quad(e, e)[0, 0])
+        e1 = res.reshape(2 * n, 1)
+        chi2 = float(jw.quad(e1, e1)[0, 0])
     else:
         assert W is not None and map_cov is not None
         ii = np.arange(n)
