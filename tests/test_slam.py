@@ -186,9 +186,9 @@ def test_unsurveyed_reflector_learned_and_promoted_after_enough_views() -> None:
     assert _run(5, unlabelled=_new_reflector, config=strict)[0].learned == {}
 
 
-def test_pose_and_map_right_after_a_promotion() -> None:
-    """The update that promotes a reflector adds a map row after its solve: the pose, the next
-    gate and the map read a covariance of the new size at once (it raised IndexError)."""
+def _learning(until_promoted: bool):  # type: ignore[no-untyped-def]
+    """The site's stations driven with the unsurveyed reflector (seed 5), up to the update
+    that promotes it or to the end: the back end, the true path and the generator."""
     rng = np.random.default_rng(5)
     survey = simulate_survey(IDS, TRUTH, rng, sigma_m=0.01)
     mres = build_map(survey, SIDES)
@@ -198,8 +198,15 @@ def test_pose_and_map_right_after_a_promotion() -> None:
     be = SlamBackend(survey, mres.optimized_xy_m, path[0], COV0)
     for s in steps:
         be.update(s)
-        if be.learned:
+        if until_promoted and be.learned:
             break
+    return be, path, rng
+
+
+def test_pose_and_map_right_after_a_promotion() -> None:
+    """The update that promotes a reflector adds a map row after its solve: the pose, the next
+    gate and the map read a covariance of the new size at once (it raised IndexError)."""
+    be, _, _ = _learning(until_promoted=True)
     assert be.learned, "never promoted"
     T, P = be.pose()
     H, _, _ = be.sm.normal()  # the information of the current layout, at the current state
@@ -289,15 +296,7 @@ def test_a_relocalization_jump_does_not_associate_by_guess() -> None:
     Taken as its observation it dragged pose and map (the FZK-Haus mission, 12 reflectors set
     up at S1: a learned reflector 176 mm in one update, the pose 0.85 m off); a prediction
     vaguer than targets are apart associates nothing unlabelled."""
-    rng = np.random.default_rng(5)
-    survey = simulate_survey(IDS, TRUTH, rng, sigma_m=0.01)
-    mres = build_map(survey, SIDES)
-    path = station_path(STATIONS, 30, 10)
-    steps = simulate_steps(path, dict(zip(IDS, TRUTH, strict=True)), rng,
-                           unlabelled=_new_reflector)
-    be = SlamBackend(survey, mres.optimized_xy_m, path[0], COV0)
-    for s in steps:
-        be.update(s)
+    be, path, rng = _learning(until_promoted=False)
     assert list(be.learned) == ["new1"]
     before = be.sm.map_xy.copy()
     T_true = path[-1] + np.array([0.6, -0.4, 0.0])  # the robot moved while tracking was lost

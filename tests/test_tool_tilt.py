@@ -128,9 +128,12 @@ def test_the_importer_predicts_no_arm_contact_on_the_fzk_haus(fzk):
 
 def test_mujoco_finds_no_contact_at_the_printers_postures_on_the_fzk_haus(fzk):
     """Every station's fast-mode postures and the ramps between them (reached: IK miss below
-    1 mm), and the full mode's IK waypoints at every tenth layer (twin.mission.arm_contacts),
-    touch no wall; the vertical tool does at the joints. (The full mode's IK chain reaching its
-    targets next to the wrist singularity: tests/test_arm_ik_singularity.py.)"""
+    1 mm), and the full mode's IK waypoints at every tenth layer with its travel ramps (the
+    approach, the bridges back to a layer's start, the leave; twin.mission.arm_contacts),
+    touch nothing (walls, reflector posts); the vertical tool does at the joints. (The full
+    mode's straight joint ramps hit reflector i6 at S1 and the wall of U34 at S35; its IK
+    chain reaching its targets next to the wrist singularity:
+    tests/test_arm_ik_singularity.py.)"""
     from twin.mission.arm_contacts import station_contacts, station_contacts_full
     from twin.sim.simulation import Simulation
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from synthetic import EXTRINSICS, fd_pose_jacobian, paper_map
 
+import twin.core.trilateration as tri
 from twin.core.geometry import wrap_angle
 from twin.core.trilateration import (
     Observations,
@@ -188,30 +189,43 @@ def test_crlb_equals_refinement_covariance_and_gdop() -> None:
     assert np.trace(bound_vis) >= np.trace(bound)
 
 
-def test_inverse_per_reflector_equals_the_dense_one(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A repeated measurement (5 scans x 2 scanners x 9 reflectors = 90 observations) with a
-    map covariance correlates every reflector's observations: the full covariance, inverted
-    per reflector group above GROUPED_INVERSE_MIN_OBS, gives the dense inverse's solution
-    (to rounding: 1e-9 m and 1e-9 relative, far below the mm-level noise)."""
-    import twin.core.trilateration as tri
-
-    rng = np.random.default_rng(5)
-    T_true = np.array([3.5, 7.0, 0.7])
+def _five_scans(T_true: np.ndarray, rng: np.random.Generator) -> Observations:
+    """5 scans x 2 scanners of the map's reflectors from ``T_true``: more observations than
+    the dense inverse is used for (twin.core.trilateration.GROUPED_INVERSE_MIN_OBS)."""
     parts = [_obs(T_true, rng) for _ in range(5)]
     o = Observations(*(np.concatenate([getattr(p, f) for p in parts]) for f in
                        ("T_base_scanner", "landmark_xy_m", "z", "cov_rb", "landmark_index")),
                      tuple(s for p in parts for s in p.scanner))
     assert len(o) > tri.GROUPED_INVERSE_MIN_OBS
+    return o
+
+
+def _assert_fast_is_dense(monkeypatch: pytest.MonkeyPatch, o: Observations, T0: np.ndarray,
+                          **map_cov: np.ndarray) -> None:
+    """The fix by the structured inverse equals the dense inverse's to rounding (1e-9 m and
+    1e-9 relative, far below the mm-level noise)."""
+    fast = refine_pose(o, T0, iterations=10, tol=1e-12, **map_cov)  # type: ignore[arg-type]
+    monkeypatch.setattr(tri, "GROUPED_INVERSE_MIN_OBS", 10**9)
+    dense = refine_pose(o, T0, iterations=10, tol=1e-12, **map_cov)  # type: ignore[arg-type]
+    np.testing.assert_allclose(fast.T_map_base, dense.T_map_base, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(fast.cov, dense.cov, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(fast.nis, dense.nis, rtol=1e-9, atol=1e-12)
+    assert fast.chi2 == pytest.approx(dense.chi2, rel=1e-9)
+    assert fast.iterations == dense.iterations
+
+
+def test_inverse_per_reflector_equals_the_dense_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A repeated measurement (5 scans x 2 scanners x 9 reflectors = 90 observations) with a
+    map covariance correlates every reflector's observations: the full covariance, inverted
+    per reflector group above GROUPED_INVERSE_MIN_OBS, gives the dense inverse's solution
+    (to rounding: 1e-9 m and 1e-9 relative, far below the mm-level noise)."""
+    rng = np.random.default_rng(5)
+    T_true = np.array([3.5, 7.0, 0.7])
+    o = _five_scans(T_true, rng)
     a = rng.normal(0.0, 0.01, (len(LMAP), 2, 2))
     cov_map = a @ a.transpose(0, 2, 1) + 1e-6 * np.eye(2)
     T0 = T_true + [0.02, -0.01, 0.003]
-    grouped = refine_pose(o, T0, map_cov=cov_map, iterations=10, tol=1e-12)
-    monkeypatch.setattr(tri, "GROUPED_INVERSE_MIN_OBS", 10**9)
-    dense = refine_pose(o, T0, map_cov=cov_map, iterations=10, tol=1e-12)
-    np.testing.assert_allclose(grouped.T_map_base, dense.T_map_base, atol=1e-9, rtol=0)
-    np.testing.assert_allclose(grouped.cov, dense.cov, rtol=1e-9, atol=0)
-    np.testing.assert_allclose(grouped.nis, dense.nis, rtol=1e-9, atol=1e-12)
-    assert grouped.chi2 == pytest.approx(dense.chi2, rel=1e-9)
+    _assert_fast_is_dense(monkeypatch, o, T0, map_cov=cov_map)
 
 
 def test_a_common_map_shift_is_not_averaged_down() -> None:
@@ -241,26 +255,13 @@ def test_joint_weights_by_woodbury_equal_the_dense_inverse(monkeypatch: pytest.M
     GROUPED_INVERSE_MIN_OBS the weights are Woodbury products (never the 2n x 2n inverse):
     the same solution as the dense inverse to rounding (1e-9 m and 1e-9 relative), with the
     gauge's zero rows in the joint covariance (a singular S)."""
-    import twin.core.trilateration as tri
-
     rng = np.random.default_rng(6)
     T_true = np.array([3.5, 7.0, 0.7])
-    parts = [_obs(T_true, rng) for _ in range(5)]
-    o = Observations(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                       ("T_base_scanner", "landmark_xy_m", "z", "cov_rb", "landmark_index")),
-                     tuple(s for p in parts for s in p.scanner))
-    assert len(o) > tri.GROUPED_INVERSE_MIN_OBS
+    o = _five_scans(T_true, rng)
     k = len(LMAP)
     a = rng.normal(0.0, 0.01, (2 * k, 2 * k))
     joint = a @ a.T / (2 * k)
     joint[:4, :] = joint[:, :4] = 0.0  # l1, l2: the gauge, exact
     per = np.stack([joint[2 * i:2 * i + 2, 2 * i:2 * i + 2] for i in range(k)])
     T0 = T_true + [0.02, -0.01, 0.003]
-    fast = refine_pose(o, T0, map_cov=per, map_cov_joint=joint, iterations=10, tol=1e-12)
-    monkeypatch.setattr(tri, "GROUPED_INVERSE_MIN_OBS", 10**9)
-    dense = refine_pose(o, T0, map_cov=per, map_cov_joint=joint, iterations=10, tol=1e-12)
-    np.testing.assert_allclose(fast.T_map_base, dense.T_map_base, atol=1e-9, rtol=0)
-    np.testing.assert_allclose(fast.cov, dense.cov, rtol=1e-9, atol=0)
-    np.testing.assert_allclose(fast.nis, dense.nis, rtol=1e-9, atol=1e-12)
-    assert fast.chi2 == pytest.approx(dense.chi2, rel=1e-9)
-    assert fast.iterations == dense.iterations
+    _assert_fast_is_dense(monkeypatch, o, T0, map_cov=per, map_cov_joint=joint)

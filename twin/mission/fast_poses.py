@@ -38,6 +38,15 @@ class FastPoses:
     sweeps: tuple[tuple[int, tuple[FloatArray, ...]], ...] = ()
     leave: tuple[FloatArray, ...] = ()
 
+    def entry(self) -> tuple[FloatArray, ...]:
+        """The postures on the way in: to above the first layer's start, then down the first
+        layer's own sweep (the wrist turned on the way, as fast mode goes)."""
+        return (*self.approach, self.above_start, *dict(self.sweeps).get(0, ()))
+
+    def exit(self) -> tuple[FloatArray, ...]:
+        """The postures on the way out, from above the top layer's end."""
+        return (self.above_end, *self.leave)
+
 
 def fast_poses(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                layer_height_m: float, q_ready: FloatArray, T_map_base_est: FloatArray,

@@ -30,11 +30,16 @@ def print_full(p: Printer, uid: str, polys: list[FloatArray], ik: ArmIK, T_est: 
     the tolerance. (nozzle RMS, the failure or None)."""
     w, cfg, loop, plant = p.world, p.cfg, p.loop, p.loop.plant
     arm_xy = np.asarray(w.robot.arm_base_xy_m, float)
+    fp = fast_poses(ik, polys, layers=p.layers(uid), layer_height_m=w.walls.layer_height_m,
+                    q_ready=p.q_ready, T_map_base_est=T_est, arm_base_xy=arm_xy,
+                    approach_m=CLEAR_ABOVE_M, leave_m=LEAVE_ABOVE_M, tilt=p.tilt(uid),
+                    q_stow=p.q_stow)  # the way in and out: fast mode's, above the walls
     traj = plan_print(ik, polys, layers=p.layers(uid), layer_height_m=w.walls.layer_height_m,
                       speed_m_s=cfg.print_speed_m_s, spacing_m=cfg.ik_spacing_m,
                       q_start=plant.arm_q(), q_ready=p.q_ready, q_end=p.q_stow,
                       travel_speed_rad_s=cfg.travel_speed_rad_s, T_map_base_est=T_est,
-                      arm_base_xy=arm_xy, tilt=p.tilt(uid))
+                      arm_base_xy=arm_xy, tilt=p.tilt(uid), approach=fp.entry(),
+                      leave=fp.exit())
     L = w.unit(uid).geometry.length_m
     rec = DepositionRecorder(plant.sim.walls.chunks[uid], L)
     tol = cfg.nozzle_tolerance_m

@@ -15,6 +15,7 @@ per-step hot path. This module holds no MuJoCo: geometry and trajectory planning
 from __future__ import annotations
 
 import bisect
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -114,6 +115,29 @@ def _travel_s(qa: FloatArray, qb: FloatArray, speed_rad_s: float, min_s: float =
     return max(min_s, float(np.max(np.abs(qb - qa))) / speed_rad_s)
 
 
+#: Travel between polylines and back to a layer's start is a bridge in the air over the path:
+#: IK waypoints this far apart along the way (back along the layer just printed, or straight
+#: across the gap to the next polyline), this far above the next layer's nozzle height
+#: (assumptions: 0.25 m keeps the joint steps small; 5 cm over the fresh layer). A straight
+#: joint ramp swept the wrist through whatever stood beside the path: on the FZK-Haus at S1
+#: through reflector i6 (the arm stuck there, layer 2 failed 1.2 m off its path), at S35
+#: through the wall of U34. The bridge keeps the arm in the postures that print the path.
+BRIDGE_SPACING_M = 0.25
+BRIDGE_LIFT_M = 0.05
+
+
+def _bridge(ik: ArmIK, way_xy: FloatArray, z_m: float, tilt: Tilt,
+            q_from: FloatArray) -> list[FloatArray]:
+    """Joint waypoints along the polyline ``way_xy`` at height ``z_m``, the tool tilted there
+    as it prints (``tilt``), from ``q_from``; [] when the IK misses one (then the plain
+    ramp)."""
+    pts = resample(np.asarray(way_xy, float), BRIDGE_SPACING_M)
+    targets = np.column_stack([pts, np.full(len(pts), z_m)])
+    axes = tilt.axes(pts, np.array([z_m]))[0]
+    qs, ok, _ = ik.solve_path(targets, axes, ik.solve(targets[0], q_from, axes[0]))
+    return [np.asarray(q, float) for q in qs] if all(ok) else []
+
+
 def a1_start(ik: ArmIK, q: FloatArray, polylines_world: Sequence[FloatArray],
              T_map_base_est: FloatArray, arm_base_xy: FloatArray) -> FloatArray:
     """``q`` with A1 turned towards the path's first point, on the turn (+-2 pi) from which
@@ -155,11 +179,17 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                layer_height_m: float, speed_m_s: float, spacing_m: float, q_start: FloatArray,
                q_ready: FloatArray, q_end: FloatArray, travel_speed_rad_s: float,
                T_map_base_est: FloatArray, arm_base_xy: FloatArray,
-               tilt: Tilt = Tilt()) -> ArmTrajectory:  # noqa: B008 (frozen dataclass)
+               tilt: Tilt = Tilt(),  # noqa: B008 (frozen dataclass)
+               approach: Sequence[FloatArray] = (),
+               leave: Sequence[FloatArray] = ()) -> ArmTrajectory:
     """Joint trajectory printing ``layers`` layers of the unit, from ``q_start`` to ``q_end``.
 
     ``q_ready`` is the posture the first IK starts from (A1 is turned towards the target);
-    the nozzle tilted away from standing walls (``tilt``).
+    the nozzle tilted away from standing walls (``tilt``). ``approach`` / ``leave``: postures
+    passed through on the way to the first layer's start and from the last layer's end (fast
+    mode's, above the walls: :meth:`twin.mission.fast_poses.FastPoses.entry`); a straight
+    joint ramp from the stowed arm to the floor swept the forearm through a reflector beside
+    the path (the FZK-Haus, S1 and S3).
     """
     paths = [resample(np.asarray(p, float), spacing_m) for p in polylines_world]
     axes = tilt.axes(np.concatenate(paths), layer_z_m(np.arange(layers), layer_height_m))
@@ -172,6 +202,17 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
     n_fail, max_err = 0, 0.0
     q_prev_layer: list[FloatArray] = []
     q_last = None
+
+    def travel(q_to: FloatArray, min_s: float = 0.5) -> None:
+        """A row of travel in the air (no material) to the posture ``q_to``."""
+        q_to = np.asarray(q_to, float)
+        ts.append(ts[-1] + _travel_s(qs[-1], q_to, travel_speed_rad_s, min_s))
+        qs.append(q_to)
+        ss.append(ss[-1])
+        tg.append(nan3)
+        pr.append(False)
+        ie.append(0.0)
+
     for k in range(layers):
         z = layer_z_m(k, layer_height_m)
         s_base = k * L
@@ -180,9 +221,12 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
         for p, sl in zip(paths, seg_len, strict=True):
             targets = np.column_stack([p, np.full(len(p), z)])
             target = targets[0]
-            if q_last is None:
-                first = ik.first(target, a1_start(ik, q_ready, polylines_world,
-                                                  T_map_base_est, arm_base_xy), axes[k, j])
+            if q_last is None:  # on the approach's branch (a short way down), else cold
+                first = (ik.solve(target, np.asarray(approach[-1], float), axes[k, j])
+                         if approach else (q_ready, False, math.inf))
+                if not first[1]:
+                    first = ik.first(target, a1_start(ik, q_ready, polylines_world,
+                                                      T_map_base_est, arm_base_xy), axes[k, j])
             else:
                 first = ik.solve(target, q_prev_layer[j] if q_prev_layer else q_last,
                                  axes[k, j])
@@ -191,6 +235,16 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                 n_fail += not ok
                 max_err = max(max_err, err)
                 if i == 0:  # travel (no material) to the start of the polyline, then settle
+                    if k == 0 and j == 0:
+                        back = [np.asarray(a, float) for a in approach]
+                    elif j == 0:  # back over the whole layer just printed
+                        back = _bridge(ik, np.vstack([pp[::-1] for pp in paths[::-1]]),
+                                       z + BRIDGE_LIFT_M, tilt, qs[-1])
+                    else:  # across the gap to this polyline
+                        back = _bridge(ik, np.vstack([tg[-1][:2], p[0]]),
+                                       z + BRIDGE_LIFT_M, tilt, qs[-1])
+                    for qb in back:
+                        travel(qb, 0.05)
                     ts.append(ts[-1] + _travel_s(qs[-1], q, travel_speed_rad_s))
                     pr.append(False)
                     qs.append(q)
@@ -211,11 +265,7 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                 j += 1
             s_base += float(sl[-1])
         q_prev_layer = row
-    ts.append(ts[-1] + _travel_s(qs[-1], np.asarray(q_end, float), travel_speed_rad_s))
-    qs.append(np.asarray(q_end, float))
-    ss.append(ss[-1])
-    tg.append(nan3)
-    pr.append(False)
-    ie.append(0.0)
+    for qb in [*leave, q_end]:
+        travel(qb)
     return ArmTrajectory(np.array(ts), np.array(qs), np.array(ss), np.array(tg),
                          np.array(pr, dtype=bool), n_fail, max_err, np.array(ie))
