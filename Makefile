@@ -10,7 +10,7 @@ export PYOPENGL_PLATFORM ?= osmesa
 WORLD := worlds/paper_workshop.yaml
 TWIN := $(VENV)/bin/twin
 
-.PHONY: demo demo-fast demo-house test bench clean osmesa venv lock
+.PHONY: demo demo-fast demo-house demo-house-plan test bench clean osmesa venv lock
 
 venv: $(STAMP)
 
@@ -85,6 +85,23 @@ demo-house: venv osmesa
 	$(TWIN) run --world $(HOUSE_DIR)/house.yaml --map $(HOUSE_DIR)/map.yaml \
 		--map-source optimized --seed 1 $(HOUSE_RUN) --mapping-lap --video --camera top \
 		--stills S5,S19 --out $(HOUSE_DIR)/run
+
+# The FZK-Haus's reflectors planned (issue 29, item 4): the import's plan spec (a band outside,
+# the walls' faces inside), `twin plan-layout` for the reduced missions' 1440 beams with its
+# default verification (reduced missions over survey seeds 0 and 1, the planned layout beside
+# the house's own; report.json says "verified"), then the planned world surveyed as the plan
+# says and its reduced mission. About 20 min on the 2-core machine. README, "An imported
+# building's layout".
+PLAN_DIR := renders/demo-house-plan
+demo-house-plan: venv osmesa
+	$(TWIN) import --ifc "$$($(PY) -m twin.tools.shared ifc/AC20-FZK-Haus.ifc)" \
+		--out $(PLAN_DIR)/house.yaml --plan-spec $(PLAN_DIR)/spec.yaml
+	$(TWIN) plan-layout --world $(PLAN_DIR)/house.yaml --spec $(PLAN_DIR)/spec.yaml \
+		--samples 1440 --workers 2 --no-progress --out $(PLAN_DIR)/plan
+	$(TWIN) map --world $(PLAN_DIR)/plan/world.yaml --seed 1 --out $(PLAN_DIR)/plan/map.yaml
+	$(TWIN) run --world $(PLAN_DIR)/plan/world.yaml --map $(PLAN_DIR)/plan/map.yaml \
+		--map-source optimized --seed 1 --fast --samples 1440 --scan-rate 10 \
+		--out $(PLAN_DIR)/plan/mission
 
 # The suite, then its numeric part (goldens, determinism, replay: marker `numeric`) again as on
 # another host: numpy's kernels above its baseline disabled (scripts/npy_other_host.py names

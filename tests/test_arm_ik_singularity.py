@@ -81,3 +81,53 @@ def test_the_full_ik_reaches_the_lowest_layers_next_to_the_wrist_singularity(fzk
         assert traj.max_ik_error_m <= ik.config.tol_pos_m, sid
         a5_min.append(float(np.abs(traj.q[traj.printing, 4]).min()))
     assert min(a5_min) < np.radians(1.0)  # the paths do pass the singularity
+
+
+def _full_plan(sim, world, sid, speeds):
+    """The mission's full-fidelity plan of station ``sid`` (every layer; fast mode's way in
+    and out, the tool tilted as the mission tilts it), the drives' speeds ``speeds`` or none."""
+    from twin.mission.arm_contacts import _at_station, _fast
+    from twin.mission.config import MissionConfig
+    from twin.mission.printing import plan_print
+
+    cfg = MissionConfig()
+    i = [s.id for s in world.stations].index(sid)
+    T, q_ready, ik = _at_station(sim, world, i)
+    fp, q_stow, tl = _fast(sim, world, i, T, q_ready, ik)
+    unit = world.unit(world.stations[i].unit)
+    return plan_print(ik, list(unit.geometry.polylines), layers=unit.n_layers(world.walls),
+                      layer_height_m=world.walls.layer_height_m, speed_m_s=cfg.print_speed_m_s,
+                      spacing_m=cfg.ik_spacing_m, q_start=q_stow, q_ready=q_ready,
+                      q_end=q_stow, travel_speed_rad_s=cfg.travel_speed_rad_s,
+                      T_map_base_est=T, arm_base_xy=np.asarray(world.robot.arm_base_xy_m, float),
+                      tilt=tl, approach=fp.entry(), leave=fp.exit(), joint_speed_rad_s=speeds)
+
+
+def _rate_ratio(traj, speeds):
+    """Each printing segment's largest joint speed as a fraction of that drive's top speed."""
+    rate = np.abs(np.diff(traj.q, axis=0)) / np.diff(traj.t_s)[:, None]
+    return (rate / speeds).max(axis=1)[traj.printing[1:]]
+
+
+def test_printing_never_turns_a_joint_faster_than_its_drive(fzk):
+    """FZK-Haus S11 (the full house run: nozzle 15.2 mm off at layer 9, the 15 mm tolerance):
+    at the path's 0.2 m/s A4 swings past the wrist singularity faster than its datasheet 2.37
+    rad/s; timed with the drives' speeds every printing segment stays within them (to
+    rounding), the path's points and order unchanged. The paper workshop's S1, whose joints
+    stay below a tenth of their speeds, keeps its timing bit for bit."""
+    from twin.sim.simulation import Simulation
+
+    sim = Simulation(fzk, threads=False)
+    speeds = sim.arm_speed_rad_s
+    fast = _full_plan(sim, fzk, "S11", None)
+    assert _rate_ratio(fast, speeds).max() > 1.5  # the case is the one described
+    slowed = _full_plan(sim, fzk, "S11", speeds)
+    assert _rate_ratio(slowed, speeds).max() <= 1.0 + 1e-9
+    np.testing.assert_array_equal(slowed.q, fast.q)
+    np.testing.assert_array_equal(slowed.printed_m, fast.printed_m)
+    assert slowed.t_s[-1] > fast.t_s[-1]
+    paper = load_world(ROOT / "worlds" / "paper_workshop.yaml")
+    psim = Simulation(paper, threads=False)
+    a = _full_plan(psim, paper, "S1", None)
+    b = _full_plan(psim, paper, "S1", psim.arm_speed_rad_s)
+    np.testing.assert_array_equal(a.t_s, b.t_s)

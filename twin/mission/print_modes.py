@@ -39,7 +39,7 @@ def print_full(p: Printer, uid: str, polys: list[FloatArray], ik: ArmIK, T_est: 
                       q_start=plant.arm_q(), q_ready=p.q_ready, q_end=p.q_stow,
                       travel_speed_rad_s=cfg.travel_speed_rad_s, T_map_base_est=T_est,
                       arm_base_xy=arm_xy, tilt=p.tilt(uid), approach=fp.entry(),
-                      leave=fp.exit())
+                      leave=fp.exit(), joint_speed_rad_s=plant.sim.arm_speed_rad_s)
     L = w.unit(uid).geometry.length_m
     rec = DepositionRecorder(plant.sim.walls.chunks[uid], L)
     tol = cfg.nozzle_tolerance_m

@@ -181,7 +181,8 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                T_map_base_est: FloatArray, arm_base_xy: FloatArray,
                tilt: Tilt = Tilt(),  # noqa: B008 (frozen dataclass)
                approach: Sequence[FloatArray] = (),
-               leave: Sequence[FloatArray] = ()) -> ArmTrajectory:
+               leave: Sequence[FloatArray] = (),
+               joint_speed_rad_s: FloatArray | None = None) -> ArmTrajectory:
     """Joint trajectory printing ``layers`` layers of the unit, from ``q_start`` to ``q_end``.
 
     ``q_ready`` is the posture the first IK starts from (A1 is turned towards the target);
@@ -189,7 +190,12 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
     passed through on the way to the first layer's start and from the last layer's end (fast
     mode's, above the walls: :meth:`twin.mission.fast_poses.FastPoses.entry`); a straight
     joint ramp from the stowed arm to the floor swept the forearm through a reflector beside
-    the path (the FZK-Haus, S1 and S3).
+    the path (the FZK-Haus, S1 and S3). ``joint_speed_rad_s``: the drives' top speeds (the
+    datasheet's, :attr:`twin.sim.simulation.Simulation.arm_speed_rad_s`); a printing segment
+    that would turn a joint faster is slowed to that speed (the pump follows the printed
+    length, so the bead does not change). Next to the wrist singularity A4 swings at up to 2.8x
+    its 2.37 rad/s at the path's 0.2 m/s (the FZK-Haus, S11 and S30): the servo lagged and the
+    nozzle left its 15 mm tolerance (S11, layer 9).
     """
     paths = [resample(np.asarray(p, float), spacing_m) for p in polylines_world]
     axes = tilt.axes(np.concatenate(paths), layer_z_m(np.arange(layers), layer_height_m))
@@ -254,7 +260,10 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
                     ts.append(ts[-1] + PATH_SETTLE_S)
                     pr.append(False)
                 else:
-                    ts.append(ts[-1] + (sl[i] - sl[i - 1]) / speed_m_s)
+                    dt = (sl[i] - sl[i - 1]) / speed_m_s
+                    if joint_speed_rad_s is not None:
+                        dt = max(dt, float(np.max(np.abs(q - qs[-1]) / joint_speed_rad_s)))
+                    ts.append(ts[-1] + dt)
                     pr.append(True)
                 qs.append(q)
                 ss.append(s_base + float(sl[i]))
