@@ -90,14 +90,14 @@ demo-house: venv osmesa
 # the walls' faces inside), `twin plan-layout` for the reduced missions' 1440 beams with its
 # default verification (reduced missions over survey seeds 0 and 1, the planned layout beside
 # the house's own; report.json says "verified"), then the planned world surveyed as the plan
-# says and its reduced mission. About 20 min on the 2-core machine. README, "An imported
+# says and its reduced mission. About 20 min on the 2-core machine (one worker). README, "An imported
 # building's layout".
 PLAN_DIR := renders/demo-house-plan
 demo-house-plan: venv osmesa
 	$(TWIN) import --ifc "$$($(PY) -m twin.tools.shared ifc/AC20-FZK-Haus.ifc)" \
 		--out $(PLAN_DIR)/house.yaml --plan-spec $(PLAN_DIR)/spec.yaml
 	$(TWIN) plan-layout --world $(PLAN_DIR)/house.yaml --spec $(PLAN_DIR)/spec.yaml \
-		--samples 1440 --workers 2 --no-progress --out $(PLAN_DIR)/plan
+		--samples 1440 --no-progress --out $(PLAN_DIR)/plan
 	$(TWIN) map --world $(PLAN_DIR)/plan/world.yaml --seed 1 --out $(PLAN_DIR)/plan/map.yaml
 	$(TWIN) run --world $(PLAN_DIR)/plan/world.yaml --map $(PLAN_DIR)/plan/map.yaml \
 		--map-source optimized --seed 1 --fast --samples 1440 --scan-rate 10 \
