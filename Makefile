@@ -90,7 +90,7 @@ demo-house: venv osmesa
 # the walls' faces inside), `twin plan-layout` for the reduced missions' 1440 beams with its
 # default verification (reduced missions over survey seeds 0 and 1, the planned layout beside
 # the house's own; report.json says "verified"), then the planned world surveyed as the plan
-# says and its reduced mission. About 20 min on the 2-core machine (one worker). README, "An imported
+# says and its reduced mission. About 28 min on the shared 2-core machine. README, "An imported
 # building's layout".
 PLAN_DIR := renders/demo-house-plan
 demo-house-plan: venv osmesa
