@@ -66,7 +66,7 @@ def test_fewer_beams_shrink_the_range_and_widen_the_noise() -> None:
 
 def test_predicted_pl_matches_the_mission_and_more_survey_never_hurts(paper_rows) -> None:
     """S1 (all nine in view) within its 12 mm, S5 (gauge hidden) far above 16 mm: the
-    full-fidelity mission's figures (README: 5-7 mm at S1-S4, 69 mm at S5); a survey
+    full-fidelity mission's figures (README: 6-8 mm at S1-S4, 69 mm at S5); a survey
     repeated 16 times shrinks S5's protection level roughly by sqrt(16) and never raises
     one (the bisection of the repeats relies on it)."""
     w, poses, ids, xy, vis = paper_rows
