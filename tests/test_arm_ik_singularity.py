@@ -110,9 +110,8 @@ def _rate_ratio(traj, speeds):
 
 
 def test_printing_never_turns_a_joint_faster_than_its_drive(fzk):
-    """FZK-Haus S11 (the full house run: nozzle 15.2 mm off at layer 9, the 15 mm tolerance):
-    at the path's 0.2 m/s A4 swings past the wrist singularity faster than its datasheet 2.37
-    rad/s; timed with the drives' speeds every printing segment stays within them (to
+    """FZK-Haus S11: at the path's 0.2 m/s A4 swings past the wrist singularity faster than its
+    datasheet 2.37 rad/s; timed with the drives' speeds every printing segment stays within them (to
     rounding), the path's points and order unchanged. The paper workshop's S1, whose joints
     stay below a tenth of their speeds, keeps its timing bit for bit."""
     from twin.sim.simulation import Simulation

@@ -193,9 +193,8 @@ def plan_print(ik: ArmIK, polylines_world: Sequence[FloatArray], *, layers: int,
     the path (the FZK-Haus, S1 and S3). ``joint_speed_rad_s``: the drives' top speeds (the
     datasheet's, :attr:`twin.sim.simulation.Simulation.arm_speed_rad_s`); a printing segment
     that would turn a joint faster is slowed to that speed (the pump follows the printed
-    length, so the bead does not change). Next to the wrist singularity A4 swings at up to 2.8x
-    its 2.37 rad/s at the path's 0.2 m/s (the FZK-Haus, S11 and S30): the servo lagged and the
-    nozzle left its 15 mm tolerance (S11, layer 9).
+    length, so the bead does not change). Next to the wrist singularity A4 swung at up to 2.8x
+    its 2.37 rad/s at the path's 0.2 m/s (the FZK-Haus, S11 and S30).
     """
     paths = [resample(np.asarray(p, float), spacing_m) for p in polylines_world]
     axes = tilt.axes(np.concatenate(paths), layer_z_m(np.arange(layers), layer_height_m))
