@@ -70,7 +70,7 @@ demo-fast: venv osmesa
 # mission with video and the station report, plus the reflectors in view as the house rises.
 # HOUSE_RUN is the mission's fidelity: the default is the reduced one (fast printing, 1440 beams
 # at 10 Hz, about 7 min under load: at 720 beams an 8 cm reflector is seen only to ~4.6 m and
-# S24 keeps 2 in view); `make demo-house HOUSE_RUN=` runs full fidelity (slow).
+# S24 keeps 2 in view); `make demo-house HOUSE_RUN=` runs full fidelity (77 min here, README).
 # The mission first drives its stations once refining the map (--mapping-lap, docs/slam.md):
 # the survey's map alone leaves the first stations' protection level above DIN 18202.
 HOUSE_DIR := renders/demo-house
